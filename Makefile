@@ -1,0 +1,26 @@
+# ssomotion — `make demo` and `make test` set up what they need on a fresh machine.
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.setup-stamp
+XVFB   := scripts/with-display.sh
+
+.PHONY: setup demo test bench clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml scripts/setup.sh
+	bash scripts/setup.sh
+	@touch $(STAMP)
+
+demo: setup
+	$(XVFB) $(PY) -m ssomotion demo --out out/demo
+
+test: setup
+	$(XVFB) $(PY) -m pytest -q $(PYTEST_ARGS)
+
+bench: setup
+	$(PY) -m ssomotion bench triplane
+	$(PY) -m ssomotion bench model
+
+clean:
+	rm -rf out .pytest_cache

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Idempotent set-up: Debian packages the project needs, then .venv at the repository root.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+DEBS=(libusb-1.0-0 libgl1 libegl1 libglu1-mesa xvfb xauth libxcb-icccm4 libxcb-keysyms1 libxcb-xinerama0 \
+      libxkbcommon-x11-0 libxcb-image0 libxcb-render-util0 libxcb-randr0 libxcb-shape0 libxcb-xfixes0 \
+      libxcb-cursor0 libxcb-xkb1 libxrender1 libxi6 libxkbcommon0 libdbus-1-3 libfontconfig1 libglib2.0-0)
+missing=()
+for p in "${DEBS[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing Debian packages: ${missing[*]}"
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+PY=${PYTHON:-python3.11}
+if [ ! -x .venv/bin/python ]; then
+  echo "setup: creating .venv with $PY"
+  "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip setuptools wheel
+# torch/torchvision come from this machine's disk (pip's find-links); pin them first so nothing pulls another build.
+.venv/bin/python -m pip install -q "torch==2.14.1" "torchvision==0.29.1"
+.venv/bin/python -m pip install -q -e ".[test,viewer]"
+echo "setup: done (.venv ready)"

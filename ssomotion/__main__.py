@@ -1,0 +1,3 @@
+from ssomotion.cli import main
+
+raise SystemExit(main())

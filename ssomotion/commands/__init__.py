@@ -1,0 +1,1 @@
+"""CLI sub-commands; each module has ``register(subparsers)`` (see :mod:`ssomotion.cli`)."""
