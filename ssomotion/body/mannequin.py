@@ -196,12 +196,12 @@ def body_primitives(spec: MannequinSpec) -> tuple[list[Primitive], dict[str, np.
     torso = _torso_labeller(j)
 
     # Trunk.
-    prims.append(_ellipsoid((0, 0.925, -0.008), (0.158 * g, 0.115, 0.108 * g), 0, 0.03, torso))
-    prims.append(_ellipsoid((0, 1.07, -0.002), (0.138 * g, 0.13, 0.100 * g), 3, 0.05, torso))
-    prims.append(_ellipsoid((0, 1.265, -0.006), (0.158 * g, 0.155, 0.108 * g), 9, 0.05, torso))
+    prims.append(_ellipsoid((0, 0.925, -0.008), (0.160 * g, 0.115, 0.110 * g), 0, 0.03, torso))
+    prims.append(_ellipsoid((0, 1.075, -0.002), (0.142 * g, 0.13, 0.104 * g), 3, 0.08, torso))
+    prims.append(_ellipsoid((0, 1.265, -0.008), (0.166 * g, 0.16, 0.112 * g), 9, 0.08, torso))
     for x in (1, -1):
         prims.append(_ellipsoid((0.068 * x, 0.885, -0.052), (0.078 * g, 0.088, 0.066 * g), 0, 0.03, torso))
-        prims.append(_ellipsoid((0.062 * x, 1.305, 0.045), (0.072 * g, 0.065, 0.055 * g), 9, 0.04, torso))
+        prims.append(_ellipsoid((0.085 * x, 1.32, 0.02), (0.08 * g, 0.065, 0.07 * g), 9, 0.05, torso))
     # Neck and head.
     prims.append(_cone((0, 1.40, -0.02), (0, 1.56, 0.0), 0.058 * g, 0.05 * g, 12, 0.03))
     prims.append(_ellipsoid((0, 1.59, 0.012), (0.077, 0.11, 0.097), 15, 0.02))
@@ -267,8 +267,8 @@ def _scaled(prim: Primitive, s: float) -> Primitive:
 
 #: Diffusion length of the skinning weights (m) for the vertices each joint drives.
 _BLEND_LENGTH = {
-    "pelvis": 0.07, "spine1": 0.07, "spine2": 0.07, "spine3": 0.07, "neck": 0.035, "head": 0.03,
-    "hip": 0.06, "knee": 0.05, "ankle": 0.03, "foot": 0.02, "collar": 0.05, "shoulder": 0.05,
+    "pelvis": 0.04, "spine1": 0.07, "spine2": 0.07, "spine3": 0.07, "neck": 0.035, "head": 0.03,
+    "hip": 0.035, "knee": 0.05, "ankle": 0.03, "foot": 0.02, "collar": 0.05, "shoulder": 0.05,
     "elbow": 0.04, "wrist": 0.022, "jaw": 0.015, "eye": 0.004,
 }  # fmt: skip
 _FINGER_BLEND_LENGTH = 0.007
@@ -293,21 +293,34 @@ def vertex_labels(vertices: np.ndarray, primitives: list[Primitive]) -> np.ndarr
     return labels
 
 
-def _cotangent_stiffness(vertices: np.ndarray, faces: np.ndarray, edge_scale: np.ndarray) -> scipy.sparse.csr_matrix:
-    """Positive-weight cotangent Laplacian ``K`` (V, V), each edge's weight times
-    ``edge_scale`` averaged... taken as the smaller of its two vertices' values (V,)."""
+def _cotangent_stiffness(vertices: np.ndarray, faces: np.ndarray, edge_scale: np.ndarray, edge_allowed) -> scipy.sparse.csr_matrix:
+    """Cotangent Laplacian ``K`` (V, V) with positive weights (cotangents floored at 0.05),
+    each edge scaled by the smaller ``edge_scale`` (V,) of its ends and dropped where
+    ``edge_allowed(i, j)`` is False."""
     rows, cols, vals = [], [], []
     for k in range(3):
         i, j, o = faces[:, (k + 1) % 3], faces[:, (k + 2) % 3], faces[:, k]
         u, w = vertices[i] - vertices[o], vertices[j] - vertices[o]
         cot = np.einsum("ij,ij->i", u, w) / np.maximum(np.linalg.norm(np.cross(u, w), axis=1), 1e-12)
-        weight = 0.5 * np.maximum(cot, 0.05) * np.minimum(edge_scale[i], edge_scale[j])
+        weight = 0.5 * np.maximum(cot, 0.05) * np.minimum(edge_scale[i], edge_scale[j]) * edge_allowed(i, j)
         rows += [i, j]
         cols += [j, i]
         vals += [weight, weight]
     n = len(vertices)
     off = scipy.sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()
     return scipy.sparse.diags(np.asarray(off.sum(axis=1)).ravel()) - off
+
+
+def label_adjacency() -> np.ndarray:
+    """(55, 55) which joint labels may blend across a shared border: the same joint, parent
+    and child, and the three children of spine3 (neck, collars). Blocking the rest keeps
+    the two thighs, or two fingers, from leaking weight into each other."""
+    adj = np.eye(sk.NUM_JOINTS, dtype=bool)
+    for child in range(1, sk.NUM_JOINTS):
+        adj[child, sk.PARENTS[child]] = adj[sk.PARENTS[child], child] = True
+    shoulders = [12, 13, 14]
+    adj[np.ix_(shoulders, shoulders)] = True
+    return adj
 
 
 def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -322,11 +335,13 @@ def skinning_weights(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray
 
     Solves ``(M + K_kappa) W = M W0`` (screened heat diffusion): ``M`` lumped vertex areas,
     ``K_kappa`` the cotangent Laplacian with each edge scaled by ``lengths[label]**2``, so
-    every label boundary blends over about its joint's length. Weights below ``prune`` are
+    every label boundary blends over about its joint's length (only between labels that
+    :func:`label_adjacency` allows). Weights below ``prune`` are
     dropped and rows renormalised to sum to 1.
     """
     mass = vertex_areas(vertices, faces)
-    stiffness = _cotangent_stiffness(vertices, faces, lengths[labels] ** 2)
+    adjacency = label_adjacency()
+    stiffness = _cotangent_stiffness(vertices, faces, lengths[labels] ** 2, lambda i, j: adjacency[labels[i], labels[j]])
     system = (scipy.sparse.diags(mass) + stiffness).tocsc()
     one_hot = np.zeros((len(vertices), sk.NUM_JOINTS))
     one_hot[np.arange(len(vertices)), labels] = 1.0

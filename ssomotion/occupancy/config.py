@@ -15,12 +15,13 @@ class VoxelConfig:
     Attributes:
         voxel: edge of a voxel, metres (paper: 4 cm).
         sample_spacing: largest spacing between surface samples, as a fraction of ``voxel``.
-            Below 1 the occupied voxels of a connected surface are 26-connected, so a
-            closed surface gives a closed voxel shell (no 6-connected leak through it).
+            Below 1, neighbouring samples are less than a voxel apart, so the occupied
+            voxels of a connected surface are 26-connected and a closed surface gives a
+            closed voxel shell (no 6-connected leak through it).
     """
 
     voxel: float = 0.04
-    sample_spacing: float = 0.5
+    sample_spacing: float = 0.9
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,11 @@ class SensorGridConfig:
     spacing: float = 0.04
     down_offset: int = 10
     empty_depth: int = 51
+
+    def __post_init__(self) -> None:
+        longest = max(max(max(c, n - 1 - c) for c, n in zip(self.center, self.shape)), self.down_start)
+        if self.empty_depth <= longest or min(self.shape) < 1 or not self.spacing > 0:
+            raise ValueError(f"SensorGridConfig: empty_depth must exceed the longest ray ({longest} steps), shape >= 1, spacing > 0")
 
     @property
     def center(self) -> tuple[int, int, int]:

@@ -31,6 +31,6 @@ def occupancy_from_path(path: str | Path, format: str = "auto", vocabulary: str 
         raise InputFileError(path, "no such file")
     if format == "sso" or (format == "auto" and is_sso_path(path)):
         return load_occupancy(path, vocabulary)
-    from ssomotion.scene.io import load_scene
+    from ssomotion.scene import load_scene
 
     return voxelize(load_scene(path, format=format), voxel=voxel, progress=progress)

@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
@@ -118,7 +119,7 @@ def _finish(res_depth: np.ndarray, res_rgb: np.ndarray, res_label: np.ndarray, g
     """March results indexed ``[u, v]`` (the two non-marched axes in x, y, z order) to the
     image layout: rows = the second axis reversed (top / forward first), cols = the first."""
     return PlaneMap(
-        depth=np.ascontiguousarray((res_depth.T[::-1] * np.float32(grid.spacing)).astype(np.float32)),
+        depth=np.ascontiguousarray((res_depth.T[::-1] * np.float64(grid.spacing)).astype(np.float32)),
         rgb=np.ascontiguousarray(res_rgb.transpose(1, 0, 2)[::-1]),
         label=np.ascontiguousarray(res_label.T[::-1]),
     )
@@ -158,73 +159,130 @@ def _march_dense(label: np.ndarray, rgb: np.ndarray, spec: _PlaneSpec, grid: Sen
 
 # ---------------------------------------------------------------------------- fast
 def triplane_fast(occ: SceneOccupancy, frame: BodyFrame, grid: SensorGridConfig = DEFAULT_GRID) -> TriPlaneMaps:
-    """Fast path: enumerate only occupied sensors via the occupancy's per-column index,
-    then take per pixel the occupied sensor closest to each start slice."""
-    ii, jj, kk, rows = _occupied_sensors(occ, frame, grid)
-    coords = (ii, jj, kk)
-    never = np.int32(np.iinfo(np.int32).max)  # distance of sensors on the other side
-    planes = {}
-    cells: dict[int, np.ndarray] = {}
-    for name in PLANES:
-        spec = _SPECS[name]
-        c = _start_index(spec, grid)
-        u_ax, v_ax = [ax for ax in range(3) if ax != spec.axis]
-        nu, nv = grid.shape[u_ax], grid.shape[v_ax]
-        if spec.axis not in cells:
-            cells[spec.axis] = coords[u_ax] * nv + coords[v_ax]
-        cell = cells[spec.axis]
-        signed = (c - coords[spec.axis]) if spec.sign < 0 else (coords[spec.axis] - c)
-        dist = np.where(signed >= 0, signed, never)
-        best = np.full(nu * nv, grid.empty_depth, np.int32)
-        np.minimum.at(best, cell, dist)
-        win = np.flatnonzero(dist == best[cell])
-        res_label = np.zeros(nu * nv, np.int32)
-        res_rgb = np.zeros((nu * nv, 3), np.uint8)
-        res_label[cell[win]] = occ.label[rows[win]]
-        res_rgb[cell[win]] = occ.rgb[rows[win]]
-        planes[name] = _finish(best.reshape(nu, nv), res_rgb.reshape(nu, nv, 3), res_label.reshape(nu, nv), grid)
+    """Fast path: visit only the occupied voxels of the voxel columns the sensor columns
+    fall in (via the occupancy's column table), keeping per pixel the nearest one.
+
+    One compiled pass in sensor-column order never touches empty sensors; each candidate
+    is a packed ``distance << 40 | label << 24 | rgb`` integer, so "nearer wins" is a
+    single integer ``min``.
+    """
+    vx, vy, vz = _voxel_columns(occ, frame, grid)
+    kfirst, kcount = _layers_of_voxel_z(vz)
+    starts, ends = column_table(occ)
+    nx, ny, nz = grid.shape
+    empty = np.int64(grid.empty_depth) << _DIST_SHIFT
+    side_x = np.full((2, ny, nz), empty, np.int64)  # neg_x, pos_x indexed [j, k]
+    side_y = np.full((2, nx, nz), empty, np.int64)  # neg_y, pos_y indexed [i, k]
+    vert = np.full((2, nx, ny), empty, np.int64)  # down, up indexed [i, j]
+    cx, cy, cz = grid.center
+    _march_sparse(vx, vy, int(vz[0]), kfirst, kcount, starts, ends, _column_z(occ), _payload(occ),
+                  int(occ.grid_size[0]), int(occ.grid_size[1]), cx, cy, cz, grid.down_start, side_x, side_y, vert)
+    # image layout: side planes (rows = z reversed, cols = y or x), top/bottom (rows = y reversed, cols = x)
+    d_x, d_y, d_v = (np.empty((2, a.shape[2], a.shape[1]), np.float32) for a in (side_x, side_y, vert))
+    l_x, l_y, l_v = (np.empty((2, a.shape[2], a.shape[1]), np.int32) for a in (side_x, side_y, vert))
+    c_x, c_y, c_v = (np.empty((2, a.shape[2], a.shape[1], 3), np.uint8) for a in (side_x, side_y, vert))
+    spacing = float(grid.spacing)
+    _unpack_images(side_x, spacing, d_x, l_x, c_x)
+    _unpack_images(side_y, spacing, d_y, l_y, c_y)
+    _unpack_images(vert, spacing, d_v, l_v, c_v)
+    planes = {
+        "neg_x": PlaneMap(d_x[0], c_x[0], l_x[0]), "pos_x": PlaneMap(d_x[1], c_x[1], l_x[1]),
+        "neg_y": PlaneMap(d_y[0], c_y[0], l_y[0]), "pos_y": PlaneMap(d_y[1], c_y[1], l_y[1]),
+        "down": PlaneMap(d_v[0], c_v[0], l_v[0]), "up": PlaneMap(d_v[1], c_v[1], l_v[1]),
+    }
     return TriPlaneMaps(planes, frame, grid)
 
 
-def _occupied_sensors(occ: SceneOccupancy, frame: BodyFrame, grid: SensorGridConfig):
-    """Sensor indices ``(E,)`` i, j, k and occupancy rows ``(E,)`` of all occupied sensors.
+_DIST_SHIFT = 40
 
-    Per sensor column, the occupancy's column table gives the occupied voxels of the voxel
-    column it falls in; each voxel is mapped back to the sensor layers whose voxel z equals
-    its z (usually one layer per voxel).
-    """
-    empty = (np.zeros(0, np.int32),) * 4
-    if len(occ) == 0:
-        return empty
-    vx, vy, vz = _voxel_columns(occ, frame, grid)
-    gx, gy, gz = (int(v) for v in occ.grid_size)
-    ok = (vx >= 0) & (vx < gx) & (vy >= 0) & (vy < gy)
-    ci, cj = np.nonzero(ok)
-    if len(ci) == 0:
-        return empty
-    starts, ends = column_table(occ)
-    col = vx[ci, cj] * gy + vy[ci, cj]
-    lo, hi = starts[col], ends[col]
-    counts = hi - lo
-    total = int(counts.sum())
-    if total == 0:
-        return empty
-    owner = np.repeat(np.arange(len(col)), counts)
-    offs = np.cumsum(counts) - counts
-    rows = lo[owner] + (np.arange(total) - offs[owner])
-    iz = occ.index[rows, 2].astype(np.int64)
-    # sensor layers k with vz[k] == iz; vz is non-decreasing, and almost always vz[0] + k
-    if np.array_equal(vz, vz[0] + np.arange(len(vz))):
-        kk = iz - vz[0]
-        keep = np.flatnonzero((kk >= 0) & (kk < len(vz)))
-        owner, rows, kk = owner[keep], rows[keep], kk[keep]
-    else:  # rounding made a layer repeat or skip a voxel: map each voxel to its run [k0, k1)
-        k0 = np.searchsorted(vz, iz, "left")
-        nk = np.searchsorted(vz, iz, "right") - k0
-        sel = np.repeat(np.arange(total), nk)
-        kk = k0[sel] + (np.arange(len(sel)) - (np.cumsum(nk) - nk)[sel])
-        owner, rows = owner[sel], rows[sel]
-    return ci[owner].astype(np.int32), cj[owner].astype(np.int32), kk.astype(np.int32), rows
+
+def _payload(occ: SceneOccupancy) -> np.ndarray:
+    """``(N,) int64`` ``label << 24 | R << 16 | G << 8 | B`` per voxel (cached on the occupancy)."""
+    p = occ.__dict__.get("_payload")
+    if p is None:
+        rgb = occ.rgb.astype(np.int64)
+        p = (occ.label.astype(np.int64) << 24) | (rgb[:, 0] << 16) | (rgb[:, 1] << 8) | rgb[:, 2]
+        occ.__dict__["_payload"] = p
+    return p
+
+
+def _layers_of_voxel_z(vz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each voxel z in ``[vz[0], vz[-1]]``: the first sensor layer that falls in it and
+    how many do (``vz`` is non-decreasing; almost always one layer per voxel)."""
+    span = np.arange(vz[0], vz[-1] + 1)
+    first = np.searchsorted(vz, span, "left")
+    count = np.searchsorted(vz, span, "right") - first
+    return first.astype(np.int32), count.astype(np.int32)
+
+
+@numba.njit(cache=True, nogil=True)
+def _march_sparse(vx, vy, vz0, kfirst, kcount, starts, ends, occ_z, payload, gx, gy,
+                  cx, cy, cz, down_start, side_x, side_y, vert):  # pragma: no cover - compiled
+    """Fill the packed planes: side_x[0/1, j, k] (-x/+x), side_y[0/1, i, k], vert[0/1, i, j]."""
+    nx, ny = vx.shape
+    span = kfirst.shape[0]
+    shift = 40
+    for i in range(nx):
+        for j in range(ny):
+            ix, iy = vx[i, j], vy[i, j]
+            if ix < 0 or ix >= gx or iy < 0 or iy >= gy:
+                continue
+            col = ix * gy + iy
+            for r in range(starts[col], ends[col]):
+                s = occ_z[r] - vz0
+                if s < 0 or s >= span:
+                    continue
+                p = payload[r]
+                for k in range(kfirst[s], kfirst[s] + kcount[s]):
+                    if i <= cx:
+                        v = ((cx - i) << shift) | p
+                        if v < side_x[0, j, k]:
+                            side_x[0, j, k] = v
+                    if i >= cx:
+                        v = ((i - cx) << shift) | p
+                        if v < side_x[1, j, k]:
+                            side_x[1, j, k] = v
+                    if j <= cy:
+                        v = ((cy - j) << shift) | p
+                        if v < side_y[0, i, k]:
+                            side_y[0, i, k] = v
+                    if j >= cy:
+                        v = ((j - cy) << shift) | p
+                        if v < side_y[1, i, k]:
+                            side_y[1, i, k] = v
+                    if k <= down_start:
+                        v = ((down_start - k) << shift) | p
+                        if v < vert[0, i, j]:
+                            vert[0, i, j] = v
+                    if k >= cz:
+                        v = ((k - cz) << shift) | p
+                        if v < vert[1, i, j]:
+                            vert[1, i, j] = v
+
+
+@numba.njit(cache=True, nogil=True)
+def _unpack_images(packed, spacing, depth, label, rgb):  # pragma: no cover - compiled
+    """Packed ``(2, U, V)`` -> two images ``(2, V, U)`` (rows = v reversed, cols = u); empty
+    rays hold only a distance, so their label and colour unpack to 0."""
+    n, nu, nv = packed.shape
+    for p in range(n):
+        for u in range(nu):
+            for v in range(nv):
+                x = packed[p, u, v]
+                row = nv - 1 - v
+                depth[p, row, u] = np.float32((x >> 40) * spacing)
+                label[p, row, u] = (x >> 24) & 0xFFFF
+                rgb[p, row, u, 0] = (x >> 16) & 0xFF
+                rgb[p, row, u, 1] = (x >> 8) & 0xFF
+                rgb[p, row, u, 2] = x & 0xFF
+
+
+def _column_z(occ: SceneOccupancy) -> np.ndarray:
+    """``(N,) int32`` z index of each occupied voxel (contiguous; cached on the occupancy)."""
+    z = occ.__dict__.get("_column_z")
+    if z is None:
+        z = occ.__dict__["_column_z"] = np.ascontiguousarray(occ.index[:, 2], dtype=np.int32)
+    return z
 
 
 def column_table(occ: SceneOccupancy) -> tuple[np.ndarray, np.ndarray]:

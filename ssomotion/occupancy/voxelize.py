@@ -47,7 +47,8 @@ def voxelize(scene: Scene, voxel: float | None = None, config: VoxelConfig = DEF
     samples = []
     if vert_labels is not None:
         # per-vertex labels: every used vertex once, then only the non-corner lattice points
-        used = np.unique(faces)
+        used = np.zeros(len(verts), bool)
+        used[faces.reshape(-1)] = True
         samples.append(iter([(verts[used], colors[used], vert_labels[used])]))
     for start in chunks:
         f = faces[start:start + _CHUNK]
@@ -111,14 +112,22 @@ def _samples(verts, faces, colors, vert_labels, face_labels, h) -> Iterator[tupl
         for s in range(0, len(sel), step):
             idx = sel[s:s + step]
             f = faces[idx]
-            pts = np.einsum("pk,fkd->fpd", bary, verts[f]).reshape(-1, 3)
-            cols = np.einsum("pk,fkd->fpd", bary, colors[f]).reshape(-1, 3)
+            pts = _interpolate(bary, verts[f])
+            cols = _interpolate(bary, colors[f])
             if face_labels is not None:
                 labs = np.repeat(face_labels[idx], len(bary))
             else:
                 corner = np.argmax(bary, axis=1)  # nearest corner of each lattice point
                 labs = vert_labels[f][:, corner].reshape(-1)
             yield pts, cols, labs
+
+
+def _interpolate(bary: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Barycentric points ``(P, 3)`` of triangles ``(F, 3, D)`` -> ``(F * P, D)``."""
+    out = bary[None, :, 0, None] * corners[:, None, 0]
+    out += bary[None, :, 1, None] * corners[:, None, 1]
+    out += bary[None, :, 2, None] * corners[:, None, 2]
+    return out.reshape(-1, corners.shape[-1])
 
 
 def _lattice(n: int, corners: bool = True) -> np.ndarray:

@@ -453,7 +453,7 @@ def load_mesh(path: str | Path, labels: str | Path | None = None) -> Scene:
 def _trimesh_load(path: Path) -> trimesh.Trimesh:
     """Read ``path`` with trimesh into one Trimesh (geometries concatenated with their transforms)."""
     if not path.is_file():
-        raise InputFileError(path, "file not found")
+        raise InputFileError(path, "is a folder; expected a mesh file" if path.is_dir() else "file not found")
     try:
         scene = trimesh.load_scene(path, process=False, maintain_order=True)
     except Exception as e:  # trimesh raises anything from a corrupt file; report it on one line

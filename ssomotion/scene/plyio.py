@@ -288,8 +288,9 @@ def _min_record_size(spec: PlyElementSpec) -> int:
     return sum(np.dtype(p.count_type if p.is_list else p.type).itemsize for p in spec.properties)
 
 
-def _count_field(p: PlyProperty) -> str:
-    return f"__count_{p.name}"
+def _count_field(p: PlyProperty | str) -> str:
+    """Name of the hidden structured-dtype field holding a list property's length."""
+    return f"__count_{p if isinstance(p, str) else p.name}"
 
 
 def _first_record_list_lengths(buf: bytes, offset: int, spec: PlyElementSpec, order: str, path: Path) -> dict[str, int]:
@@ -542,7 +543,7 @@ def _element_records(el: PlyOutElement) -> tuple[np.ndarray, list[str]]:
         if code not in _PLY_NAME_OF:
             raise ValueError(f"PLY property {name!r}: dtype {arr.dtype} has no PLY type")
         if arr.ndim == 2:
-            fields += [(f"__count_{name}", "u1"), (name, "<" + code, (arr.shape[1],))]
+            fields += [(_count_field(name), "u1"), (name, "<" + code, (arr.shape[1],))]
             lines.append(f"property list uchar {_PLY_NAME_OF[code]} {name}")
             parts += [np.full(n, arr.shape[1], np.uint8), arr]
         else:

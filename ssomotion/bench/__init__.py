@@ -1,0 +1,1 @@
+"""Speed benchmarks: each measures ssomotion and its reference side by side in one run."""

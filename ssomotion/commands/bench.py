@@ -1,0 +1,29 @@
+"""``ssomotion bench``: speed benchmarks that print side-by-side ratios measured in one run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="speed benchmarks (ratios measured side by side)")
+    bs = p.add_subparsers(dest="bench", metavar="BENCH", required=True)
+    t = bs.add_parser("triplane", help="fast tri-plane maps vs the dense reference; voxelising 1M triangles")
+    t.add_argument("--poses", type=int, default=20)
+    t.add_argument("--json", action="store_true", help="print only the JSON line")
+    t.set_defaults(func=run_triplane)
+
+
+def run_triplane(args: argparse.Namespace) -> int:
+    from ssomotion.bench.triplane import TriplaneBenchConfig, run_triplane_bench
+
+    res = run_triplane_bench(TriplaneBenchConfig(poses=args.poses), progress=not args.json)
+    if not args.json:
+        print(f"demo room: {res['voxels']} voxels, {res['poses']} poses")
+        print(f"  fast  {res['fast_ms']:8.3f} ms / frame (median)   target <= 5")
+        print(f"  dense {res['dense_ms']:8.2f} ms / frame (median)")
+        print(f"  ratio {res['ratio']:8.1f} x                     target >= 100   identical: {res['identical']}")
+        print(f"  voxelise {res['voxelize_faces']} triangles: {res['voxelize_s']:.2f} s   target <= 3")
+    print(json.dumps(res))
+    return 0

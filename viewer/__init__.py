@@ -1,0 +1,16 @@
+"""The SSOMotion visual debugger: a pyvista + Qt application over a GUI-free :class:`Session`.
+
+Layers, bottom up (each imports only the ones above it in this list):
+
+* :mod:`viewer.geometry`, :mod:`viewer.picking`, :mod:`viewer.body`, :mod:`viewer.motion`,
+  :mod:`viewer.maps` - numpy helpers: display meshes, ray picking, posed bodies, motion
+  files, map images. No pyvista window, no Qt.
+* :mod:`viewer.session` - :class:`~viewer.session.Session`: all state and commands, change
+  notifications, the rollout event protocol. Tested without Qt.
+* :mod:`viewer.renderables` - pyvista actors drawn from a session; works on any
+  ``pyvista.Plotter`` (the Qt interactor or an off-screen plotter), so headless rendering
+  goes through the same code.
+* :mod:`viewer.window`, :mod:`viewer.widgets`, :mod:`viewer.worker` - the Qt main window;
+  it only wires widgets to the session.
+* :mod:`viewer.app` - ``ssomotion view``: display detection, screenshot, off-screen fallback.
+"""
