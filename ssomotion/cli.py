@@ -17,6 +17,7 @@ from ssomotion.errors import SSOMotionError
 
 #: Command modules, in the order ``ssomotion --help`` lists them.
 COMMAND_MODULES = (
+    "demo",
     "scene",
     "triplane",
     "semantics",

@@ -293,7 +293,9 @@ class BodyModel(nn.Module):
     # ------------------------------------------------------------------ inputs
 
     def _as_tensor(self, x) -> Tensor:
-        return torch.as_tensor(x, dtype=self.dtype, device=self.device)
+        if not isinstance(x, Tensor):
+            x = torch.from_numpy(np.array(x, dtype=np.float64))  # copies: inputs may be read-only
+        return x.to(dtype=self.dtype, device=self.device)
 
     def _params(self, params: Tensor | np.ndarray | Mapping, betas) -> tuple[Tensor, Tensor, Tensor, Tensor | None, tuple[int, ...]]:
         """Flatten inputs to (N, 3), (N, 63), (N, 3), betas (N, nb) or None, lead dims."""

@@ -124,11 +124,11 @@ class Motion:
 
     def rotation_matrices(self) -> np.ndarray:
         """(T, 22, 3, 3)."""
-        return axis_angle_to_matrix(torch.as_tensor(self.axis_angles(), dtype=torch.float64)).numpy()
+        return axis_angle_to_matrix(torch.tensor(self.axis_angles(), dtype=torch.float64)).numpy()
 
     def to_6d(self) -> np.ndarray:
         """(T, 22 * 6 + 3): 6D rotations of the 22 joints, then the translation."""
-        sixd = axis_angle_to_6d(torch.as_tensor(self.axis_angles(), dtype=torch.float64)).numpy()
+        sixd = axis_angle_to_6d(torch.tensor(self.axis_angles(), dtype=torch.float64)).numpy()
         return np.concatenate([sixd.reshape(len(self), -1), self.transl], axis=1).astype(np.float32)
 
     @classmethod
@@ -154,7 +154,7 @@ class Motion:
         """(T, 22, 3) world positions of the body joints (forward kinematics)."""
         model = self._model(body_model)
         with torch.no_grad():
-            return model.joints(torch.as_tensor(self.params), betas=self.betas).cpu().numpy()
+            return model.joints(torch.tensor(self.params), betas=self.betas).cpu().numpy()
 
     def vertices(self, body_model=None, chunk: int = 128) -> np.ndarray:
         """(T, V, 3) world positions of the mesh vertices."""
@@ -162,12 +162,12 @@ class Motion:
         out = []
         with torch.no_grad():
             for start in range(0, len(self), chunk):
-                out.append(model(torch.as_tensor(self.params[start : start + chunk]), betas=self.betas).vertices.cpu().numpy())
+                out.append(model(torch.tensor(self.params[start : start + chunk]), betas=self.betas).vertices.cpu().numpy())
         return np.concatenate(out) if out else np.zeros((0, model.num_vertices, 3), np.float32)
 
     def _rest_pelvis(self, body_model) -> np.ndarray:
         model = self._model(body_model)
-        betas = None if self.betas is None else torch.as_tensor(self.betas)[None]
+        betas = None if self.betas is None else torch.tensor(self.betas)[None]
         with torch.no_grad():
             return model.rest_pelvis(betas).reshape(3).cpu().double().numpy()
 
@@ -179,7 +179,7 @@ class Motion:
         r = np.asarray(rotation, dtype=np.float64)
         t = np.asarray(translation, dtype=np.float64).reshape(3)
         j0 = self._rest_pelvis(body_model)
-        orient = axis_angle_to_matrix(torch.as_tensor(self.global_orient, dtype=torch.float64))
+        orient = axis_angle_to_matrix(torch.tensor(self.global_orient, dtype=torch.float64))
         new_orient = matrix_to_axis_angle(torch.as_tensor(r) @ orient).numpy()
         new_transl = (j0 + self.transl.astype(np.float64)) @ r.T + t - j0
         return self.replace(params=np.concatenate([new_orient, self.body_pose, new_transl], axis=1))
@@ -252,7 +252,7 @@ class Motion:
         i0 = np.clip(np.floor(src).astype(np.int64), 0, max(n_old - 2, 0))
         i1 = np.minimum(i0 + 1, n_old - 1)
         w = src - i0
-        p = torch.as_tensor(self.params, dtype=torch.float64)
+        p = torch.tensor(self.params, dtype=torch.float64)
         aa = p[:, :66].reshape(n_old, sk.NUM_BODY_JOINTS, 3)
         wt = torch.as_tensor(w)
         rot = slerp_axis_angle(aa[i0], aa[i1], wt[:, None].expand(-1, sk.NUM_BODY_JOINTS))

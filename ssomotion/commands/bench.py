@@ -10,7 +10,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="speed benchmarks (ratios measured side by side)")
     bs = p.add_subparsers(dest="bench", metavar="BENCH", required=True)
     t = bs.add_parser("triplane", help="fast tri-plane maps vs the dense reference; voxelising 1M triangles")
-    t.add_argument("--poses", type=int, default=20)
+    t.add_argument("--poses", type=int, default=20, help="body poses in the demo room (default 20)")
+    t.add_argument("--repeats", type=int, default=5, help="fast-path timings per pose (median)")
+    t.add_argument("--mesh-faces", type=int, default=1_000_000, help="triangles of the voxelisation mesh")
     t.add_argument("--json", action="store_true", help="print only the JSON line")
     t.set_defaults(func=run_triplane)
 
@@ -18,7 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_triplane(args: argparse.Namespace) -> int:
     from ssomotion.bench.triplane import TriplaneBenchConfig, run_triplane_bench
 
-    res = run_triplane_bench(TriplaneBenchConfig(poses=args.poses), progress=not args.json)
+    cfg = TriplaneBenchConfig(poses=args.poses, repeats=args.repeats, mesh_faces=args.mesh_faces)
+    res = run_triplane_bench(cfg, progress=not args.json)
     if not args.json:
         print(f"demo room: {res['voxels']} voxels, {res['poses']} poses")
         print(f"  fast  {res['fast_ms']:8.3f} ms / frame (median)   target <= 5")

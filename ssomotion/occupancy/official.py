@@ -92,7 +92,7 @@ def write_compact_occ(occ: SceneOccupancy, path: str | Path, vocabulary: Vocabul
     local = lut[occ.label]
     if (local < 0).any():
         bad = sorted({GLOBAL.names[i] for i in occ.label[local < 0]})
-        raise ValueRangeError(f"cannot write labels {bad} in the {vocab.name} vocabulary; pass vocabulary=GLOBAL")
+        raise ValueRangeError(f"cannot write labels {bad} in the {vocab.name} vocabulary; write them in the global vocabulary (--vocab global)")
     rows = np.empty((len(occ), 8), np.int32)
     rows[:, :3] = occ.index
     rows[:, 3:6] = occ.rgb

@@ -1,0 +1,221 @@
+"""Geometry the viewer draws and picks on (numpy only; no window).
+
+* :class:`DisplayMesh` - the scene mesh as drawn: per-vertex colours and labels, per-face
+  labels and instance ids; a decimated preview for big scenes.
+* :func:`sensor_box_edges` - the 12 edges of the body-centred sensor grid box.
+* :func:`free_spot` - a free standing spot on the floor of an occupancy (start pose default).
+* :func:`heading_toward` - the heading that faces a point.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
+from ssomotion.occupancy.frame import BodyFrame
+from ssomotion.occupancy.sso import SceneOccupancy
+from ssomotion.scene.scene import Scene
+from ssomotion.semantics.vocab import GLOBAL
+
+log = logging.getLogger(__name__)
+
+#: Scenes with more faces are drawn (and picked) as a decimated preview.
+MAX_DISPLAY_FACES = 500_000
+#: Face count the preview of a big scene is decimated to.
+PREVIEW_FACES = 300_000
+
+#: Labels a body can stand and walk on.
+FLOOR_NAMES = ("floor", "floor_mat", "rug", "mat", "stairs", "stair")
+#: Building structure: never a task target (walls are drawn cut away or hidden on request).
+STRUCTURE_NAMES = (
+    "wall", "ceiling", "door", "window", "blinds", "curtain", "column", "beam", "pillar", "railing", "handrail",
+    "other_structure", "board_panel", "panel", "vent", "switch", "wall-plug", "pipe", "whiteboard", "picture",
+    "mirror", "logo", "lighting",
+)  # fmt: skip
+#: Labels whose faces the wall cut-away may hide.
+WALL_NAMES = ("wall", "ceiling", "column", "pillar", "beam", "blinds", "curtain", "window", "door")
+
+
+def label_set(names: tuple[str, ...]) -> np.ndarray:
+    """``(len(GLOBAL),) bool`` membership table of ``names`` in the global vocabulary."""
+    table = np.zeros(len(GLOBAL), bool)
+    for n in names:
+        if n in GLOBAL.index:
+            table[GLOBAL.index[n]] = True
+    return table
+
+
+FLOOR_LABELS = label_set(FLOOR_NAMES)
+STRUCTURE_LABELS = label_set(STRUCTURE_NAMES)
+WALL_LABELS = label_set(WALL_NAMES)
+
+
+@dataclass(frozen=True, eq=False)
+class DisplayMesh:
+    """The scene mesh as the viewer draws and picks it.
+
+    Attributes:
+        vertices: ``(V, 3) float64`` world, metres.
+        faces: ``(F, 3) int64``.
+        colors: ``(V, 3) uint8`` vertex colours.
+        vertex_labels: ``(V,) int32`` global label ids.
+        face_labels: ``(F,) int32`` global label ids.
+        face_instances: ``(F,) int32`` object instance ids, -1 = none.
+        decimated_from: face count of the full scene when this is a preview, else None.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    colors: np.ndarray
+    vertex_labels: np.ndarray
+    face_labels: np.ndarray
+    face_instances: np.ndarray
+    decimated_from: int | None = None
+
+    @property
+    def wall_faces(self) -> np.ndarray:
+        """``(F,) bool`` faces labelled as walls / ceiling (see :data:`WALL_NAMES`)."""
+        return WALL_LABELS[self.face_labels]
+
+    def face_centers(self) -> np.ndarray:
+        """``(F, 3) float64`` face centroids."""
+        return self.vertices[self.faces].mean(1)
+
+
+def face_instances(scene: Scene) -> np.ndarray:
+    """``(F,) int32`` instance id per face (-1 = none); per-vertex ids take the face's first vertex."""
+    n_faces = len(scene.faces)
+    ids = scene.instance_ids
+    if ids is None:
+        return np.full(n_faces, -1, np.int32)
+    ids = np.asarray(ids, np.int32)
+    if len(ids) == n_faces and len(ids) != len(scene.vertices):
+        return ids
+    if len(ids) == len(scene.vertices):
+        return ids[scene.faces[:, 0]]
+    return ids if len(ids) == n_faces else np.full(n_faces, -1, np.int32)
+
+
+def display_mesh(scene: Scene, max_faces: int = MAX_DISPLAY_FACES, preview_faces: int = PREVIEW_FACES) -> DisplayMesh:
+    """The :class:`DisplayMesh` of ``scene``: the scene itself, or for more than ``max_faces``
+    faces a quadric-decimated preview of about ``preview_faces`` faces whose colours, labels
+    and instance ids are taken from the nearest original vertex / face."""
+    n_faces = len(scene.faces)
+    f_inst = face_instances(scene)
+    if n_faces <= max_faces:
+        return DisplayMesh(
+            vertices=np.asarray(scene.vertices, np.float64), faces=np.asarray(scene.faces, np.int64),
+            colors=np.asarray(scene.colors, np.uint8), vertex_labels=scene.vertex_labels(),
+            face_labels=scene.face_label_array(), face_instances=f_inst,
+        )  # fmt: skip
+    return _decimated(scene, f_inst, preview_faces)
+
+
+def _decimated(scene: Scene, f_inst: np.ndarray, target: int) -> DisplayMesh:
+    import pyvista as pv
+    from scipy.spatial import cKDTree
+
+    n_faces = len(scene.faces)
+    cells = np.hstack([np.full((n_faces, 1), 3, np.int64), scene.faces]).ravel()
+    mesh = pv.PolyData(np.asarray(scene.vertices, np.float64), cells)
+    reduced = mesh.decimate(1.0 - target / n_faces)
+    verts = np.asarray(reduced.points, np.float64)
+    faces = reduced.regular_faces.astype(np.int64)
+    _, nearest_v = cKDTree(scene.vertices).query(verts)
+    centers = verts[faces].mean(1)
+    _, nearest_f = cKDTree(np.asarray(scene.vertices)[scene.faces].mean(1)).query(centers)
+    log.info("scene %s: %d faces, drawn as a %d-face preview", scene.name, n_faces, len(faces))
+    return DisplayMesh(
+        vertices=verts, faces=faces, colors=np.asarray(scene.colors, np.uint8)[nearest_v],
+        vertex_labels=scene.vertex_labels()[nearest_v], face_labels=scene.face_label_array()[nearest_f],
+        face_instances=f_inst[nearest_f], decimated_from=n_faces,
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- sensor grid
+def sensor_box_corners(frame: BodyFrame, grid: SensorGridConfig = DEFAULT_GRID) -> np.ndarray:
+    """``(8, 3) float64`` world corners of the sensor grid box (4 x 4 x 3.2 m by default),
+    in the order of the bits (x, y, z) of the corner index (bit set = + side)."""
+    hx, hy, hz = grid.half_extent
+    local = np.array([[(hx if i & 1 else -hx), (hy if i & 2 else -hy), (hz if i & 4 else -hz)] for i in range(8)])
+    return frame.to_world(local)
+
+
+#: The 12 box edges as pairs of corner indices of :func:`sensor_box_corners`.
+BOX_EDGES = np.array([(a, a | b) for b in (1, 2, 4) for a in range(8) if not a & b], np.int64)
+
+
+def sensor_box_edges(frame: BodyFrame, grid: SensorGridConfig = DEFAULT_GRID) -> np.ndarray:
+    """``(12, 2, 3) float64`` world end points of the sensor box edges."""
+    return sensor_box_corners(frame, grid)[BOX_EDGES]
+
+
+# --------------------------------------------------------------------------- headings
+def heading_toward(origin, target) -> float | None:
+    """Heading in degrees (0 faces +y, counter-clockwise) from ``origin`` toward ``target``
+    (x, y used), or None when they are closer than 1 cm."""
+    dx, dy = float(target[0]) - float(origin[0]), float(target[1]) - float(origin[1])
+    if math.hypot(dx, dy) < 0.01:
+        return None
+    return math.degrees(math.atan2(-dx, dy))
+
+
+def wrap_degrees(deg: float) -> float:
+    """``deg`` wrapped into (-180, 180]."""
+    d = math.fmod(float(deg) + 180.0, 360.0)
+    if d <= 0:
+        d += 360.0
+    return d - 180.0
+
+
+# --------------------------------------------------------------------------- free spots
+def floor_level(occ: SceneOccupancy) -> float | None:
+    """Height of the floor of ``occ`` (median top of its floor-labelled voxel columns,
+    metres), or None when it has no floor voxels."""
+    is_floor = FLOOR_LABELS[occ.label]
+    if not is_floor.any():
+        return None
+    iz = occ.index[is_floor, 2]
+    cols = occ.index[is_floor, 0].astype(np.int64) * int(occ.grid_size[1]) + occ.index[is_floor, 1]
+    top = np.full(int(cols.max()) + 1, -1, np.int64)
+    np.maximum.at(top, cols, iz)
+    tops = top[top >= 0]
+    return float(occ.min_bound[2] + (np.median(tops) + 0.5) * occ.voxel_size)
+
+
+def free_spot(occ: SceneOccupancy, clearance: float = 0.3, body_height: float = 1.8) -> tuple[float, float] | None:
+    """A standing spot: a floor column with nothing but floor within ``clearance`` metres
+    around it up to ``body_height`` above the floor, nearest the centre of the floor.
+
+    Returns world ``(x, y)`` metres, or None when there is no such spot (or no floor).
+    """
+    from scipy import ndimage
+
+    zf = floor_level(occ)
+    if zf is None:
+        return None
+    vs = occ.voxel_size
+    gx, gy = int(occ.grid_size[0]), int(occ.grid_size[1])
+    i, j, k = occ.index[:, 0], occ.index[:, 1], occ.index[:, 2]
+    z = occ.min_bound[2] + (k + 0.5) * vs
+    is_floor = FLOOR_LABELS[occ.label]
+    floor = np.zeros((gx, gy), bool)
+    floor[i[is_floor], j[is_floor]] = True
+    blocking = ~is_floor & (z > zf + 0.1) & (z < zf + body_height)
+    obstacle = np.zeros((gx, gy), bool)
+    obstacle[i[blocking], j[blocking]] = True
+    r = max(1, int(round(clearance / vs)))
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    disk = xx**2 + yy**2 <= r * r
+    clear = ndimage.binary_erosion(floor, disk) & ~ndimage.binary_dilation(obstacle, disk)
+    if not clear.any():
+        return None
+    fi, fj = np.nonzero(floor)
+    ci, cj = np.nonzero(clear)
+    d2 = (ci - fi.mean()) ** 2 + (cj - fj.mean()) ** 2
+    best = int(np.argmin(d2))
+    return (float(occ.min_bound[0] + (ci[best] + 0.5) * vs), float(occ.min_bound[1] + (cj[best] + 0.5) * vs))
