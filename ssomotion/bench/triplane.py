@@ -59,6 +59,7 @@ def run_triplane_bench(cfg: TriplaneBenchConfig = TriplaneBenchConfig(), progres
     room = demo_room()
     occ = voxelize(room)
     frames = bench_poses(room, cfg.poses, cfg.seed)
+    triplane_fast(occ, frames[0])  # load / compile the kernel outside the timings
     fast_t, dense_t, identical = [], [], True
     for fr in tqdm(frames, desc="tri-plane poses", disable=not progress):
         t0 = time.perf_counter()

@@ -1,0 +1,134 @@
+"""Physical sanity measures of a motion, on its joints (numpy; reusable by evaluation).
+
+All functions take joint positions in the Z-up world, metres, with the floor at ``floor``
+(default z = 0), at ``fps`` frames per second. Joint indices are the 22 SMPL-X body joints
+(:data:`ssomotion.body.skeleton.BODY_JOINT_NAMES`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ssomotion.body.skeleton import BODY_JOINT_NAMES, FOOT_JOINTS
+
+#: Thresholds of the DIMOS contact score: speed in m/s, height in metres.
+CONTACT_SPEED = 0.075
+CONTACT_HEIGHT = 0.05
+
+
+def _foot(joints: np.ndarray) -> np.ndarray:
+    joints = np.asarray(joints, dtype=np.float64)
+    if joints.ndim < 3 or joints.shape[-1] != 3 or joints.shape[-2] < 12:
+        raise ValueError(f"joints must be (..., T, J >= 12, 3), got {joints.shape}")
+    return joints[..., list(FOOT_JOINTS), :]
+
+
+def foot_speed(joints: np.ndarray, fps: float = 30.0) -> np.ndarray:
+    """``(..., T-1, 4)`` speed (m/s) of the foot joints (ankles, feet: 7, 8, 10, 11) between
+    consecutive frames of ``joints (..., T, J, 3)``."""
+    f = _foot(joints)
+    return np.linalg.norm(np.diff(f, axis=-3), axis=-1) * fps
+
+
+def contact_score(joints: np.ndarray, fps: float = 30.0, floor: float = 0.0) -> np.ndarray | float:
+    """DIMOS contact score of ``joints (..., T, J, 3)``: the mean over frames of
+    ``exp(-max(min foot-joint speed - 0.075, 0)) * exp(-max(|min foot z| - 0.05, 0))``.
+
+    Speeds are taken between frames t and t+1 and paired with the foot height at t+1, so a
+    clip of T frames gives T-1 terms. Returns a float for one clip, else an array ``(...)``.
+    """
+    f = _foot(joints)
+    speed = np.linalg.norm(np.diff(f, axis=-3), axis=-1) * fps  # (..., T-1, 4)
+    height = np.abs(f[..., 1:, :, 2].min(axis=-1) - floor)  # (..., T-1)
+    term = np.exp(-np.maximum(speed.min(axis=-1) - CONTACT_SPEED, 0.0)) * np.exp(-np.maximum(height - CONTACT_HEIGHT, 0.0))
+    out = term.mean(axis=-1)
+    return float(out) if out.ndim == 0 else out
+
+
+def floor_penetration(points: np.ndarray, floor: float = 0.0) -> float:
+    """Deepest point below the floor over all frames, metres (0 when nothing is below).
+
+    points: ``(..., 3)`` joints or vertices."""
+    z = np.asarray(points, dtype=np.float64)[..., 2]
+    return float(max(0.0, floor - z.min()))
+
+
+def sole_heights(joints: np.ndarray, rest_heights: np.ndarray, floor: float = 0.0) -> np.ndarray:
+    """``(..., T, 2)`` estimated sole height above the floor of the left and right foot.
+
+    Each foot's ankle and foot (toe-base) joint heights minus their heights above the sole in
+    the standing rest pose (``rest_heights (4,)`` for joints 7, 8, 10, 11); the lower of the
+    two per foot. 0 means the foot touches the floor.
+    """
+    f = _foot(joints)[..., 2] - np.asarray(rest_heights, dtype=np.float64) - floor  # (..., T, 4)
+    return np.stack([np.minimum(f[..., 0], f[..., 2]), np.minimum(f[..., 1], f[..., 3])], axis=-1)
+
+
+def stance_mask(joints: np.ndarray, fps: float = 30.0, speed: float = 0.25) -> np.ndarray:
+    """``(..., T, 2)`` whether the left / right foot is in stance: its slower foot joint
+    (ankle or toe base) moves slower than ``speed`` m/s (velocities by central differences)."""
+    f = _foot(joints)
+    v = np.gradient(f, axis=-3) * fps
+    s = np.linalg.norm(v, axis=-1)  # (..., T, 4)
+    return np.stack([np.minimum(s[..., 0], s[..., 2]), np.minimum(s[..., 1], s[..., 3])], axis=-1) < speed
+
+
+def foot_skating(joints: np.ndarray, fps: float = 30.0, height: float = 0.05, rest_heights: np.ndarray | None = None) -> float:
+    """Mean horizontal speed (m/s) of feet whose sole is within ``height`` of the floor, over
+    foot-frames in contact. Needs ``rest_heights`` (see :func:`sole_heights`); without it the
+    raw foot-joint heights are used."""
+    f = _foot(joints)
+    rest = np.zeros(4) if rest_heights is None else np.asarray(rest_heights, dtype=np.float64)
+    h = f[..., 1:, :, 2] - rest
+    v = np.linalg.norm(np.diff(f[..., :2], axis=-3), axis=-1) * fps
+    m = h < height
+    return float(v[m].mean()) if m.any() else 0.0
+
+
+# ------------------------------------------------------------------ joint limits
+#: Human ranges of motion (degrees) of the local SMPL-X joint rotations, per joint and
+#: per axis of its own (rest) frame: x = left, y = up, z = front. ``sign`` +1 applies to
+#: the left joint as written and the right joint mirrored (y, z ranges negated).
+#: Knees and elbows are hinges: one direction of flexion, 0..150 degrees.
+JOINT_LIMITS_DEG: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = {
+    "hip": ((-140.0, 40.0), (-60.0, 60.0), (-50.0, 60.0)),
+    "knee": ((-5.0, 150.0), (-20.0, 20.0), (-20.0, 20.0)),
+    "ankle": ((-50.0, 60.0), (-35.0, 35.0), (-35.0, 35.0)),
+    "foot": ((-60.0, 60.0), (-25.0, 25.0), (-25.0, 25.0)),
+    "spine": ((-40.0, 60.0), (-45.0, 45.0), (-40.0, 40.0)),
+    "neck": ((-60.0, 60.0), (-70.0, 70.0), (-50.0, 50.0)),
+    "head": ((-60.0, 60.0), (-70.0, 70.0), (-50.0, 50.0)),
+    "collar": ((-40.0, 40.0), (-40.0, 40.0), (-40.0, 40.0)),
+    "shoulder": ((-180.0, 180.0), (-180.0, 180.0), (-180.0, 180.0)),
+    "elbow": ((-20.0, 30.0), (-150.0, 5.0), (-20.0, 20.0)),
+    "wrist": ((-90.0, 90.0), (-90.0, 90.0), (-90.0, 90.0)),
+}  # fmt: skip
+
+
+def _limit_key(name: str) -> str:
+    base = name.removeprefix("left_").removeprefix("right_")
+    return "spine" if base.startswith("spine") else base
+
+
+def joint_limit_violations(body_pose: np.ndarray, tolerance_deg: float = 1.0) -> dict[str, float]:
+    """Largest excess (degrees) over :data:`JOINT_LIMITS_DEG` per joint, for the joints that
+    break a limit; an empty dict when every frame is within limits.
+
+    body_pose: ``(..., 63)`` local axis-angle rotations of the 21 body joints (the middle of
+    the 69-number motion vector). Each rotation is decomposed into the Euler angles of its
+    own x, y, z axes (``XYZ`` intrinsic); right-side joints are mirrored to the left first.
+    """
+    from scipy.spatial.transform import Rotation
+
+    aa = np.asarray(body_pose, dtype=np.float64).reshape(-1, 21, 3)
+    out: dict[str, float] = {}
+    for j, name in enumerate(BODY_JOINT_NAMES[1:]):
+        v = aa[:, j].copy()
+        if name.startswith("right_"):
+            v[:, 1:] *= -1.0  # mirror x -> -x: the rotation vector's y, z flip
+        ang = np.degrees(Rotation.from_rotvec(v).as_euler("XYZ"))
+        limits = np.array(JOINT_LIMITS_DEG[_limit_key(name)])
+        excess = np.maximum(limits[:, 0] - ang, ang - limits[:, 1]).max()
+        if excess > tolerance_deg:
+            out[name] = float(excess)
+    return out
