@@ -14,9 +14,10 @@ How it is made (:func:`build_mannequin`):
    mesh**, Taubin-smoothed and decimated to about 10 500 vertices. The soles are flat.
 3. Skinning weights: every vertex takes the joint of its nearest solid, then the one-hot
    labels are diffused over the surface by a heat solve, ``(M + L_kappa) W = M W0``, whose
-   diffusion length is set per joint (about 6 cm at the hips and knees, 1 cm at the finger
-   joints). Rows are non-negative and sum to 1; the blend runs across each joint, so a
-   90-degree knee or hip bend neither tears nor collapses the surface.
+   diffusion length is set per joint (7 cm along the spine, 3.5-5 cm at the hips, knees,
+   shoulders, 7 mm at the finger joints), and only between parts that meet at a joint.
+   Rows are non-negative and sum to 1; the blend runs across each joint, so a 90-degree
+   knee or hip bend neither tears nor collapses the surface (volume within a few percent).
 4. ``J_regressor``: each joint is a non-negative combination (summing to 1) of the vertices
    around it, solved so that ``J_regressor @ v_template`` hits the skeleton.
 5. Vertex ids that smplx hard-codes (nose, eyes, ears, toes, heels, fingertips; up to 9929)
@@ -255,10 +256,18 @@ def _scaled(prim: Primitive, s: float) -> Primitive:
     params = {}
     for key, value in prim.params.items():
         params[key] = value if key == "rotation" else np.asarray(value) * s if np.ndim(value) else value * s
-    labeller = prim.labeller
-    if labeller is not None:
-        labeller = (lambda f: (lambda p: f(p / s)))(labeller)
-    return Primitive(prim.kind, params, prim.joint, prim.blend * s, labeller)
+    return Primitive(prim.kind, params, prim.joint, prim.blend * s, None if prim.labeller is None else _ScaledLabeller(prim.labeller, s))
+
+
+@dataclass(frozen=True)
+class _ScaledLabeller:
+    """A labeller for a body scaled by ``scale``: label the point in the unscaled body."""
+
+    labeller: object
+    scale: float
+
+    def __call__(self, p: np.ndarray) -> np.ndarray:
+        return self.labeller(p / self.scale)
 
 
 # --------------------------------------------------------------------------------------
@@ -403,10 +412,7 @@ def face_landmark_points(joints: np.ndarray) -> np.ndarray:
     brow += [(-x, y) for x, y in reversed(brow)]
     bridge = [(0.0, eye_y - 0.012 * k) for k in range(4)]
     nostrils = [(x, eye_y - 0.05 + 0.004 * (abs(x) > 0.01)) for x in np.linspace(-0.017, 0.017, 5)]
-    eyes = []
-    for cx in (-0.032, 0.032):
-        for t in np.linspace(np.pi, -np.pi, 6, endpoint=False):
-            eyes.append((cx + 0.013 * np.cos(t) * np.sign(cx) * -1, eye_y + 0.0055 * np.sin(t)))
+    eyes = [(cx - 0.013 * np.cos(t), eye_y + 0.0055 * np.sin(t)) for cx in (-0.032, 0.032) for t in np.linspace(0, 2 * np.pi, 6, endpoint=False)]
     mouth_y = eye_y - 0.087
     outer = [(-0.025 * np.cos(t), mouth_y + 0.010 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
     inner = [(-0.017 * np.cos(t), mouth_y + 0.004 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)]
@@ -475,8 +481,11 @@ def shape_directions(vertices: np.ndarray, weights: np.ndarray, joints: np.ndarr
     v = vertices
     x, y, z = v[:, 0], v[:, 1], v[:, 2]
     side = np.sign(x)
-    names = sk.JOINT_NAMES
-    w_of = lambda *keys: weights[:, [i for i, n in enumerate(names) if any(k in n for k in keys)]].sum(1)  # noqa: E731
+
+    def w_of(*keys: str) -> np.ndarray:
+        """(V,) total weight of the joints whose names contain any of ``keys``."""
+        return weights[:, [i for i, n in enumerate(sk.JOINT_NAMES) if any(k in n for k in keys)]].sum(1)
+
     dirs = np.zeros((len(v), 3, NUM_SHAPE))
     floor_point = np.array([0.0, 0.0, joints[0, 2]])
     # 0 stature: 4 % uniform scale about the floor point below the pelvis.
