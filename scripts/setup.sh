@@ -22,8 +22,12 @@ if [ ! -x .venv/bin/python ]; then
   echo "setup: creating .venv with $PY"
   "$PY" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --upgrade pip setuptools wheel
+log=.venv/setup.log
+pip() { .venv/bin/python -m pip "$@" >>"$log" 2>&1 || { cat "$log"; echo "setup: pip $* failed (log: $log)"; exit 1; }; }
+: >"$log"
+pip install -q --upgrade pip setuptools wheel
 # torch/torchvision come from this machine's disk (pip's find-links); pin them first so nothing pulls another build.
-.venv/bin/python -m pip install -q "torch==2.14.1" "torchvision==0.29.1"
-.venv/bin/python -m pip install -q -e ".[test,viewer]"
+echo "setup: installing torch and the project into .venv (log: $log)"
+pip install -q "torch==2.14.1" "torchvision==0.29.1"
+pip install -q -e ".[test,viewer]"
 echo "setup: done (.venv ready)"

@@ -128,6 +128,8 @@ def check_model_file(path: Path) -> bool:
     mannequin file. Raises :class:`InputFileError` naming what is wrong."""
     from ssomotion.body.mannequin import is_mannequin_file
 
+    if not zipfile.is_zipfile(path):
+        raise InputFileError(path, "not a readable .npz file (not a zip archive)")
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in REQUIRED_ARRAYS if k not in data.files]

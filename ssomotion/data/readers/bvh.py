@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ssomotion.data.kinematics import chain_fk
 from ssomotion.errors import InputFileError
 
 _CHANNELS = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
@@ -98,15 +99,7 @@ class BVHMotion:
         """World rotations ``(F, J, 3, 3)`` and positions ``(F, J, 3)`` (file units and axes).
 
         Vectorised over frames; one step per joint (parents come first in BVH order)."""
-        local_r, local_t = self.local_rotations(), self.local_translations()
-        rots, pos = np.empty_like(local_r), np.empty_like(local_t)
-        for j, p in enumerate(self.skeleton.parents):
-            if p < 0:
-                rots[:, j], pos[:, j] = local_r[:, j], local_t[:, j]
-            else:
-                rots[:, j] = rots[:, p] @ local_r[:, j]
-                pos[:, j] = pos[:, p] + np.einsum("fij,fj->fi", rots[:, p], local_t[:, j])
-        return rots, pos
+        return chain_fk(self.local_rotations(), self.local_translations(), self.skeleton.parents)
 
 
 _TOKEN = re.compile(r"\S+")
@@ -218,14 +211,15 @@ def _parse_motion(text: str, n_channels: int, path: str | Path) -> tuple[np.ndar
     rows = [ln for ln in lines[2:] if ln.strip()]
     if len(rows) < n:
         raise InputFileError(path, f"truncated: header says {n} frames, found {len(rows)}")
+    split = [r.split() for r in rows[:n]]
+    widths = sorted({len(r) for r in split})
+    if widths != [n_channels]:
+        raise InputFileError(path, f"frame lines have {widths} numbers, the hierarchy has {n_channels} channels")
     try:
-        frames = np.array([np.fromstring(r, sep=" ", dtype=np.float64) if False else np.array(r.split(), dtype=np.float64) for r in rows[:n]], dtype=object)
+        frames = np.array(split, dtype=np.float64)
     except ValueError as e:
         raise InputFileError(path, f"bad number in the frame data ({e})") from None
-    widths = {len(r) for r in frames}
-    if widths != {n_channels}:
-        raise InputFileError(path, f"frame lines have {sorted(widths)} numbers, the hierarchy has {n_channels} channels")
-    return np.stack(list(frames)).astype(np.float64), dt
+    return frames, dt
 
 
 def read_bvh(path: str | Path) -> BVHMotion:
