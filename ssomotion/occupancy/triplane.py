@@ -235,29 +235,17 @@ def _march_sparse(vx, vy, vz0, kfirst, kcount, starts, ends, occ_z, payload, gx,
                 p = payload[r]
                 for k in range(kfirst[s], kfirst[s] + kcount[s]):
                     if i <= cx:
-                        v = ((cx - i) << shift) | p
-                        if v < side_x[0, j, k]:
-                            side_x[0, j, k] = v
+                        side_x[0, j, k] = min(side_x[0, j, k], ((cx - i) << shift) | p)
                     if i >= cx:
-                        v = ((i - cx) << shift) | p
-                        if v < side_x[1, j, k]:
-                            side_x[1, j, k] = v
+                        side_x[1, j, k] = min(side_x[1, j, k], ((i - cx) << shift) | p)
                     if j <= cy:
-                        v = ((cy - j) << shift) | p
-                        if v < side_y[0, i, k]:
-                            side_y[0, i, k] = v
+                        side_y[0, i, k] = min(side_y[0, i, k], ((cy - j) << shift) | p)
                     if j >= cy:
-                        v = ((j - cy) << shift) | p
-                        if v < side_y[1, i, k]:
-                            side_y[1, i, k] = v
+                        side_y[1, i, k] = min(side_y[1, i, k], ((j - cy) << shift) | p)
                     if k <= down_start:
-                        v = ((down_start - k) << shift) | p
-                        if v < vert[0, i, j]:
-                            vert[0, i, j] = v
+                        vert[0, i, j] = min(vert[0, i, j], ((down_start - k) << shift) | p)
                     if k >= cz:
-                        v = ((k - cz) << shift) | p
-                        if v < vert[1, i, j]:
-                            vert[1, i, j] = v
+                        vert[1, i, j] = min(vert[1, i, j], ((k - cz) << shift) | p)
 
 
 @numba.njit(cache=True, nogil=True)
