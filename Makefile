@@ -20,7 +20,6 @@ test: setup
 
 bench: setup
 	$(PY) -m ssomotion bench triplane
-	$(PY) -m ssomotion bench model
 
 clean:
 	rm -rf out .pytest_cache

@@ -48,6 +48,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from ssomotion.body import skeleton as sk
+from ssomotion.body import shapes
 from ssomotion.body.shapes import Primitive, evaluate, mesh_sdf, sample_sdf, smooth_and_decimate
 from ssomotion.io import save_npz
 
@@ -83,8 +84,16 @@ class MannequinSpec:
     spacing: float = 0.005
 
     def key(self) -> str:
-        text = json.dumps({"version": GENERATOR_VERSION, **asdict(self)}, sort_keys=True)
-        return hashlib.sha1(text.encode()).hexdigest()[:12]
+        """Cache key: the spec, the generator version and the generator's own source, so a
+        changed generator never reuses an old file."""
+        h = hashlib.sha1(json.dumps({"version": GENERATOR_VERSION, **asdict(self)}, sort_keys=True).encode())
+        for module in (__file__, shapes_module_file()):
+            h.update(Path(module).read_bytes())
+        return h.hexdigest()[:12]
+
+
+def shapes_module_file() -> str:
+    return shapes.__file__
 
 
 # --------------------------------------------------------------------------------------

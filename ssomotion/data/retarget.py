@@ -128,12 +128,13 @@ class Retargeter:
             raise ValueRangeError("retarget: the source hips do not span a left-right axis")
         left /= np.linalg.norm(left)
         self.A = np.stack([left, up, np.cross(left, up)])  # rows: source -> SMPL-X rest axes
-        self.scale = self._leg_length(self.J, lambda n: self.J[sk.joint_index(n)]) / self._leg_length(
-            rest, lambda n: self._rest_of(rest, self.mapping[n])
-        )
+        self.scale = _leg_length(lambda n: self.J[sk.joint_index(n)]) / _leg_length(lambda n: self._rest_of(rest, self.mapping[n]))
         self.P = {n: (None if s is None else self.scale * self.A @ self._rest_of(rest, s)) for n, s in self.mapping.items()}
         self.ends = {n: self.scale * self.A @ np.asarray(p, dtype=np.float64) for n, p in (ends or {}).items()}
-        self.C = {n: self._correction(n) for n, s in self.mapping.items() if s is not None}
+        self.C: dict[str, np.ndarray] = {}
+        for name in sk.BODY_JOINT_NAMES:  # parents first: a leaf may reuse its parent's
+            if self.mapping[name] is not None:
+                self.C[name] = self._correction(name)
 
     # ------------------------------------------------------------------ set-up
     def _rest_of(self, rest: np.ndarray, src: JointSource) -> np.ndarray:
@@ -141,14 +142,6 @@ class Retargeter:
             a, b = rest[self.names.index(src.a)], rest[self.names.index(src.b)]
             return (1.0 - src.weight) * a + src.weight * b
         return rest[self.names.index(src)]
-
-    @staticmethod
-    def _leg_length(_, pos) -> float:
-        total = 0.0
-        for side in ("left", "right"):
-            hip, knee, ankle = (pos(f"{side}_{n}") for n in ("hip", "knee", "ankle"))
-            total += np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee)
-        return total / 2
 
     def _child_pairs(self, anchor: int, j: int, eps: float) -> list[tuple[str, np.ndarray, np.ndarray]]:
         """(child name, SMPL-X rest vector, source rest vector) from ``anchor`` to the first
@@ -242,6 +235,15 @@ def _source_names(src: JointSource) -> tuple[str, ...]:
     if isinstance(src, Blend):
         return (src.a, src.b)
     return (src,)
+
+
+def _leg_length(pos) -> float:
+    """Mean hip-knee-ankle length of the two legs; ``pos(name)`` gives a joint's position."""
+    total = 0.0
+    for side in ("left", "right"):
+        hip, knee, ankle = (pos(f"{side}_{n}") for n in ("hip", "knee", "ankle"))
+        total += np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee)
+    return total / 2
 
 
 def floor_offset(motion: Motion, body_model, percentile: float = 25.0) -> float:

@@ -18,6 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ssomotion.data.kinematics import chain_fk
+from ssomotion.data.retarget import Blend, Retargeter, SkeletonClip
 from ssomotion.errors import InputFileError
 
 _CHANNELS = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
@@ -232,3 +233,110 @@ def read_bvh(path: str | Path) -> BVHMotion:
     except (OSError, UnicodeDecodeError) as e:
         raise InputFileError(path, f"unreadable BVH file ({type(e).__name__}: {e})") from None
     return parse_bvh(text, path)
+
+
+# ---------------------------------------------------------------------------- to SMPL-X
+@dataclass(frozen=True)
+class NamingScheme:
+    """How one family of BVH files names its joints.
+
+    Attributes:
+        name: short identifier.
+        joints: SMPL-X body joint -> BVH joint (or :class:`~ssomotion.data.retarget.Blend`).
+        ignored: BVH joints that exist in such files but drive nothing of the 22 body joints
+            (hip helpers, fingers, thumbs).
+        ends: SMPL-X leaf joint -> (BVH joint, use its End Site?) giving the end of that bone.
+    """
+
+    name: str
+    joints: dict
+    ignored: frozenset[str]
+    ends: dict[str, tuple[str, bool]]
+
+    def known(self) -> set[str]:
+        out = set(self.ignored)
+        for src in self.joints.values():
+            out.update((src.a, src.b) if isinstance(src, Blend) else (src,))
+        return out
+
+
+def _sided(left: dict[str, str]) -> dict[str, str]:
+    """Left-side entries plus their right-side twins (``Left``/``L`` -> ``Right``/``R``)."""
+    out = dict(left)
+    for k, v in left.items():
+        if k.startswith("left_"):
+            out["right_" + k[5:]] = v.replace("Left", "Right") if "Left" in v else v.replace("l", "r", 1).replace("L", "R", 1)
+    return out
+
+
+#: CMU files as converted from the ASF skeleton (e.g. ``131_01.bvh``): LeftHip/LeftKnee,
+#: lowerback/Chest/Chest2, lowerneck/Neck/Head, LeftCollar/LeftShoulder/LeftElbow/LeftWrist.
+CMU_ASF = NamingScheme(
+    name="cmu-asf",
+    joints=dict(
+        pelvis="Hips", spine1="lowerback", spine2="Chest", spine3="Chest2", neck=Blend("lowerneck", "Neck", 0.5), head="Head",
+        **_sided(dict(left_hip="LeftHip", left_knee="LeftKnee", left_ankle="LeftAnkle", left_foot="LeftToe",
+                      left_collar="LeftCollar", left_shoulder="LeftShoulder", left_elbow="LeftElbow", left_wrist="LeftWrist")),
+    ),
+    ignored=frozenset({"LHipJoint", "RHipJoint", "lhand", "rhand", "LFingers", "RFingers", "LThumb", "RThumb"}),
+    ends={"head": ("Head", True), "left_foot": ("LeftToe", True), "right_foot": ("RightToe", True),
+          "left_wrist": ("LFingers", False), "right_wrist": ("RFingers", False)},
+)  # fmt: skip
+
+#: CMU files of the MotionBuilder-friendly conversion: LeftUpLeg/LeftLeg/LeftFoot/LeftToeBase,
+#: LowerBack/Spine/Spine1, Neck/Neck1/Head, LeftShoulder (collar)/LeftArm/LeftForeArm/LeftHand.
+CMU_MB = NamingScheme(
+    name="cmu-motionbuilder",
+    joints=dict(
+        pelvis="Hips", spine1="LowerBack", spine2="Spine", spine3="Spine1", neck=Blend("Neck", "Neck1", 0.5), head="Head",
+        **_sided(dict(left_hip="LeftUpLeg", left_knee="LeftLeg", left_ankle="LeftFoot", left_foot="LeftToeBase",
+                      left_collar="LeftShoulder", left_shoulder="LeftArm", left_elbow="LeftForeArm", left_wrist="LeftHand")),
+    ),
+    ignored=frozenset({"LHipJoint", "RHipJoint", "LeftFingerBase", "RightFingerBase", "LeftHandIndex1",
+                       "RightHandIndex1", "LThumb", "RThumb"}),
+    ends={"head": ("Head", True), "left_foot": ("LeftToeBase", True), "right_foot": ("RightToeBase", True),
+          "left_wrist": ("LeftFingerBase", False), "right_wrist": ("RightFingerBase", False)},
+)  # fmt: skip
+
+SCHEMES = (CMU_ASF, CMU_MB)
+
+
+def naming_scheme(bvh: BVHMotion) -> NamingScheme:
+    """The scheme that names this file's joints; :class:`InputFileError` listing the joint
+    names no scheme knows (or the body joints that are missing)."""
+    names = set(bvh.skeleton.names)
+    scheme = max(SCHEMES, key=lambda s: len(names & s.known()))
+    unknown = sorted(names - scheme.known())
+    if unknown:
+        raise InputFileError(bvh.path or "<bvh>", f"unknown BVH joint names {unknown} (known: the CMU {' or '.join(s.name for s in SCHEMES)} skeletons)")
+    missing = sorted(scheme.known() - scheme.ignored - names)
+    if missing:
+        raise InputFileError(bvh.path or "<bvh>", f"BVH skeleton lacks joints {missing} of the {scheme.name} skeleton")
+    return scheme
+
+
+def bvh_skeleton_clip(bvh: BVHMotion, scheme: NamingScheme | None = None) -> SkeletonClip:
+    """The file's motion as a :class:`~ssomotion.data.retarget.SkeletonClip` (Y up; floor
+    estimated from the toes' lowest points)."""
+    scheme = scheme or naming_scheme(bvh)
+    sk_ = bvh.skeleton
+    rest = sk_.rest_positions()
+    rots, pos = bvh.forward_kinematics()
+    ends = {}
+    toe_tips = []
+    for leaf, (joint, end_site) in scheme.ends.items():
+        j = sk_.index(joint)
+        ends[leaf] = rest[j] + (sk_.end_sites[j] if end_site and np.isfinite(sk_.end_sites[j]).all() else 0.0)
+        if leaf.endswith("_foot"):
+            tip = sk_.end_sites[j] if np.isfinite(sk_.end_sites[j]).all() else np.zeros(3)
+            toe_tips.append(pos[:, j] + np.einsum("fij,j->fi", rots[:, j], tip))
+    floor = float(np.percentile(np.minimum(*[t[:, 1] for t in toe_tips]), 25.0))
+    return SkeletonClip(names=sk_.names, rest=rest, rotations=rots, positions=pos, fps=bvh.fps,
+                        up=np.array([0.0, 1.0, 0.0]), ends=ends, floor=floor)  # fmt: skip
+
+
+def bvh_retargeter(bvh: BVHMotion, body_model) -> Retargeter:
+    """A :class:`~ssomotion.data.retarget.Retargeter` for this file's skeleton."""
+    scheme = naming_scheme(bvh)
+    clip = bvh_skeleton_clip(bvh, scheme)
+    return Retargeter(clip.names, clip.rest, clip.up, clip.ends, scheme.joints, body_model)

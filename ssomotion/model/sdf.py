@@ -1,0 +1,105 @@
+"""A signed distance field of a scene, from its semantic occupancy, for scene guidance.
+
+The SSO holds the scene's *surface* voxels. :meth:`SceneSDF.from_occupancy` makes them
+solid, fills the cavities they enclose (closed furniture shells become solid; classes that
+close a room from above, like the ceiling, are left out of the filling so a room's air is
+never filled), and takes two Euclidean distance transforms (scipy):
+
+    sdf = +(distance from an empty voxel centre to the nearest solid centre - voxel / 2)
+          -(distance from a solid voxel centre to the nearest empty centre - voxel / 2)
+
+in metres, so the zero level sits on the faces between solid and empty voxels. The grid is
+padded with empty voxels so that the outside of the scene is positive.
+
+:meth:`SceneSDF.query` samples it at world points with trilinear interpolation
+(``grid_sample``, border clamping), differentiable in the points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from scipy import ndimage
+from torch import Tensor
+
+from ssomotion.errors import ValueRangeError
+from ssomotion.occupancy.sso import SceneOccupancy
+from ssomotion.semantics.vocab import GLOBAL
+
+#: Classes left out of the cavity filling: they close a room from above.
+UNFILLED_CLASSES: tuple[str, ...] = ("ceiling",)
+
+
+@dataclass(eq=False)
+class SceneSDF:
+    """Signed distances at voxel centres.
+
+    Attributes:
+        values: ``(X, Y, Z) float32`` metres (negative inside).
+        origin: ``(3,) float64`` world position of the centre of voxel (0, 0, 0).
+        voxel_size: metres.
+    """
+
+    values: np.ndarray
+    origin: np.ndarray
+    voxel_size: float
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        self.values = np.ascontiguousarray(self.values, dtype=np.float32)
+        self.origin = np.asarray(self.origin, dtype=np.float64).reshape(3)
+        if self.values.ndim != 3 or min(self.values.shape) < 2:
+            raise ValueRangeError(f"SDF grid must be 3-D with at least 2 voxels per axis, got shape {self.values.shape}")
+
+    @classmethod
+    def from_occupancy(cls, occ: SceneOccupancy, fill_cavities: bool = True, pad: int = 8,
+                       unfilled: tuple[str, ...] = UNFILLED_CLASSES) -> "SceneSDF":
+        """SDF of ``occ`` (see the module docstring); ``pad`` empty voxels on every side."""
+        labels, _ = occ.dense()
+        labels = np.pad(labels, pad)
+        solid = labels > 0
+        if fill_cavities:
+            closing = solid & ~np.isin(labels, [GLOBAL.id_of(n) for n in unfilled])
+            solid |= ndimage.binary_fill_holes(closing)
+        return cls(signed_distance(solid, occ.voxel_size), occ.min_bound + (0.5 - pad) * occ.voxel_size, occ.voxel_size)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return tuple(self.values.shape)  # type: ignore[return-value]
+
+    def grid(self, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32) -> Tensor:
+        """The values as ``(1, 1, Z, Y, X)`` for ``grid_sample`` (cached per device/dtype)."""
+        key = (str(device), dtype)
+        if key not in self._cache:
+            self._cache[key] = torch.as_tensor(self.values).permute(2, 1, 0)[None, None].to(device=device, dtype=dtype).contiguous()
+        return self._cache[key]
+
+    def query(self, points: Tensor) -> Tensor:
+        """Trilinear SDF at world points ``(..., 3)`` -> ``(...)`` metres (differentiable).
+
+        Outside the grid the border value is used (the grid is padded, so it is positive).
+        """
+        lead = points.shape[:-1]
+        g = self.grid(points.device, points.dtype)
+        origin = torch.as_tensor(self.origin, dtype=points.dtype, device=points.device)
+        extent = torch.as_tensor([(n - 1) * self.voxel_size for n in self.shape], dtype=points.dtype, device=points.device)
+        u = 2 * (points.reshape(1, -1, 1, 1, 3) - origin) / extent - 1  # (x, y, z) -> (W, H, D)
+        out = F.grid_sample(g, u, mode="bilinear", padding_mode="border", align_corners=True)
+        return out.reshape(lead)
+
+    def query_np(self, points: np.ndarray) -> np.ndarray:
+        """:meth:`query` on numpy points ``(..., 3)`` -> ``(...) float64``."""
+        with torch.no_grad():
+            return self.query(torch.as_tensor(np.asarray(points), dtype=torch.float64)).numpy()
+
+
+def signed_distance(solid: np.ndarray, voxel_size: float) -> np.ndarray:
+    """``(X, Y, Z) float32`` signed distance in metres of a boolean solid grid (see module)."""
+    if solid.all() or not solid.any():
+        raise ValueRangeError("SDF: the occupancy grid is all solid or all empty")
+    outside = ndimage.distance_transform_edt(~solid)
+    inside = ndimage.distance_transform_edt(solid)
+    return (np.where(solid, 0.5 - inside, outside - 0.5) * voxel_size).astype(np.float32)
