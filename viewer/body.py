@@ -55,6 +55,20 @@ def heading_of_orient(orient: np.ndarray) -> np.ndarray:
     return np.arctan2(-fwd[..., 0], fwd[..., 1])
 
 
+#: Arms lowered this far from the T-pose in the standing start pose, radians.
+STAND_ARM_DROP = 1.15
+LEFT_SHOULDER, RIGHT_SHOULDER = 16, 17
+
+
+def relaxed_body_pose() -> np.ndarray:
+    """``(63,)`` body pose of a relaxed stand (A-pose: the T-pose with the arms lowered by
+    :data:`STAND_ARM_DROP` about the body's front axis, +z of the rest frame)."""
+    pose = np.zeros((21, 3))
+    pose[LEFT_SHOULDER - 1] = (0.0, 0.0, -STAND_ARM_DROP)
+    pose[RIGHT_SHOULDER - 1] = (0.0, 0.0, STAND_ARM_DROP)
+    return pose.reshape(63)
+
+
 class BodyPoser(Protocol):
     """What the viewer needs from a body model."""
 
@@ -99,7 +113,7 @@ class ModelPoser:
     def stand_params(self, x: float, y: float, floor_z: float, heading_deg: float) -> np.ndarray:
         orient = matrix_to_axis_angle(rot_z(math.radians(heading_deg)) @ Y_UP_TO_Z_UP)
         transl = np.array([x, y, floor_z + self.pelvis_height]) - self.rest_pelvis
-        return np.concatenate([orient, np.zeros(63), transl]).astype(np.float32)
+        return np.concatenate([orient, relaxed_body_pose(), transl]).astype(np.float32)
 
     def pose(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         import torch
@@ -187,3 +201,15 @@ def load_body_poser(model_path: str | None = None) -> BodyPoser:
         reason = f"{type(e).__name__}: {e}".splitlines()[0][:160]
         log.warning("viewer: no body model (%s); drawing a stand-in capsule", reason)
         return CapsulePoser(reason)
+
+
+def preload() -> None:
+    """Import the body model's libraries (torch, roma) now.
+
+    Call it before any OpenGL context exists: importing torch's triton after Mesa's
+    llvmpipe is loaded crashes the process (two LLVMs in one address space).
+    """
+    try:
+        import ssomotion.body.model  # noqa: F401
+    except Exception as e:  # missing or half-written: the stand-in is used later
+        log.debug("viewer: body model not importable (%s)", e)

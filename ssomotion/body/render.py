@@ -34,6 +34,8 @@ def render_poses(body_model, poses: list[str], path: str | Path, size: tuple[int
         centre = 0.5 * (lo + hi)
         floor = pv.Plane(center=(centre[0], centre[1], 0.0), direction=(0, 0, 1), i_size=hi[0] - lo[0] + 0.6, j_size=hi[1] - lo[1] + 0.6)
         plotter.add_mesh(floor, color=(0.93, 0.93, 0.95), lighting=False)
+        if name == "sit":
+            plotter.add_mesh(_seat(vertices), color=(0.66, 0.56, 0.48))
         view = np.array([-0.45, 0.85, 0.28])
         plotter.camera_position = [tuple(centre + 5.0 * view), tuple(centre), (0.0, 0.0, 1.0)]
         plotter.renderer.reset_camera(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
@@ -45,3 +47,16 @@ def render_poses(body_model, poses: list[str], path: str | Path, size: tuple[int
         plotter.screenshot(str(tmp))
     plotter.close()
     return path
+
+
+def _seat(vertices: np.ndarray):
+    """A stool under a sitting body: top at the lowest point under the buttocks."""
+    import pyvista as pv
+
+    z = vertices[:, 2]
+    hips = vertices[(z > 0.15) & (z < np.percentile(z, 60))]
+    back = hips[hips[:, 1] < np.percentile(hips[:, 1], 30)]
+    top = float(back[:, 2].min())
+    x0, x1 = back[:, 0].min() - 0.05, back[:, 0].max() + 0.05
+    y0 = back[:, 1].min() - 0.03
+    return pv.Box(bounds=(x0, x1, y0, y0 + 0.32, 0.0, top))

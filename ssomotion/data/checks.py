@@ -105,6 +105,11 @@ JOINT_LIMITS_DEG: dict[str, tuple[tuple[float, float], tuple[float, float], tupl
 }  # fmt: skip
 
 
+#: Euler order per joint kind: the joint's main axis first, so its range is not folded
+#: (the middle Euler angle only spans +-90 degrees).
+_EULER_ORDER = {"elbow": "YXZ", "shoulder": "ZYX"}
+
+
 def _limit_key(name: str) -> str:
     base = name.removeprefix("left_").removeprefix("right_")
     return "spine" if base.startswith("spine") else base
@@ -116,7 +121,8 @@ def joint_limit_violations(body_pose: np.ndarray, tolerance_deg: float = 1.0) ->
 
     body_pose: ``(..., 63)`` local axis-angle rotations of the 21 body joints (the middle of
     the 69-number motion vector). Each rotation is decomposed into the Euler angles of its
-    own x, y, z axes (``XYZ`` intrinsic); right-side joints are mirrored to the left first.
+    own x, y, z axes (intrinsic, the joint's main axis first: ``YXZ`` for elbows, ``XYZ``
+    otherwise); right-side joints are mirrored to the left first.
     """
     from scipy.spatial.transform import Rotation
 
@@ -126,8 +132,11 @@ def joint_limit_violations(body_pose: np.ndarray, tolerance_deg: float = 1.0) ->
         v = aa[:, j].copy()
         if name.startswith("right_"):
             v[:, 1:] *= -1.0  # mirror x -> -x: the rotation vector's y, z flip
-        ang = np.degrees(Rotation.from_rotvec(v).as_euler("XYZ"))
-        limits = np.array(JOINT_LIMITS_DEG[_limit_key(name)])
+        key = _limit_key(name)
+        order = _EULER_ORDER.get(key, "XYZ")
+        euler = np.degrees(Rotation.from_rotvec(v).as_euler(order))  # columns in ``order``
+        ang = euler[:, [order.index(a) for a in "XYZ"]]  # columns x, y, z
+        limits = np.array(JOINT_LIMITS_DEG[key])
         excess = np.maximum(limits[:, 0] - ang, ang - limits[:, 1]).max()
         if excess > tolerance_deg:
             out[name] = float(excess)

@@ -94,6 +94,9 @@ class SkeletonClip:
 #: (wrists: towards the middle finger's base, computed from the model).
 _LEAF_DIRECTIONS = {"head": (0.0, 1.0, 0.0), "left_foot": (0.0, 0.0, 1.0), "right_foot": (0.0, 0.0, 1.0)}
 _MIDDLE1 = {"left_wrist": sk.joint_index("left_middle1"), "right_wrist": sk.joint_index("right_middle1")}
+#: Hinge joints and their flexion axis in the SMPL-X rest frame (positive angle = flexion).
+HINGE_AXES = {"left_knee": (1.0, 0.0, 0.0), "right_knee": (1.0, 0.0, 0.0),
+              "left_elbow": (0.0, -1.0, 0.0), "right_elbow": (0.0, 1.0, 0.0)}  # fmt: skip
 _REQUIRED = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle")
 
 
@@ -104,9 +107,15 @@ class Retargeter:
         rest: ``(J, 3)`` source rest positions; names: source joint names; up: source up
             direction; ends: see :class:`SkeletonClip`; mapping: the :data:`JointMap`.
         body_model: the :class:`~ssomotion.body.model.BodyModel` to pose.
+        hinges: SMPL-X hinge joint (knee, elbow) -> the source's flexion axis, a unit vector
+            in the source's axes and the parent bone's frame (for a revolute joint: its
+            axis, oriented so that flexion is a positive angle; see
+            :func:`estimate_hinge_axis`). The corrections of the hinge and of its parent
+            then also carry this axis onto :data:`HINGE_AXES`, which fixes the twist of the
+            limb about its bone (a shortest-arc correction leaves it arbitrary).
     """
 
-    def __init__(self, names, rest, up, ends, mapping: JointMap, body_model):
+    def __init__(self, names, rest, up, ends, mapping: JointMap, body_model, hinges: Mapping[str, np.ndarray] | None = None):
         self.names = tuple(names)
         self.mapping = {n: mapping.get(n) for n in sk.BODY_JOINT_NAMES}
         missing = [n for n in _REQUIRED if self.mapping[n] is None]
@@ -131,6 +140,7 @@ class Retargeter:
         self.scale = _leg_length(lambda n: self.J[sk.joint_index(n)]) / _leg_length(lambda n: self._rest_of(rest, self.mapping[n]))
         self.P = {n: (None if s is None else self.scale * self.A @ self._rest_of(rest, s)) for n, s in self.mapping.items()}
         self.ends = {n: self.scale * self.A @ np.asarray(p, dtype=np.float64) for n, p in (ends or {}).items()}
+        self.hinges = {n: self.A @ np.asarray(a, dtype=np.float64) for n, a in (hinges or {}).items() if a is not None}
         self.C: dict[str, np.ndarray] = {}
         for name in sk.BODY_JOINT_NAMES:  # parents first: a leaf may reuse its parent's
             if self.mapping[name] is not None:
@@ -159,6 +169,9 @@ class Retargeter:
     def _correction(self, name: str) -> np.ndarray:
         j = sk.joint_index(name)
         pairs = self._child_pairs(j, j, eps=1e-3)
+        hinge = name if name in self.hinges else next((h for h in self.hinges if sk.BODY_PARENTS[sk.joint_index(h)] == j), None)
+        if hinge is not None and len(pairs) == 1:
+            return rot.align_two(pairs[0][1], np.array(HINGE_AXES[hinge]), pairs[0][2], self.hinges[hinge])
         if not pairs:
             if name not in self.ends:
                 parent = sk.BODY_PARENTS[j]
@@ -221,12 +234,21 @@ class Retargeter:
         return np.concatenate([aa, pelvis - j0], axis=1)
 
     def __call__(self, clip: SkeletonClip, actions: tuple[str, ...] = (), source: str = "", fps: float = TARGET_FPS,
-                 fix_floor: bool = True) -> Motion:  # fmt: skip
-        """The clip as a :class:`Motion` at ``fps``, soles on the floor."""
+                 floor: str = "constant") -> Motion:  # fmt: skip
+        """The clip as a :class:`Motion` at ``fps``, soles on the floor: ``floor`` =
+        ``constant`` (one vertical shift, :func:`floor_offset`), ``drift`` (a slowly varying
+        shift, :func:`floor_drift`, for capture volumes whose floor is not level) or
+        ``none``."""
         motion = Motion(self.params(clip), fps=clip.fps, actions=actions, source=source)
-        if fix_floor:
+        if motion.fps != fps:
+            motion = motion.resample(fps)
+        if floor == "constant":
             motion = shift_up(motion, -floor_offset(motion, self.body_model))
-        return motion.resample(fps) if abs(fps - clip.fps) > 1e-6 else motion
+        elif floor == "drift":
+            motion = shift_up(motion, -floor_drift(motion, self.body_model))
+        elif floor != "none":
+            raise ValueRangeError(f"floor must be constant, drift or none, got {floor!r}")
+        return motion
 
 
 def _source_names(src: JointSource) -> tuple[str, ...]:
@@ -253,8 +275,34 @@ def floor_offset(motion: Motion, body_model, percentile: float = 25.0) -> float:
     return float(np.percentile(low, percentile))
 
 
-def shift_up(motion: Motion, dz: float) -> Motion:
-    """The clip moved up by ``dz`` metres."""
+def floor_drift(motion: Motion, body_model, window_s: float = 1.0) -> np.ndarray:
+    """``(T,)`` slowly varying floor height: the per-frame lowest vertex, median-filtered over
+    ``window_s`` seconds then smoothed over half that (keeps the gait's own bounce)."""
+    from scipy.ndimage import median_filter, uniform_filter1d
+
+    low = motion.vertices(body_model)[..., 2].min(axis=1).astype(np.float64)
+    n = max(3, int(round(window_s * motion.fps)) | 1)
+    return uniform_filter1d(median_filter(low, size=n, mode="nearest"), size=max(1, n // 2), mode="nearest")
+
+
+def shift_up(motion: Motion, dz: float | np.ndarray) -> Motion:
+    """The clip moved up by ``dz`` metres (a number or one per frame)."""
     params = motion.params.astype(np.float64).copy()
     params[:, 68] += dz
     return motion.replace(params=params)
+
+
+def estimate_hinge_axis(parent_rot: np.ndarray, child_rot: np.ndarray, min_angle_deg: float = 20.0) -> np.ndarray | None:
+    """The dominant rotation axis of a joint over a clip, in its parent's frame, or None if
+    it never bends more than ``min_angle_deg``.
+
+    parent_rot, child_rot: ``(F, 3, 3)`` world rotations of the parent bone and the joint.
+    The axis is oriented along the bending (positive angles); frames are weighted by angle.
+    """
+    v = rot.to_rotvec(np.swapaxes(parent_rot, -1, -2) @ child_rot)
+    angle = np.linalg.norm(v, axis=-1)
+    big = angle > np.radians(min_angle_deg)
+    if big.sum() < 3:
+        return None
+    axis = v[big].sum(0)
+    return axis / np.linalg.norm(axis)

@@ -18,7 +18,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ssomotion.data.kinematics import chain_fk
-from ssomotion.data.retarget import Blend, Retargeter, SkeletonClip
+from ssomotion.body.motion import Motion
+from ssomotion.body.skeleton import BODY_JOINT_NAMES as _BODY_NAMES, BODY_PARENTS as _BODY_PARENTS
+from ssomotion.data.retarget import HINGE_AXES, Blend, Retargeter, SkeletonClip, estimate_hinge_axis
 from ssomotion.errors import InputFileError
 
 _CHANNELS = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
@@ -335,8 +337,31 @@ def bvh_skeleton_clip(bvh: BVHMotion, scheme: NamingScheme | None = None) -> Ske
                         up=np.array([0.0, 1.0, 0.0]), ends=ends, floor=floor)  # fmt: skip
 
 
-def bvh_retargeter(bvh: BVHMotion, body_model) -> Retargeter:
-    """A :class:`~ssomotion.data.retarget.Retargeter` for this file's skeleton."""
+def bvh_retargeter(bvh: BVHMotion, body_model, clip: SkeletonClip | None = None) -> Retargeter:
+    """A :class:`~ssomotion.data.retarget.Retargeter` for this file's skeleton; the knee
+    and elbow flexion axes are estimated from the file's own motion."""
+    scheme = naming_scheme(bvh)
+    clip = clip or bvh_skeleton_clip(bvh, scheme)
+    hinges = {}
+    for hinge in HINGE_AXES:
+        child = scheme.joints[hinge]
+        parent = scheme.joints[_BODY_NAMES[_BODY_PARENTS[_BODY_NAMES.index(hinge)]]]
+        hinges[hinge] = estimate_hinge_axis(clip.rotations[:, clip.index(parent)], clip.rotations[:, clip.index(child)])
+    return Retargeter(clip.names, clip.rest, clip.up, clip.ends, scheme.joints, body_model, hinges=hinges)
+
+
+def read_bvh_motion(path: str | Path, body_model, actions=None, source: str = "") -> Motion:
+    """Read a CMU-style BVH file and retarget it onto ``body_model``: a 30 fps
+    :class:`~ssomotion.body.motion.Motion` (soles on the floor, slow floor drift removed).
+
+    actions: per-frame labels at 30 fps, a callable ``Motion -> labels``, or None
+    (unlabelled)."""
+    bvh = read_bvh(path)
     scheme = naming_scheme(bvh)
     clip = bvh_skeleton_clip(bvh, scheme)
-    return Retargeter(clip.names, clip.rest, clip.up, clip.ends, scheme.joints, body_model)
+    if not np.isfinite(bvh.frames).all():
+        raise InputFileError(path, "NaN or infinite channel values")
+    motion = bvh_retargeter(bvh, body_model, clip)(clip, source=source or f"bvh:{Path(path).name}", floor="drift")
+    if callable(actions):
+        actions = actions(motion)
+    return motion.replace(actions=tuple(actions)) if actions is not None else motion

@@ -1,0 +1,274 @@
+"""Scene guidance during denoising (DIP, as in the official ``SceneDiffusion``).
+
+At every reverse step with ``t >= min_t`` the posterior mean takes one gradient step,
+``mean -= scale * var * grad``, where ``var`` is the posterior variance floored at
+``min_variance``, ``scale = scale_numerator / (most hinted frames of any joint)`` and
+``grad`` the gradient of the guidance loss. The loss is evaluated on the body posed from
+the model's x0 prediction at the next timestep (``via = "model"``, official) or from the
+mean itself (``via = "x"``).
+
+The loss is a weighted sum of pluggable terms (:data:`DEFAULT_TERMS`), each a function
+``(BodyState, GuidanceTargets, GuidanceConfig) -> (B,)`` or None when its inputs are
+missing; the weights depend on each sample's action (:class:`~ssomotion.model.config.GuidanceConfig`):
+
+- ``hint``: mean L2 distance of the hinted joints to their targets;
+- ``xy_hint``: the same in the horizontal plane only (waypoints);
+- ``smoothness``: ReLU(|joint acceleration| - 50 m/s^2);
+- ``skating``: ReLU(min foot-joint speed - 0.5 m/s), joints 7, 8, 10, 11;
+- ``penetration``: ReLU(-SDF) at body surface points;
+- ``foot_contact``: ReLU(|lowest foot point z - floor| - 0.01 m).
+
+Terms are means over a sample's frames (and joints / points), then summed over the batch,
+so each sample's gradient is independent of the batch size (the official code averages
+over the batch too; the two agree for one sample).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Callable, Mapping
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ssomotion.errors import ValueRangeError
+from ssomotion.model.config import FOOT_JOINTS, MOTION_DIM, NUM_JOINTS, GuidanceConfig, TermWeights
+from ssomotion.model.sdf import SceneSDF
+
+#: Vertex keypoints of the body model used as the lowest foot points (toes and heels).
+FOOT_KEYPOINTS = ("left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel")
+
+
+class BodyPoints:
+    """The body model as the guidance sees it: joints by forward kinematics, and a few
+    surface points (spread over the body, plus toes and heels) from the posed mesh.
+
+    Args:
+        body: a :class:`~ssomotion.body.model.BodyModel` (``joints(params)``, ``forward(params)``,
+            ``extra_vertex_ids``, ``rest_vertices()``).
+        num_surface: surface points, picked by farthest-point sampling of the rest mesh
+            (the official code uses the 67 SSM2 markers).
+    """
+
+    def __init__(self, body, num_surface: int = 96):
+        from ssomotion.body.skeleton import EXTRA_JOINT_NAMES
+
+        self.body = body
+        rest = body.rest_vertices().detach().cpu().numpy()
+        self.surface_ids = torch.as_tensor(farthest_points(rest, num_surface))
+        extra = body.extra_vertex_ids.cpu()
+        self.foot_ids = extra[[EXTRA_JOINT_NAMES.index(n) for n in FOOT_KEYPOINTS]].clone()
+
+    def joints(self, params: Tensor) -> Tensor:
+        """``(N, 69) -> (N, 22, 3)``."""
+        return self.body.joints(params)
+
+    def points(self, params: Tensor, ids: Tensor) -> Tensor:
+        """``(N, 69) -> (N, len(ids), 3)`` posed mesh vertices ``ids``."""
+        return self.body(params).vertices[:, ids.to(params.device)]
+
+
+def farthest_points(points: np.ndarray, k: int) -> np.ndarray:
+    """``(k,) int64`` indices of ``k`` points spread over ``points (N, 3)`` (greedy farthest
+    point sampling from the lowest-index point; deterministic)."""
+    k = min(k, len(points))
+    chosen = np.zeros(k, dtype=np.int64)
+    dist = np.full(len(points), np.inf)
+    for i in range(1, k):
+        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[i - 1]], axis=1))
+        chosen[i] = int(np.argmax(dist))
+    return chosen
+
+
+@dataclass
+class GuidanceTargets:
+    """What the guidance steers towards, for a batch of B samples.
+
+    Attributes:
+        action: ``(B,) int64`` (selects each sample's term weights).
+        hint: ``(B, T, 22, 3)`` joint targets in the motion frame, ``hint_mask (B, T, 22) bool``.
+        xy_hint: ``(B, T, 22, 3)`` horizontal targets (z ignored), ``xy_hint_mask (B, T, 22)``.
+        sdf: the scene's SDF (world frame), or None.
+        to_world: ``(R (B, 3, 3), t (B, 3))`` motion frame -> world (the frame of ``sdf``
+            and ``floor_z``); None = the motion frame is the world.
+        floor_z: ``(B,)`` floor height in the world frame, or None.
+    """
+
+    action: Tensor
+    hint: Tensor | None = None
+    hint_mask: Tensor | None = None
+    xy_hint: Tensor | None = None
+    xy_hint_mask: Tensor | None = None
+    sdf: SceneSDF | None = None
+    to_world: tuple[Tensor, Tensor] | None = None
+    floor_z: Tensor | None = None
+
+    def world(self, points: Tensor) -> Tensor:
+        """Motion-frame points ``(B, ..., 3)`` to the world frame."""
+        if self.to_world is None:
+            return points
+        rot, transl = self.to_world
+        b = points.shape[0]
+        flat = points.reshape(b, -1, 3) @ rot.to(points).transpose(1, 2) + transl.to(points)[:, None]
+        return flat.reshape(points.shape)
+
+    def max_hinted_frames(self) -> Tensor:
+        """``(B,)`` the most frames any one joint is hinted on (0 without hints)."""
+        counts = [m.sum(1).amax(-1) for m in (self.hint_mask, self.xy_hint_mask) if m is not None]
+        if not counts:
+            return torch.zeros(len(self.action))
+        return torch.stack(counts).amax(0).float()
+
+
+class BodyState:
+    """Body quantities of a motion batch ``(B, T, 69)``, each computed on first use."""
+
+    def __init__(self, motion: Tensor, points: BodyPoints):
+        self.motion = motion
+        self._points = points
+        self.batch, self.frames = motion.shape[:2]
+
+    def _flat(self) -> Tensor:
+        return self.motion.reshape(-1, MOTION_DIM)
+
+    @cached_property
+    def joints(self) -> Tensor:
+        """``(B, T, 22, 3)``."""
+        return self._points.joints(self._flat()).reshape(self.batch, self.frames, NUM_JOINTS, 3)
+
+    @cached_property
+    def _mesh_points(self) -> tuple[Tensor, Tensor]:
+        p = self._points
+        ids = torch.cat([p.surface_ids, p.foot_ids])
+        pts = p.points(self._flat(), ids).reshape(self.batch, self.frames, len(ids), 3)
+        return pts[:, :, : len(p.surface_ids)], pts[:, :, len(p.surface_ids) :]
+
+    @property
+    def surface(self) -> Tensor:
+        """``(B, T, P, 3)`` body surface points."""
+        return self._mesh_points[0]
+
+    @property
+    def feet(self) -> Tensor:
+        """``(B, T, 6, 3)`` toe and heel points."""
+        return self._mesh_points[1]
+
+
+Term = Callable[[BodyState, GuidanceTargets, GuidanceConfig], "Tensor | None"]
+
+
+def hint_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor | None:
+    if tg.hint is None or tg.hint_mask is None:
+        return None
+    diff = (state.joints - tg.hint.to(state.joints)) * tg.hint_mask[..., None].to(state.joints)
+    return diff.norm(dim=-1).mean(dim=(1, 2))
+
+
+def xy_hint_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor | None:
+    if tg.xy_hint is None or tg.xy_hint_mask is None:
+        return None
+    j = state.joints[..., :2]
+    diff = (j - tg.xy_hint[..., :2].to(j)) * tg.xy_hint_mask[..., None].to(j)
+    return diff.norm(dim=-1).mean(dim=(1, 2))
+
+
+def smoothness_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor:
+    vel = (state.joints[:, 1:] - state.joints[:, :-1]) * cfg.fps
+    acc = (vel[:, 1:] - vel[:, :-1]) * cfg.fps
+    return torch.relu(acc.norm(dim=-1) - cfg.smoothness_acc_tol).mean(dim=(1, 2))
+
+
+def skating_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor:
+    feet = state.joints[:, :, list(FOOT_JOINTS)]
+    speed = (feet[:, 1:] - feet[:, :-1]).norm(dim=-1) * cfg.fps  # (B, T-1, 4)
+    return torch.relu(speed.amin(-1) - cfg.skating_vel_tol).mean(1)
+
+
+def penetration_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor | None:
+    if tg.sdf is None:
+        return None
+    sdf = tg.sdf.query(tg.world(state.surface))
+    return torch.relu(-sdf - cfg.penetration_tol).mean(dim=(1, 2))
+
+
+def foot_contact_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor | None:
+    if tg.floor_z is None:
+        return None
+    lowest = tg.world(state.feet)[..., 2].amin(-1)  # (B, T)
+    return torch.relu((lowest - tg.floor_z.to(lowest)[:, None]).abs() - cfg.foot_contact_tol).mean(1)
+
+
+#: Term functions by the name of their weight in :class:`TermWeights`.
+DEFAULT_TERMS: dict[str, Term] = {
+    "hint": hint_term,
+    "xy_hint": xy_hint_term,
+    "smoothness": smoothness_term,
+    "skating": skating_term,
+    "penetration": penetration_term,
+    "foot_contact": foot_contact_term,
+}
+
+
+@dataclass
+class SceneGuidance:
+    """Guidance for one batch: config, body, targets and the terms (pluggable).
+
+    ``terms`` maps a weight name of :class:`TermWeights` (or any name, with a weight in
+    ``extra_weights``) to a term function.
+    """
+
+    cfg: GuidanceConfig
+    body: BodyPoints
+    targets: GuidanceTargets
+    terms: Mapping[str, Term] = field(default_factory=lambda: dict(DEFAULT_TERMS))
+    extra_weights: Mapping[str, float] = field(default_factory=dict)
+
+    def _weights(self, name: str, device) -> Tensor:
+        """``(B,)`` the weight of term ``name`` for each sample's action."""
+        if name in self.extra_weights:
+            return torch.full((len(self.targets.action),), float(self.extra_weights[name]), device=device)
+        if name not in TermWeights.__dataclass_fields__:
+            raise ValueRangeError(f"guidance term {name!r} has no weight; give it in extra_weights")
+        return torch.tensor([getattr(self.cfg.for_action(a), name) for a in self.targets.action.tolist()], device=device)
+
+    def losses(self, motion: Tensor) -> dict[str, Tensor]:
+        """Weighted per-sample terms ``{name: (B,)}`` of ``motion (B, T, 69)``, and ``total``."""
+        state = BodyState(motion, self.body)
+        out: dict[str, Tensor] = {}
+        total = torch.zeros(motion.shape[0], dtype=motion.dtype, device=motion.device)
+        for name, term in self.terms.items():
+            w = self._weights(name, motion.device).to(motion.dtype)
+            if not bool((w > 0).any()):
+                continue
+            value = term(state, self.targets, self.cfg)
+            if value is None:
+                continue
+            out[name] = w * value
+            total = total + out[name]
+        out["total"] = total
+        return out
+
+    def scale(self, device) -> Tensor:
+        """``(B,)`` step scale: ``scale_numerator / max(1, most hinted frames)``."""
+        return self.cfg.scale_numerator / self.targets.max_hinted_frames().to(device).clamp_min(1.0)
+
+    def apply(self, mean: Tensor, var: Tensor, t_next: int | None, model, cond, use_control: bool = True) -> tuple[Tensor, Tensor]:
+        """One guidance step on the posterior mean ``(B, T, 69)``; returns the new mean and
+        the loss ``(B,)`` before the step. ``var`` broadcasts to ``mean``; ``t_next`` is the
+        timestep the mean belongs to (None at the last step)."""
+        with torch.enable_grad():
+            x = mean.detach().requires_grad_(True)
+            if self.cfg.via == "model" and t_next is not None:
+                t = torch.full((x.shape[0],), t_next, dtype=torch.int64, device=x.device)
+                x0 = model(x, t, cond, use_control=use_control)
+            else:
+                x0 = x
+            loss = self.losses(x0)["total"]
+            if not loss.requires_grad:
+                return mean, loss.detach()
+            (grad,) = torch.autograd.grad(loss.sum(), x)
+        var = var.clamp_min(self.cfg.min_variance)
+        step = self.scale(mean.device).to(mean.dtype).reshape(-1, 1, 1) * var * grad
+        return (mean - step).detach(), loss.detach()

@@ -1,0 +1,281 @@
+"""The training loop of both stages (one loop; the stage only changes the model and lr).
+
+- ``base``: the base denoiser on motion-only clips (action + masked joint hints).
+- ``control``: base + control branch trained jointly (official), starting from a base
+  checkpoint; the corpus mixes scene-paired and motion-only clips.
+
+AdamW, gradient clipping, optional EMA of the weights, seeded, resumable (model, EMA,
+optimizer, step and RNG state are in the checkpoint), a tqdm bar with the loss, periodic
+atomic checkpoints (``OUT/last.pt``), and Ctrl-C saves before returning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from ssomotion.errors import InputFileError, ValueRangeError
+from ssomotion.model.checkpoint import Checkpoint, check_config, check_table, load_state, read_checkpoint, save_checkpoint, table_info, table_tensor
+from ssomotion.model.config import DiffusionConfig, ModelConfig, replace
+from ssomotion.model.denoiser import SSOMotionModel
+from ssomotion.model.diffusion import GaussianDiffusion
+from ssomotion.semantics.table import LabelTable
+from ssomotion.train.masking import random_joint_hint
+
+log = logging.getLogger(__name__)
+
+#: Default learning rates of the two stages (official: base 1e-4, control 1e-5).
+STAGE_LR = {"base": 1e-4, "control": 1e-5}
+LAST = "last.pt"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training settings (official: batch 64, AdamW, base 600k steps at lr 1e-4, control
+    400k at 1e-5, no weight decay).
+
+    Attributes:
+        ema_decay: None = no EMA; else the decay of the weight average (e.g. 0.9999).
+        grad_clip: max global gradient norm (None = no clipping).
+        save_every: write ``last.pt`` every this many steps (and at the end).
+        keep_every: also keep ``step_XXXXXXXX.pt`` every this many steps (None = never).
+    """
+
+    stage: str = "base"
+    steps: int = 600_000
+    batch_size: int = 64
+    lr: float = 1e-4
+    weight_decay: float = 0.0
+    grad_clip: float | None = 1.0
+    ema_decay: float | None = None
+    seed: int = 0
+    save_every: int = 1000
+    keep_every: int | None = None
+    num_workers: int = 0
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        if self.stage not in STAGE_LR:
+            raise ValueRangeError(f"training stage must be one of {', '.join(STAGE_LR)}, got {self.stage!r}")
+        if self.steps < 1 or self.batch_size < 1 or self.save_every < 1 or not self.lr > 0:
+            raise ValueRangeError("steps, batch size and save interval must be >= 1, lr > 0")
+        if self.ema_decay is not None and not 0 < self.ema_decay < 1:
+            raise ValueRangeError(f"EMA decay must lie in (0, 1), got {self.ema_decay}")
+
+
+@dataclass
+class TrainResult:
+    step: int
+    loss: float
+    checkpoint: Path
+    interrupted: bool = False
+
+
+def corpus_hash(dataset: Dataset, corpus_dir: str | Path | None = None) -> str | None:
+    """The corpus manifest hash: the dataset's ``manifest_hash`` when it has one, else the
+    SHA-256 (16 hex) of ``corpus_dir/manifest.json``, else None."""
+    h = getattr(dataset, "manifest_hash", None)
+    if h:
+        return str(h)
+    if corpus_dir is not None and (Path(corpus_dir) / "manifest.json").is_file():
+        return hashlib.sha256((Path(corpus_dir) / "manifest.json").read_bytes()).hexdigest()[:16]
+    return None
+
+
+class EMA:
+    """Exponential moving average of a model's floating-point state."""
+
+    def __init__(self, model: torch.nn.Module, decay: float, state: dict | None = None):
+        self.decay = decay
+        self.state = {k: v.detach().clone() for k, v in model.state_dict().items()} if state is None else {k: v.clone() for k, v in state.items()}
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module) -> None:
+        for k, v in model.state_dict().items():
+            if v.is_floating_point():
+                self.state[k].lerp_(v.detach(), 1 - self.decay)
+            else:
+                self.state[k].copy_(v)
+
+
+def _batches(dataset: Dataset, cfg: TrainConfig, start_step: int) -> Iterator[dict]:
+    """Endless shuffled batches (whole batches only); the order of epoch e is a permutation
+    seeded by (seed, e), so a resumed run continues the same order."""
+    n = len(dataset)
+    per_epoch = n // cfg.batch_size
+    if per_epoch == 0:
+        raise ValueRangeError(f"the corpus has {n} clips, fewer than one batch of {cfg.batch_size}")
+    epoch, skip = divmod(start_step, per_epoch)
+    while True:
+        order = torch.randperm(n, generator=torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch))
+        order = order[skip * cfg.batch_size : per_epoch * cfg.batch_size].tolist()
+        yield from DataLoader(dataset, batch_size=cfg.batch_size, sampler=order, drop_last=True, num_workers=cfg.num_workers)
+        epoch, skip = epoch + 1, 0
+
+
+def _to_device(batch: dict, device: str) -> dict:
+    return {k: (v.to(device) if torch.is_tensor(v) else v) for k, v in batch.items()}
+
+
+def train(
+    dataset: Dataset,
+    out_dir: str | Path,
+    cfg: TrainConfig,
+    table: LabelTable,
+    body,
+    model_cfg: ModelConfig | None = None,
+    diffusion_cfg: DiffusionConfig = DiffusionConfig(),
+    base_checkpoint: str | Path | None = None,
+    resume: str | Path | None = None,
+    corpus_dir: str | Path | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """Train (or resume training) and write checkpoints under ``out_dir``.
+
+    Args:
+        dataset: items in the corpus layout (see :mod:`ssomotion.train.synthetic`).
+        cfg: training settings.
+        table: the label table (recorded in the checkpoint; used by the scene encoder).
+        body: a body model with a differentiable ``joints(params (N, 69)) -> (N, 22, 3)`` and
+            ``describe()``.
+        model_cfg: the model to build (base stage; for control it defaults to the base
+            checkpoint's denoiser with the control branch).
+        base_checkpoint: control stage: the trained base to start from.
+        resume: a checkpoint of this run to continue from (its config wins; a different
+            requested config is an error).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed % 2**32)
+    ckpt = read_checkpoint(resume) if resume else None
+    model_cfg = _resolve_config(cfg, model_cfg, ckpt, base_checkpoint)
+    emb = table_tensor(table) if model_cfg.control else None
+    model = SSOMotionModel(model_cfg, emb).to(cfg.device)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    ema = EMA(model, cfg.ema_decay) if cfg.ema_decay else None
+    step = 0
+    if ckpt is not None:
+        if ckpt.stage != cfg.stage:
+            raise InputFileError(resume, f"is a {ckpt.stage} checkpoint, cannot resume the {cfg.stage} stage from it")
+        if model_cfg.control:
+            check_table(ckpt, table)
+        load_state(model, ckpt.model_state, resume)
+        if ckpt.optimizer_state is not None:
+            opt.load_state_dict(ckpt.optimizer_state)
+            for g in opt.param_groups:
+                g["lr"] = cfg.lr
+        if ema is not None:
+            ema = EMA(model, cfg.ema_decay, ckpt.ema_state)
+        if ckpt.rng_state is not None:
+            torch.set_rng_state(ckpt.rng_state)
+        step = ckpt.step
+        log.info("resuming %s training at step %d from %s", cfg.stage, step, resume)
+    elif base_checkpoint is not None:
+        _start_from_base(model, base_checkpoint)
+    elif cfg.stage == "control":
+        raise ValueRangeError("the control stage starts from a trained base: give the base checkpoint")
+
+    diffusion = GaussianDiffusion(diffusion_cfg)
+    meta = dict(table=table_info(table), body_model=body.describe(), corpus_hash=corpus_hash(dataset, corpus_dir))
+    path = out_dir / LAST
+
+    def save(at: int) -> Path:
+        c = Checkpoint(
+            stage=cfg.stage, step=at, model_cfg=model_cfg, diffusion_cfg=diffusion_cfg,
+            model_state={k: v.detach().cpu() for k, v in model.state_dict().items()},
+            ema_state=None if ema is None else {k: v.cpu() for k, v in ema.state.items()},
+            optimizer_state=opt.state_dict(), train=asdict(cfg), rng_state=torch.get_rng_state(), **meta,
+        )  # fmt: skip
+        save_checkpoint(path, c)
+        if cfg.keep_every and at % cfg.keep_every == 0:
+            save_checkpoint(out_dir / f"step_{at:08d}.pt", c)
+        return path
+
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.stage}", unit="step", disable=not progress, dynamic_ncols=True)
+    running = math.nan
+    model.train()
+    batches = _batches(dataset, cfg, step)
+    interrupted = False
+    try:
+        while step < cfg.steps:
+            batch = _to_device(next(batches), cfg.device)
+            loss = train_step(model, diffusion, batch, body, opt, cfg)
+            if ema is not None:
+                ema.update(model)
+            step += 1
+            running = loss if math.isnan(running) else 0.98 * running + 0.02 * loss
+            bar.update(1)
+            bar.set_postfix(loss=f"{running:.4f}")
+            if step % cfg.save_every == 0 or step == cfg.steps:
+                save(step)
+    except KeyboardInterrupt:
+        interrupted = True
+        save(step)
+        log.warning("interrupted at step %d; saved %s", step, path)
+    finally:
+        bar.close()
+    if not path.exists():
+        save(step)
+    return TrainResult(step=step, loss=running, checkpoint=path, interrupted=interrupted)
+
+
+def train_step(model: SSOMotionModel, diffusion: GaussianDiffusion, batch: dict, body, opt: torch.optim.Optimizer, cfg: TrainConfig) -> float:
+    """One optimisation step on ``batch``; returns the mean loss."""
+    motion = batch["motion"].float()
+    hint, mask = random_joint_hint(batch["joints"].float())
+    cond = model.encode_conditions({**batch, "joint_hint": hint, "joint_hint_mask": mask})
+    t = diffusion.sample_timesteps(motion.shape[0], device=motion.device)
+    losses = diffusion.training_losses(model, motion, cond, t, body.joints, frame_mask=batch.get("frame_mask"))
+    loss = losses["loss"].mean()
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if cfg.grad_clip:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+    opt.step()
+    return float(loss.detach())
+
+
+def _resolve_config(cfg: TrainConfig, requested: ModelConfig | None, ckpt: Checkpoint | None, base_checkpoint) -> ModelConfig:
+    if cfg.stage == "base":
+        want = requested or ModelConfig.from_preset("small")
+        if want.control:
+            raise ValueRangeError("the base stage trains the base denoiser only (no control branch)")
+    else:
+        if requested is not None:
+            want = replace(requested, control=True)
+        elif ckpt is not None:
+            want = ckpt.model_cfg
+        elif base_checkpoint is not None:
+            want = replace(read_checkpoint(base_checkpoint).model_cfg, control=True)
+        else:
+            raise ValueRangeError("the control stage needs a base checkpoint")
+    if ckpt is not None:
+        check_config(ckpt, want, "requested model")
+        want = ckpt.model_cfg
+    return want
+
+
+def _start_from_base(model: SSOMotionModel, base_checkpoint: str | Path) -> None:
+    """Load a base checkpoint's (EMA when present) base weights; ControlNet-copy the control
+    branch from them when the config asks for it."""
+    base = read_checkpoint(base_checkpoint)
+    check_config(base, model.cfg, "control model")
+    state = base.ema_state or base.model_state
+    load_state(model.base, state, base_checkpoint, prefix="base.")
+    if model.control is not None and model.cfg.control_init == "copy":
+        model.init_control_from_base()
+    log.info("control stage starts from base %s (step %d)", base_checkpoint, base.step)
+
+
+__all__ = ["TrainConfig", "TrainResult", "train", "train_step", "corpus_hash", "EMA", "STAGE_LR"]

@@ -1,0 +1,533 @@
+"""What the 3D view draws, as renderables over any ``pyvista.Plotter``.
+
+Each :class:`Renderable` owns its actors and updates them from a
+:class:`~viewer.session.Session` in :meth:`Renderable.sync`, given the set of
+:class:`~viewer.session.Change` since the last sync. :class:`SceneView` holds them all, the
+camera framing and the screen-to-world ray of picking. The Qt window and the off-screen
+renderer use the same :class:`SceneView`: the window on its ``QtInteractor``, the headless
+path on ``pyvista.Plotter(off_screen=True)``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+import numpy as np
+import pyvista as pv
+
+from ssomotion.occupancy.frame import sensor_points
+from ssomotion.semantics.palette import label_palette
+from ssomotion.semantics.vocab import GLOBAL
+from viewer.body import BODY_PARENTS
+from viewer.geometry import sensor_box_edges
+from viewer.session import SENSOR_POINT_STRIDE, Change, Session
+
+ALL_CHANGES = frozenset(Change)
+
+# colours (RGB 0..255 or names), one place
+BODY_RGB = np.array([196, 204, 218], np.uint8)
+STANDIN_RGB = np.array([240, 170, 90], np.uint8)
+PENETRATION_RGB = np.array([225, 30, 30], np.uint8)
+SKELETON_COLOR = "#1d3557"
+SENSOR_BOX_COLOR = "#ff8c00"
+START_COLOR = "#2a9d8f"
+GOAL_COLOR = "#e63946"
+TASK_COLOR = "#f4a100"
+PATH_COLOR = "#3a86ff"
+TRAJECTORY_COLOR = "#8d99ae"
+PREVIEW_COLOR = "#9b5de5"
+BACKGROUND = ("#f4f5f7", "#c9ced6")  # top, bottom
+
+#: Above this many voxels the SSO layer draws square points instead of cubes.
+MAX_VOXEL_CUBES = 40_000
+
+
+def _polyline(points: np.ndarray) -> pv.PolyData:
+    return pv.lines_from_points(np.asarray(points, np.float64))
+
+
+def _segments(pairs: np.ndarray) -> pv.PolyData:
+    """``(S, 2, 3)`` segments as one line PolyData."""
+    pts = np.asarray(pairs, np.float64).reshape(-1, 3)
+    n = len(pts) // 2
+    lines = np.column_stack([np.full(n, 2), np.arange(0, 2 * n, 2), np.arange(1, 2 * n, 2)]).ravel()
+    return pv.PolyData(pts, lines=lines)
+
+
+def _faces_cells(faces: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.full(len(faces), 3, np.int64), faces]).ravel()
+
+
+class Renderable:
+    """A group of actors drawn from session state."""
+
+    #: session layer switch that shows / hides this renderable (None: always)
+    layer: str | None = None
+
+    def __init__(self) -> None:
+        self.actors: dict[str, object] = {}
+
+    def sync(self, plotter: pv.Plotter, session: Session, changes: frozenset[Change]) -> None:
+        raise NotImplementedError
+
+    def visible(self, session: Session) -> bool:
+        return self.layer is None or bool(session.layers.get(self.layer, True))
+
+    def _show(self, on: bool) -> None:
+        for a in self.actors.values():
+            a.SetVisibility(bool(on))
+
+    def _remove(self, plotter: pv.Plotter, *names: str) -> None:
+        for n in names or tuple(self.actors):
+            a = self.actors.pop(n, None)
+            if a is not None:
+                plotter.remove_actor(a, render=False)
+
+
+# =========================================================================== scene
+class SceneMesh(Renderable):
+    """The scene mesh (vertex colours or semantic colours), walls as a separate actor so
+    they can be cut away on the camera side or hidden."""
+
+    layer = "scene"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._walls: pv.PolyData | None = None
+        self._wall_ids = np.zeros(0, np.int64)
+        self._wall_centers = np.zeros((0, 3))
+        self._center = np.zeros(3)
+        self._cut_key: tuple | None = None
+        self.hidden_faces: np.ndarray | None = None  # (F,) bool, for picking
+
+    def sync(self, plotter, session, changes):
+        if changes & {Change.SCENE, Change.DISPLAY}:
+            self._build(plotter, session)
+            self._cut_key = None
+        self.update_cutaway(plotter, session)
+        self._show(self.visible(session))
+
+    def _build(self, plotter, session) -> None:
+        self._remove(plotter)
+        mesh = session.mesh
+        self._walls = None
+        if mesh is None:
+            self.hidden_faces = None
+            return
+        colors = mesh.colors if session.scene_colors == "rgb" else label_palette()[mesh.vertex_labels]
+        walls = mesh.wall_faces
+        self._wall_ids = np.flatnonzero(walls)
+        self._wall_centers = mesh.face_centers()[walls]
+        self._center = (mesh.vertices.min(0) + mesh.vertices.max(0)) / 2
+        self.hidden_faces = np.zeros(len(mesh.faces), bool)
+        style = dict(scalars="colors", rgb=True, show_scalar_bar=False, ambient=0.25, diffuse=0.8, specular=0.05,
+                     reset_camera=False, pickable=False)
+        for name, sel in (("room", np.flatnonzero(~walls)), ("walls", self._wall_ids)):
+            if len(sel) == 0:
+                continue
+            pd = pv.PolyData(mesh.vertices, _faces_cells(mesh.faces[sel]))
+            pd.point_data["colors"] = colors
+            self.actors[name] = plotter.add_mesh(pd, name=f"scene_{name}", **style)
+            if name == "walls":
+                self._walls = pd
+                self._wall_faces_all = mesh.faces[sel]
+
+    def update_cutaway(self, plotter, session) -> None:
+        """Hide the wall faces between the camera and the room centre (``cutaway``), all
+        walls (``hidden``) or none (``solid``); cheap when the view did not turn."""
+        if self._walls is None:
+            return
+        mode = session.walls
+        cam = plotter.camera
+        d = np.asarray(cam.position) - np.asarray(cam.focal_point)
+        horiz = d[:2] / max(np.linalg.norm(d[:2]), 1e-9)
+        steep = np.linalg.norm(d[:2]) < 0.2 * abs(d[2])  # nearly top-down: keep all walls
+        az = round(math.degrees(math.atan2(horiz[1], horiz[0])) / 5.0)
+        key = (mode, az, steep)
+        if key == self._cut_key:
+            return
+        self._cut_key = key
+        if mode == "solid" or (mode == "cutaway" and steep):
+            hide = np.zeros(len(self._wall_ids), bool)
+        elif mode == "hidden":
+            hide = np.ones(len(self._wall_ids), bool)
+        else:
+            hide = (self._wall_centers[:, :2] - self._center[:2]) @ horiz > 0.05
+        keep = self._wall_faces_all[~hide]
+        self._walls.faces = _faces_cells(keep) if len(keep) else np.zeros(0, np.int64)
+        self.hidden_faces[:] = False
+        self.hidden_faces[self._wall_ids[hide]] = True
+        self.actors["walls"].SetVisibility(bool(len(keep)) and self.visible(session))
+
+    def _show(self, on: bool) -> None:
+        super()._show(on)
+        if on and self._walls is not None and self._walls.n_cells == 0:
+            self.actors["walls"].SetVisibility(False)
+
+
+class Voxels(Renderable):
+    """The SSO voxels: cubes for small scenes, square points otherwise."""
+
+    layer = "voxels"
+
+    def sync(self, plotter, session, changes):
+        if changes & {Change.SCENE, Change.DISPLAY, Change.LAYERS} and self.visible(session):
+            key = (id(session.occupancy), session.scene_colors)
+            if getattr(self, "_key", None) != key:
+                self._key = key
+                self._build(plotter, session)
+        self._show(self.visible(session))
+
+    def _build(self, plotter, session) -> None:
+        self._remove(plotter)
+        occ = session.occupancy
+        if occ is None or len(occ) == 0:
+            return
+        colors = occ.rgb if session.scene_colors == "rgb" else label_palette()[occ.label]
+        cloud = pv.PolyData(occ.centers())
+        cloud.point_data["colors"] = colors
+        if len(occ) <= MAX_VOXEL_CUBES:
+            cubes = cloud.glyph(geom=pv.Cube(x_length=occ.voxel_size, y_length=occ.voxel_size, z_length=occ.voxel_size),
+                                orient=False, scale=False)
+            self.actors["voxels"] = plotter.add_mesh(cubes, scalars="colors", rgb=True, name="voxels",
+                                                     reset_camera=False, pickable=False, show_scalar_bar=False)
+        else:
+            self.actors["voxels"] = plotter.add_mesh(cloud, scalars="colors", rgb=True, style="points", point_size=4,
+                                                     render_points_as_spheres=False, name="voxels", reset_camera=False,
+                                                     pickable=False, show_scalar_bar=False)
+
+
+# =========================================================================== body frame
+class SensorBox(Renderable):
+    """The sensor grid box (oriented with the body frame) and the body frame's axes."""
+
+    layer = "sensor_box"
+
+    def sync(self, plotter, session, changes):
+        if session.prepared is None:
+            self._show(False)
+            return
+        if changes & {Change.FRAME, Change.SCENE, Change.START, Change.MOTION} or not self.actors:
+            frame = session.current_frame
+            edges = sensor_box_edges(frame, session.grid)
+            axes = np.array([[frame.pelvis, frame.to_world([0.5, 0, 0])], [frame.pelvis, frame.to_world([0, 0.5, 0])]])
+            if "box" not in self.actors:
+                self._box = _segments(edges)
+                self.actors["box"] = plotter.add_mesh(self._box, color=SENSOR_BOX_COLOR, line_width=2, name="sensor_box",
+                                                      reset_camera=False, pickable=False)
+                self._axes = _segments(axes)
+                self._axes.cell_data["colors"] = np.array([[230, 57, 70], [42, 157, 70]], np.uint8)
+                self.actors["axes"] = plotter.add_mesh(self._axes, scalars="colors", rgb=True, line_width=4,
+                                                       name="body_axes", reset_camera=False, pickable=False,
+                                                       show_scalar_bar=False)
+            else:
+                self._box.points = edges.reshape(-1, 3)
+                self._axes.points = axes.reshape(-1, 3)
+        self._show(self.visible(session))
+
+
+class SensorPoints(Renderable):
+    """Every 10th sensor of the grid: occupied ones in their label colour, empty ones grey."""
+
+    layer = "sensor_points"
+
+    def sync(self, plotter, session, changes):
+        on = self.visible(session) and session.prepared is not None
+        if on and (changes & {Change.FRAME, Change.SCENE, Change.START, Change.MOTION, Change.LAYERS, Change.DISPLAY}
+                   or not self.actors):
+            occ = session.occupancy
+            pts = sensor_points(session.current_frame, session.grid, stride=SENSOR_POINT_STRIDE).reshape(-1, 3)
+            rows = occ.lookup(occ.voxel_of(pts))
+            hit = rows >= 0
+            colors = np.tile(np.array([150, 150, 150], np.uint8), (len(pts), 1))
+            src = occ.rgb if session.scene_colors == "rgb" else label_palette()[occ.label]
+            colors[hit] = src[rows[hit]]
+            if "points" not in self.actors:
+                self._cloud = pv.PolyData(pts)
+                self._cloud.point_data["colors"] = colors
+                self.actors["points"] = plotter.add_mesh(self._cloud, scalars="colors", rgb=True, style="points",
+                                                         point_size=5, render_points_as_spheres=False, name="sensor_points",
+                                                         reset_camera=False, pickable=False, show_scalar_bar=False)
+            else:
+                self._cloud.points = pts
+                self._cloud.point_data["colors"] = colors
+        self._show(on)
+
+
+# =========================================================================== body
+class Body(Renderable):
+    """The posed body mesh with penetrating vertices in red (by depth when the probe gives
+    one), and its skeleton."""
+
+    layer = "body"
+
+    def sync(self, plotter, session, changes):
+        if session.prepared is None:
+            self._show(False)
+            return
+        if changes & {Change.FRAME, Change.SCENE, Change.START, Change.MOTION, Change.LAYERS} or not self.actors:
+            st = session.body_state
+            base = STANDIN_RGB if st.standin else BODY_RGB
+            colors = np.tile(base, (len(st.vertices), 1))
+            if session.layers["penetration"] and st.penetrating.any():
+                if st.depth is None:
+                    colors[st.penetrating] = PENETRATION_RGB
+                else:
+                    w = np.clip(st.depth[st.penetrating] / 0.05, 0.3, 1.0)[:, None]
+                    colors[st.penetrating] = ((1 - w) * base + w * PENETRATION_RGB).astype(np.uint8)
+            bones = np.stack([st.joints[1:], st.joints[BODY_PARENTS[1:]]], 1)
+            if "mesh" not in self.actors or self._n_verts != len(st.vertices):
+                self._remove(plotter)
+                self._n_verts = len(st.vertices)
+                self._mesh = pv.PolyData(st.vertices.astype(np.float64), _faces_cells(st.faces))
+                self._mesh.point_data["colors"] = colors
+                self.actors["mesh"] = plotter.add_mesh(self._mesh, scalars="colors", rgb=True, smooth_shading=True,
+                                                       specular=0.2, name="body", reset_camera=False, pickable=False,
+                                                       show_scalar_bar=False)
+                self._bones = _segments(bones)
+                self.actors["bones"] = plotter.add_mesh(self._bones, color=SKELETON_COLOR, line_width=4, name="skeleton",
+                                                        reset_camera=False, pickable=False)
+                self._joints = pv.PolyData(st.joints.astype(np.float64))
+                self.actors["joints"] = plotter.add_mesh(self._joints, color=SKELETON_COLOR, point_size=9,
+                                                         render_points_as_spheres=True, name="joints",
+                                                         reset_camera=False, pickable=False)
+            else:
+                self._mesh.points = st.vertices
+                self._mesh.point_data["colors"] = colors
+                self._bones.points = bones.reshape(-1, 3)
+                self._joints.points = st.joints
+        body_on, skel_on = self.visible(session), bool(session.layers["skeleton"])
+        if "mesh" in self.actors:
+            self.actors["mesh"].SetVisibility(body_on)
+            self.actors["mesh"].GetProperty().SetOpacity(0.55 if skel_on else 1.0)
+            self.actors["bones"].SetVisibility(skel_on)
+            self.actors["joints"].SetVisibility(skel_on)
+
+
+# =========================================================================== markers
+def _disc(center, radius: float, z_offset: float = 0.01) -> pv.PolyData:
+    return pv.Disc(center=(center[0], center[1], center[2] + z_offset), inner=0.0, outer=radius, c_res=36)
+
+
+class Markers(Renderable):
+    """Start (disc + heading arrow), walk goal (pin), task target (box + label)."""
+
+    layer = "markers"
+
+    def sync(self, plotter, session, changes):
+        if changes & {Change.START, Change.SCENE} or "start" not in self.actors:
+            self._remove(plotter, "start", "start_arrow")
+            if session.prepared is not None:
+                s = session.start
+                h = math.radians(s.heading_deg)
+                fwd = np.array([-math.sin(h), math.cos(h), 0.0])
+                base = np.array([s.x, s.y, s.floor_z])
+                self.actors["start"] = plotter.add_mesh(_disc(base, 0.28, 0.012), color=START_COLOR, opacity=0.85,
+                                                        name="start", reset_camera=False, pickable=False)
+                arrow = pv.Arrow(start=base + (0, 0, 0.03), direction=fwd, scale=0.55, tip_length=0.35,
+                                 tip_radius=0.12, shaft_radius=0.04)
+                self.actors["start_arrow"] = plotter.add_mesh(arrow, color=START_COLOR, name="start_arrow",
+                                                              reset_camera=False, pickable=False)
+        if changes & {Change.GOAL, Change.SCENE}:
+            self._remove(plotter, "goal", "goal_pin", "goal_head")
+            if session.goal is not None:
+                g = np.asarray(session.goal)
+                self.actors["goal"] = plotter.add_mesh(_disc(g, 0.22, 0.012), color=GOAL_COLOR, opacity=0.85,
+                                                       name="goal", reset_camera=False, pickable=False)
+                self.actors["goal_pin"] = plotter.add_mesh(pv.Cylinder(center=g + (0, 0, 0.45), direction=(0, 0, 1),
+                                                                       radius=0.02, height=0.9),
+                                                           color=GOAL_COLOR, name="goal_pin", reset_camera=False,
+                                                           pickable=False)
+                self.actors["goal_head"] = plotter.add_mesh(pv.Sphere(radius=0.08, center=g + (0, 0, 0.95)),
+                                                            color=GOAL_COLOR, name="goal_head", reset_camera=False,
+                                                            pickable=False)
+        if changes & {Change.TASK, Change.SCENE}:
+            self._remove(plotter, "task_box", "task_label")
+            t = session.task
+            if t is not None:
+                obj = session.object_of(t.instance)
+                if obj is not None:
+                    (x0, y0, z0), (x1, y1, z1) = obj.bbox
+                    shape = pv.Box(bounds=(x0, x1, y0, y1, z0, z1))
+                    top = np.array([(x0 + x1) / 2, (y0 + y1) / 2, z1 + 0.15])
+                else:
+                    shape = pv.Sphere(radius=0.1, center=t.point)
+                    top = np.asarray(t.point) + (0, 0, 0.25)
+                self.actors["task_box"] = plotter.add_mesh(shape, color=TASK_COLOR, style="wireframe", line_width=3,
+                                                           name="task_box", reset_camera=False, pickable=False)
+                self.actors["task_label"] = plotter.add_point_labels(
+                    top[None], [t.describe()], font_size=14, point_size=1, shape_color=TASK_COLOR, shape_opacity=0.85,
+                    text_color="black", always_visible=True, name="task_label", reset_camera=False, show_points=False)
+        self._show(self.visible(session))
+
+
+class Paths(Renderable):
+    """The planned path (``path`` layer) and the motion's pelvis track (``trajectory``)."""
+
+    def sync(self, plotter, session, changes):
+        if changes & {Change.PATH, Change.SCENE}:
+            self._remove(plotter, "path")
+            if session.planned_path is not None and len(session.planned_path) >= 2:
+                self.actors["path"] = plotter.add_mesh(_polyline(session.planned_path + (0, 0, 0.02)), color=PATH_COLOR,
+                                                       line_width=5, name="path", reset_camera=False, pickable=False)
+        if changes & {Change.MOTION, Change.SCENE}:
+            self._remove(plotter, "trajectory")
+            tr = session.trajectory()
+            if tr is not None and len(tr) >= 2:
+                ground = tr.copy()
+                ground[:, 2] = session.start.floor_z + 0.015
+                self.actors["trajectory"] = plotter.add_mesh(_polyline(ground), color=TRAJECTORY_COLOR, line_width=3,
+                                                             name="trajectory", reset_camera=False, pickable=False)
+        for name in ("path", "trajectory"):
+            if name in self.actors:
+                self.actors[name].SetVisibility(bool(session.layers[name]))
+
+
+class RolloutPreview(Renderable):
+    """Ghost skeletons of the predicted clean motion ``x0`` of the current denoising step."""
+
+    layer = "skeleton"
+    every = 5
+
+    def sync(self, plotter, session, changes):
+        if Change.ROLLOUT in changes or Change.SCENE in changes:
+            self._remove(plotter)
+            r = session.rollout
+            if r is not None and r.preview_x0 is not None and len(r.preview_x0):
+                joints = session.body.joints(r.preview_x0[:: self.every])
+                bones = np.concatenate([np.stack([j[1:], j[BODY_PARENTS[1:]]], 1) for j in joints])
+                self.actors["ghosts"] = plotter.add_mesh(_segments(bones), color=PREVIEW_COLOR, line_width=2, opacity=0.6,
+                                                         name="x0_preview", reset_camera=False, pickable=False)
+        self._show(self.visible(session))
+
+
+class Legend(Renderable):
+    """Label legend of the scene when it is coloured by semantics."""
+
+    layer = "legend"
+    max_entries = 18
+
+    def sync(self, plotter, session, changes):
+        if not changes & {Change.SCENE, Change.DISPLAY, Change.LAYERS}:
+            return
+        plotter.remove_legend(render=False)
+        if session.scene_colors != "semantic" or not self.visible(session) or session.prepared is None:
+            return
+        labels = session.mesh.vertex_labels if session.mesh is not None else session.occupancy.label
+        ids, counts = np.unique(labels, return_counts=True)
+        order = [i for i in ids[np.argsort(-counts)] if i != 0][: self.max_entries]
+        pal = label_palette()
+        entries = [[GLOBAL.names[i], pal[i] / 255.0] for i in sorted(order)]
+        if entries:
+            plotter.add_legend(entries, bcolor="white", border=True, size=(0.16, 0.03 * len(entries) + 0.02),
+                               loc="lower right", face="rectangle")
+
+
+class Overlay(Renderable):
+    """Corner text: scene, body model (honest about stand-ins), frame, penetration."""
+
+    def sync(self, plotter, session, changes):
+        if session.prepared is None:
+            return
+        st = session.body_state
+        if session.showing == "motion" and session.motion is not None:
+            m = session.motion
+            where = f"frame {session.frame_index + 1}/{len(m)}  ({session.frame_index / m.fps:.2f} s)  {m.name}"
+        else:
+            s = session.start
+            where = f"start pose ({s.x:.2f}, {s.y:.2f}) m, heading {s.heading_deg:.0f} deg"
+        pen = int(st.penetrating.sum())
+        lines = [session.scene_name, where, f"body: {session.body.describe()}",
+                 f"penetration ({session.penetration_kind}): {pen} vertices" if session.layers["penetration"] else ""]
+        text = "\n".join(line for line in lines if line)
+        color = "#b5179e" if st.standin else "#222222"
+        plotter.add_text(text, position="upper_left", font_size=10, color=color, name="overlay")
+
+
+# =========================================================================== the view
+class SceneView:
+    """All renderables of a session on one plotter, camera framing and picking rays."""
+
+    def __init__(self, plotter: pv.Plotter, session: Session):
+        self.plotter = plotter
+        self.session = session
+        self.scene_mesh = SceneMesh()
+        self.renderables: list[Renderable] = [
+            self.scene_mesh, Voxels(), SensorBox(), SensorPoints(), Body(), Markers(), Paths(), RolloutPreview(),
+            Legend(), Overlay(),
+        ]  # fmt: skip
+        plotter.set_background(BACKGROUND[1], top=BACKGROUND[0])
+        plotter.enable_anti_aliasing("fxaa")
+        self._framed_scene: int | None = None
+
+    def sync(self, changes: Iterable[Change] = ALL_CHANGES) -> None:
+        """Update all actors for ``changes`` (and frame the camera on a new scene)."""
+        changes = frozenset(changes)
+        if Change.SCENE in changes and self.session.prepared is not None and self._framed_scene != id(self.session.prepared):
+            self._framed_scene = id(self.session.prepared)
+            self.reset_camera()
+        for r in self.renderables:
+            r.sync(self.plotter, self.session, changes)
+
+    def on_camera_moved(self) -> None:
+        """Call after the user turned the view: updates the wall cut-away."""
+        self.scene_mesh.update_cutaway(self.plotter, self.session)
+
+    # ------------------------------------------------------------------ camera
+    def reset_camera(self, azimuth_deg: float = 25.0, elevation_deg: float = 52.0, zoom: float = 1.45) -> None:
+        """Look at the scene from the south (``azimuth`` toward east), from above."""
+        occ = self.session.occupancy
+        if occ is None:
+            return
+        lo, hi = occ.min_bound.copy(), occ.max_bound.copy()
+        hi[2] = min(hi[2], lo[2] + 2.0)  # frame the lower part of the room, where the body is
+        centre = (lo + hi) / 2
+        az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
+        direction = np.array([math.sin(az) * math.cos(el), -math.cos(az) * math.cos(el), math.sin(el)])
+        cam = self.plotter.camera
+        cam.focal_point = centre
+        cam.position = centre + direction * 10.0
+        cam.up = (0.0, 0.0, 1.0)
+        self.plotter.renderer.ResetCamera(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
+        cam.zoom(zoom)
+        self.plotter.renderer.ResetCameraClippingRange()
+        self.scene_mesh.update_cutaway(self.plotter, self.session)
+
+    # ------------------------------------------------------------------ picking
+    def display_ray(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
+        """World ray ``(origin, unit direction)`` through display pixel ``(x, y)`` (VTK
+        display coordinates: origin bottom-left, render-window pixels)."""
+        ren = self.plotter.renderer
+        pts = []
+        for z in (0.0, 1.0):
+            ren.SetDisplayPoint(float(x), float(y), z)
+            ren.DisplayToWorld()
+            w = np.array(ren.GetWorldPoint(), np.float64)
+            pts.append(w[:3] / w[3])
+        d = pts[1] - pts[0]
+        return pts[0], d / np.linalg.norm(d)
+
+    def world_to_display(self, point) -> tuple[float, float]:
+        """VTK display coordinates of a world point."""
+        ren = self.plotter.renderer
+        ren.SetWorldPoint(*np.asarray(point, float), 1.0)
+        ren.WorldToDisplay()
+        x, y, _ = ren.GetDisplayPoint()
+        return float(x), float(y)
+
+    def hidden_faces(self) -> np.ndarray | None:
+        """``(F,) bool`` display-mesh faces not drawn now (cut-away walls), for picking."""
+        return self.scene_mesh.hidden_faces
+
+
+def render_offscreen(session: Session, size: tuple[int, int] = (1400, 900)) -> np.ndarray:
+    """Render the 3D view of ``session`` without a window: ``(H, W, 3) uint8``."""
+    plotter = pv.Plotter(off_screen=True, window_size=list(size))
+    try:
+        view = SceneView(plotter, session)
+        view.sync()
+        plotter.render()
+        return np.asarray(plotter.screenshot(return_img=True))
+    finally:
+        plotter.close()

@@ -1,0 +1,437 @@
+"""Qt panels of the main window. Each panel reads a :class:`~viewer.session.Session` in
+``refresh(session)`` and turns user input into session commands; no logic of its own."""
+
+from __future__ import annotations
+
+import numpy as np
+from PySide6.QtCore import QSize, Qt, Signal
+from PySide6.QtGui import QColor, QFont, QImage, QPixmap
+from PySide6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QDoubleSpinBox,
+    QFormLayout,
+    QGridLayout,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QProgressBar,
+    QPushButton,
+    QSizePolicy,
+    QSlider,
+    QSpinBox,
+    QVBoxLayout,
+    QWidget,
+)
+
+from ssomotion.occupancy.triplane import PLANES
+from viewer.maps import MAP_MODES, MODE_TITLES, PLANE_TITLES, is_model_plane, max_depth, pixel_info, plane_image
+from viewer.session import LAYER_DEFAULTS, NEEDS_CHECKPOINT, Session
+
+#: Screen pixels per map pixel.
+MAP_SCALE = 2
+LAYER_TITLES = {
+    "scene": "scene mesh", "voxels": "SSO voxels", "sensor_box": "sensor grid box", "sensor_points": "sensor points (1/10)",
+    "body": "body mesh", "skeleton": "skeleton", "penetration": "penetration (red)", "markers": "start / goal markers",
+    "path": "planned path", "trajectory": "motion trajectory", "legend": "label legend",
+}  # fmt: skip
+
+
+def to_qimage(rgb: np.ndarray) -> QImage:
+    """``(H, W, 3) uint8`` -> a ``QImage`` that owns its pixels."""
+    rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
+    h, w, _ = rgb.shape
+    return QImage(rgb.data, w, h, 3 * w, QImage.Format.Format_RGB888).copy()
+
+
+def _no_focus(*widgets: QWidget) -> None:
+    for w in widgets:
+        w.setFocusPolicy(Qt.FocusPolicy.NoFocus)
+
+
+# =========================================================================== maps
+class MapImage(QLabel):
+    """A map image shown at an integer scale with nearest-neighbour pixels; reports the map
+    pixel under the cursor."""
+
+    hovered = Signal(str, int, int)  # plane, row, col (-1, -1 when the cursor leaves)
+
+    def __init__(self, plane: str, parent=None):
+        super().__init__(parent)
+        self.plane = plane
+        self.setMouseTracking(True)
+        self.setAlignment(Qt.AlignmentFlag.AlignCenter)
+        self.setSizePolicy(QSizePolicy.Policy.Fixed, QSizePolicy.Policy.Fixed)
+
+    def set_image(self, rgb: np.ndarray) -> None:
+        h, w, _ = rgb.shape
+        pm = QPixmap.fromImage(to_qimage(rgb)).scaled(
+            w * MAP_SCALE, h * MAP_SCALE, Qt.AspectRatioMode.IgnoreAspectRatio, Qt.TransformationMode.FastTransformation)
+        self.setFixedSize(pm.size())
+        self.setPixmap(pm)
+
+    def mouseMoveEvent(self, ev) -> None:
+        p = ev.position()
+        self.hovered.emit(self.plane, int(p.y()) // MAP_SCALE, int(p.x()) // MAP_SCALE)
+        super().mouseMoveEvent(ev)
+
+    def leaveEvent(self, ev) -> None:
+        self.hovered.emit(self.plane, -1, -1)
+        super().leaveEvent(ev)
+
+
+class MapPanel(QWidget):
+    """One plane: title, RGB / depth / semantic switch, image."""
+
+    mode_changed = Signal(str, str)  # plane, mode
+
+    def __init__(self, plane: str, parent=None):
+        super().__init__(parent)
+        self.plane = plane
+        title = PLANE_TITLES[plane]
+        self.title = QLabel(title if is_model_plane(plane) else title.replace(" (", "\n("))
+        f = QFont(self.title.font())
+        f.setBold(is_model_plane(plane))
+        f.setItalic(not is_model_plane(plane))
+        self.title.setFont(f)
+        if not is_model_plane(plane):
+            self.title.setStyleSheet("color: #8a5a00;")
+            self.title.setToolTip("computed and shown, but not fed to the model (as in the paper)")
+        self.mode = QComboBox()
+        for m in MAP_MODES:
+            self.mode.addItem(MODE_TITLES[m], m)
+        self.mode.currentIndexChanged.connect(lambda _i: self.mode_changed.emit(self.plane, self.mode.currentData()))
+        _no_focus(self.mode)
+        self.image = MapImage(plane)
+        head = QHBoxLayout()
+        head.addWidget(self.title, 1)
+        head.addWidget(self.mode)
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(2, 2, 2, 2)
+        lay.setSpacing(2)
+        lay.addLayout(head)
+        lay.addWidget(self.image, 0, Qt.AlignmentFlag.AlignHCenter | Qt.AlignmentFlag.AlignTop)
+
+    def refresh(self, session: Session) -> None:
+        mode = session.map_modes[self.plane]
+        if self.mode.currentData() != mode:
+            self.mode.blockSignals(True)
+            self.mode.setCurrentIndex(MAP_MODES.index(mode))
+            self.mode.blockSignals(False)
+        maps = session.maps
+        if maps is not None:
+            self.image.set_image(plane_image(maps[self.plane], mode, max_depth(maps)))
+
+
+class MapsPanel(QWidget):
+    """The six tri-plane maps of the current body frame, live, with a hover read-out."""
+
+    def __init__(self, session: Session, parent=None):
+        super().__init__(parent)
+        self.session = session
+        self.panels = {p: MapPanel(p) for p in PLANES}
+        grid = QGridLayout()
+        grid.setSpacing(4)
+        for i, p in enumerate(PLANES):
+            grid.addWidget(self.panels[p], i // 2, i % 2, Qt.AlignmentFlag.AlignTop)
+            self.panels[p].mode_changed.connect(session.set_map_mode)
+            self.panels[p].image.hovered.connect(self._hover)
+        self.all_modes = QComboBox()
+        self.all_modes.addItem("set all…", "")
+        for m in MAP_MODES:
+            self.all_modes.addItem(f"all {MODE_TITLES[m]}", m)
+        self.all_modes.activated.connect(self._set_all)
+        _no_focus(self.all_modes)
+        self.frame_label = QLabel()
+        self.readout = QLabel("hover a map for its label and depth")
+        self.readout.setWordWrap(True)
+        self.readout.setMinimumHeight(34)
+        self.readout.setStyleSheet("background: #eef1f5; border: 1px solid #c9ced6; padding: 3px;")
+        top = QHBoxLayout()
+        top.addWidget(self.frame_label, 1)
+        top.addWidget(self.all_modes)
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(4, 4, 4, 4)
+        lay.addLayout(top)
+        lay.addLayout(grid)
+        lay.addWidget(self.readout)
+        lay.addStretch(1)
+
+    def _set_all(self, index: int) -> None:
+        mode = self.all_modes.itemData(index)
+        if mode:
+            self.session.set_map_mode("all", mode)
+        self.all_modes.setCurrentIndex(0)
+
+    def _hover(self, plane: str, row: int, col: int) -> None:
+        maps = self.session.maps
+        info = pixel_info(maps, plane, row, col) if maps is not None and row >= 0 else None
+        self.readout.setText(info.describe() if info else "hover a map for its label and depth")
+        self.panels[plane].image.setToolTip(info.describe() if info else "")
+
+    def refresh(self, session: Session) -> None:
+        maps = session.maps
+        if maps is not None:
+            f = maps.frame
+            self.frame_label.setText(f"pelvis ({f.pelvis[0]:.2f}, {f.pelvis[1]:.2f}, {f.pelvis[2]:.2f}) m · "
+                                     f"heading {f.heading_deg:.0f}°")
+        for p in self.panels.values():
+            p.refresh(session)
+
+
+# =========================================================================== controls
+class ControlsPanel(QWidget):
+    """Scene, display, layers, start pose, goal / task / instruction, synthesis buttons."""
+
+    open_scene = Signal()
+    open_motion = Signal()
+    synthesize = Signal()
+    step_round = Signal()
+    step_denoise = Signal()
+
+    def __init__(self, session: Session, parent=None):
+        super().__init__(parent)
+        self.session = session
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(4, 4, 4, 4)
+
+        # scene
+        box = QGroupBox("Scene")
+        form = QFormLayout(box)
+        self.scene_label = QLabel("-")
+        self.scene_label.setWordWrap(True)
+        self.colors = QComboBox()
+        self.colors.addItem("vertex colours", "rgb")
+        self.colors.addItem("semantic labels", "semantic")
+        self.colors.currentIndexChanged.connect(lambda _i: session.set_scene_colors(self.colors.currentData()))
+        self.walls = QComboBox()
+        for text, mode in (("cut away (camera side)", "cutaway"), ("solid", "solid"), ("hidden", "hidden")):
+            self.walls.addItem(text, mode)
+        self.walls.currentIndexChanged.connect(lambda _i: session.set_walls(self.walls.currentData()))
+        open_btn = QPushButton("Open scene…")
+        open_btn.clicked.connect(self.open_scene)
+        form.addRow(self.scene_label)
+        form.addRow("colours", self.colors)
+        form.addRow("walls", self.walls)
+        form.addRow(open_btn)
+        lay.addWidget(box)
+
+        # layers
+        box = QGroupBox("Layers")
+        grid = QGridLayout(box)
+        grid.setVerticalSpacing(1)
+        self.layer_boxes: dict[str, QCheckBox] = {}
+        for i, name in enumerate(LAYER_DEFAULTS):
+            cb = QCheckBox(LAYER_TITLES.get(name, name))
+            cb.toggled.connect(lambda on, n=name: session.set_layer(n, on))
+            grid.addWidget(cb, i // 2, i % 2)
+            self.layer_boxes[name] = cb
+        lay.addWidget(box)
+
+        # start pose
+        box = QGroupBox("Start pose")
+        form = QFormLayout(box)
+        self.sx, self.sy, self.sh = (self._spin(-100, 100, 0.05, " m"), self._spin(-100, 100, 0.05, " m"),
+                                     self._spin(-180, 180, 5.0, "°", wrap=True))
+        self.sx.valueChanged.connect(lambda v: session.set_start(x=v))
+        self.sy.valueChanged.connect(lambda v: session.set_start(y=v))
+        self.sh.valueChanged.connect(lambda v: session.set_start(heading_deg=v))
+        form.addRow("x", self.sx)
+        form.addRow("y", self.sy)
+        form.addRow("heading", self.sh)
+        hint = QLabel("Shift+click floor: move · Shift+drag: turn · Shift+←/→: turn 5°")
+        hint.setWordWrap(True)
+        hint.setStyleSheet("color: #5c6370;")
+        form.addRow(hint)
+        lay.addWidget(box)
+
+        # goal and task
+        box = QGroupBox("Goal and task")
+        form = QFormLayout(box)
+        self.goal_label = QLabel("click the floor")
+        self.task_label = QLabel("click a piece of furniture")
+        self.task_label.setWordWrap(True)
+        self.instruction = QLineEdit()
+        self.instruction.setPlaceholderText("instruction, e.g. walk to the bed and lie down")
+        self.instruction.editingFinished.connect(lambda: session.set_instruction(self.instruction.text()))
+        clear = QPushButton("Clear goal and task")
+        clear.clicked.connect(session.clear_goal)
+        form.addRow("walk goal", self.goal_label)
+        form.addRow("task", self.task_label)
+        form.addRow(self.instruction)
+        form.addRow(clear)
+        lay.addWidget(box)
+
+        # synthesis / motion
+        box = QGroupBox("Motion")
+        v = QVBoxLayout(box)
+        row = QHBoxLayout()
+        self.synth_btn = QPushButton("Synthesize")
+        self.round_btn = QPushButton("Step round (N)")
+        self.denoise_btn = QPushButton("Step denoise (D)")
+        self.synth_btn.clicked.connect(self.synthesize)
+        self.round_btn.clicked.connect(self.step_round)
+        self.denoise_btn.clicked.connect(self.step_denoise)
+        for b in (self.synth_btn, self.round_btn, self.denoise_btn):
+            row.addWidget(b)
+        v.addLayout(row)
+        motion_btn = QPushButton("Open motion…")
+        motion_btn.clicked.connect(self.open_motion)
+        v.addWidget(motion_btn)
+        self.body_label = QLabel("body: loading…")
+        self.body_label.setWordWrap(True)
+        v.addWidget(self.body_label)
+        lay.addWidget(box)
+        lay.addStretch(1)
+        _no_focus(open_btn, clear, motion_btn, self.synth_btn, self.round_btn, self.denoise_btn, self.colors, self.walls,
+                  *self.layer_boxes.values())
+
+    @staticmethod
+    def _spin(lo: float, hi: float, step: float, suffix: str, wrap: bool = False) -> QDoubleSpinBox:
+        s = QDoubleSpinBox()
+        s.setRange(lo, hi)
+        s.setSingleStep(step)
+        s.setDecimals(2 if suffix.strip() == "m" else 0)
+        s.setSuffix(suffix)
+        s.setWrapping(wrap)
+        s.setKeyboardTracking(False)
+        return s
+
+    def refresh(self, session: Session) -> None:
+        p = session.prepared
+        if p is not None:
+            src = str(p.source) if p.source else "built-in demo room"
+            extra = f"<br><i>preview of {p.mesh.decimated_from:,} faces</i>" if p.mesh is not None and p.mesh.decimated_from else ""
+            self.scene_label.setText(f"<b>{p.name}</b><br>{src}{extra}")
+        for combo, value in ((self.colors, session.scene_colors), (self.walls, session.walls)):
+            i = combo.findData(value)
+            if combo.currentIndex() != i:
+                combo.blockSignals(True)
+                combo.setCurrentIndex(i)
+                combo.blockSignals(False)
+        for name, cb in self.layer_boxes.items():
+            if cb.isChecked() != session.layers[name]:
+                cb.blockSignals(True)
+                cb.setChecked(session.layers[name])
+                cb.blockSignals(False)
+        s = session.start
+        for spin, value in ((self.sx, s.x), (self.sy, s.y), (self.sh, s.heading_deg)):
+            if abs(spin.value() - value) > 1e-6:
+                spin.blockSignals(True)
+                spin.setValue(value)
+                spin.blockSignals(False)
+        g = session.goal
+        self.goal_label.setText("click the floor" if g is None else f"({g[0]:.2f}, {g[1]:.2f}) m")
+        self.task_label.setText("click a piece of furniture" if session.task is None else session.task.describe())
+        if self.instruction.text() != session.instruction and not self.instruction.hasFocus():
+            self.instruction.setText(session.instruction)
+        can = session.can_synthesize
+        tip = "" if can else (session.rollout_unavailable or NEEDS_CHECKPOINT)
+        running = session.rollout is not None and not session.rollout.finished
+        for b in (self.synth_btn,):
+            b.setEnabled(can)
+            b.setToolTip(tip or "start a rollout from the start pose toward the goal / task / instruction")
+        for b in (self.round_btn, self.denoise_btn):
+            b.setEnabled(can and running)
+            b.setToolTip(tip or ("" if running else "press Synthesize first"))
+        if session.body_loaded:
+            self.body_label.setText(f"body: {session.body.describe()}")
+            self.body_label.setStyleSheet("color: #b5179e;" if session.body.is_standin else "")
+
+
+# =========================================================================== timeline
+class TimelinePanel(QWidget):
+    """Play / pause, step, scrub, fps, loop; progress and Cancel of background work."""
+
+    cancel = Signal()
+
+    def __init__(self, session: Session, parent=None):
+        super().__init__(parent)
+        self.session = session
+        self.reset_btn = QPushButton("⏮")
+        self.back_btn = QPushButton("◀")
+        self.play_btn = QPushButton("▶ Play")
+        self.fwd_btn = QPushButton("▶|")
+        self.reset_btn.setToolTip("reset (R)")
+        self.back_btn.setToolTip("previous frame (←)")
+        self.play_btn.setToolTip("play / pause (Space)")
+        self.fwd_btn.setToolTip("next frame (→)")
+        self.reset_btn.clicked.connect(session.reset)
+        self.back_btn.clicked.connect(lambda: session.step(-1))
+        self.fwd_btn.clicked.connect(lambda: session.step(1))
+        self.play_btn.clicked.connect(session.toggle_play)
+        self.slider = QSlider(Qt.Orientation.Horizontal)
+        self.slider.setRange(0, 0)
+        self.slider.valueChanged.connect(session.seek)
+        self.frame_label = QLabel("no motion")
+        self.frame_label.setMinimumWidth(150)
+        self.fps = QSpinBox()
+        self.fps.setRange(1, 240)
+        self.fps.setSuffix(" fps")
+        self.fps.setKeyboardTracking(False)
+        self.fps.valueChanged.connect(lambda v: session.set_fps(float(v)))
+        self.loop = QCheckBox("loop")
+        self.loop.toggled.connect(session.set_loop)
+        self.progress = QProgressBar()
+        self.progress.setRange(0, 1000)
+        self.progress.setTextVisible(True)
+        self.progress.setFixedWidth(260)
+        self.progress.setFormat("idle")
+        self.progress.setValue(0)
+        self.cancel_btn = QPushButton("Cancel")
+        self.cancel_btn.setEnabled(False)
+        self.cancel_btn.clicked.connect(self.cancel)
+        _no_focus(self.reset_btn, self.back_btn, self.play_btn, self.fwd_btn, self.slider, self.fps, self.loop, self.cancel_btn)
+        for b in (self.reset_btn, self.back_btn, self.fwd_btn):
+            b.setFixedWidth(38)
+        self.play_btn.setFixedWidth(84)
+        lay = QHBoxLayout(self)
+        lay.setContentsMargins(6, 2, 6, 2)
+        for w in (self.reset_btn, self.back_btn, self.play_btn, self.fwd_btn):
+            lay.addWidget(w)
+        lay.addWidget(self.slider, 1)
+        lay.addWidget(self.frame_label)
+        lay.addWidget(self.fps)
+        lay.addWidget(self.loop)
+        lay.addSpacing(12)
+        lay.addWidget(self.progress)
+        lay.addWidget(self.cancel_btn)
+
+    def sizeHint(self) -> QSize:
+        return QSize(900, 40)
+
+    def refresh(self, session: Session) -> None:
+        n = session.num_frames
+        for w in (self.slider, self.fps, self.loop):
+            w.blockSignals(True)
+        self.slider.setRange(0, max(0, n - 1))
+        self.slider.setValue(session.frame_index if session.showing == "motion" else 0)
+        self.slider.setEnabled(n > 0)
+        self.fps.setValue(int(round(session.playback_fps)))
+        self.loop.setChecked(session.loop)
+        for w in (self.slider, self.fps, self.loop):
+            w.blockSignals(False)
+        for b in (self.back_btn, self.fwd_btn, self.play_btn):
+            b.setEnabled(n > 0)
+        self.play_btn.setText("⏸ Pause" if session.playing else "▶ Play")
+        if n == 0:
+            self.frame_label.setText("no motion (--motion)")
+        elif session.showing == "motion":
+            self.frame_label.setText(f"frame {session.frame_index + 1} / {n}")
+        else:
+            self.frame_label.setText(f"start pose · {n} frames")
+
+    def set_busy(self, text: str | None, fraction: float = 0.0) -> None:
+        if text is None:
+            self.progress.setValue(0)
+            self.progress.setFormat("idle")
+            self.cancel_btn.setEnabled(False)
+        else:
+            self.progress.setValue(int(1000 * fraction))
+            self.progress.setFormat(text[:40])
+            self.cancel_btn.setEnabled(True)
+
+
+def status_color(is_error: bool) -> QColor:
+    return QColor("#c1121f") if is_error else QColor("#222222")
