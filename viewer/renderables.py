@@ -11,6 +11,7 @@ path on ``pyvista.Plotter(off_screen=True)``.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Iterable
 
 import numpy as np
@@ -214,7 +215,7 @@ class SensorBox(Renderable):
             axes = np.array([[frame.pelvis, frame.to_world([0.5, 0, 0])], [frame.pelvis, frame.to_world([0, 0.5, 0])]])
             if "box" not in self.actors:
                 self._box = _segments(edges)
-                self.actors["box"] = plotter.add_mesh(self._box, color=SENSOR_BOX_COLOR, line_width=2, name="sensor_box",
+                self.actors["box"] = plotter.add_mesh(self._box, color=SENSOR_BOX_COLOR, line_width=1.5, opacity=0.8, name="sensor_box",
                                                       reset_camera=False, pickable=False)
                 self._axes = _segments(axes)
                 self._axes.cell_data["colors"] = np.array([[230, 57, 70], [42, 157, 70]], np.uint8)
@@ -458,7 +459,9 @@ class SceneView:
             Legend(), Overlay(),
         ]  # fmt: skip
         plotter.set_background(BACKGROUND[1], top=BACKGROUND[0])
-        plotter.enable_anti_aliasing("fxaa")
+        with warnings.catch_warnings():  # off-screen EGL builds fall back to SSAA, with a warning
+            warnings.simplefilter("ignore")
+            plotter.enable_anti_aliasing("fxaa")
         self._framed_scene: int | None = None
 
     def sync(self, changes: Iterable[Change] = ALL_CHANGES) -> None:
@@ -475,24 +478,47 @@ class SceneView:
         self.scene_mesh.update_cutaway(self.plotter, self.session)
 
     # ------------------------------------------------------------------ camera
-    def reset_camera(self, azimuth_deg: float = 25.0, elevation_deg: float = 52.0, zoom: float = 1.45) -> None:
-        """Look at the scene from the south (``azimuth`` toward east), from above."""
+    def reset_camera(self, azimuth_deg: float = 20.0, elevation_deg: float | None = None, margin: float = 0.03) -> None:
+        """Look at the scene from the south (``azimuth`` toward east), from above, as close
+        as the floor box (up to 1 m above the floor) fits the viewport with ``margin``."""
         occ = self.session.occupancy
         if occ is None:
             return
         lo, hi = occ.min_bound.copy(), occ.max_bound.copy()
-        hi[2] = min(hi[2], lo[2] + 2.0)  # frame the lower part of the room, where the body is
+        hi[2] = min(hi[2], lo[2] + 1.0)  # fit the lower part of the room, where the body is
+        corners = np.array([[(hi if i & b else lo)[k] for k, b in enumerate((1, 2, 4))] for i in range(8)])
         centre = (lo + hi) / 2
+        w, h = self.plotter.window_size
+        if elevation_deg is None:  # tall viewports look down more steeply, using their height
+            elevation_deg = 50.0 + 18.0 * float(np.clip(h / max(w, 1) - 0.6, 0.0, 1.0))
         az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
         direction = np.array([math.sin(az) * math.cos(el), -math.cos(az) * math.cos(el), math.sin(el)])
         cam = self.plotter.camera
-        cam.focal_point = centre
-        cam.position = centre + direction * 10.0
         cam.up = (0.0, 0.0, 1.0)
-        self.plotter.renderer.ResetCamera(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
-        cam.zoom(zoom)
+        distance = float(np.linalg.norm(hi - lo)) * 1.5
+        for _ in range(6):  # perspective: refine the distance until the corners just fit
+            cam.focal_point = centre
+            cam.position = centre + direction * distance
+            self.plotter.renderer.ResetCameraClippingRange()
+            xy = np.array([self.world_to_display(c) for c in corners])
+            # the box's screen centre may not be the focal point: re-centre, then scale
+            mid = (xy.min(0) + xy.max(0)) / 2
+            shift = self._display_to_plane(mid, centre, direction) - centre
+            centre = centre + shift
+            extent = max((xy[:, 0].max() - xy[:, 0].min()) / (w * (1 - 2 * margin)),
+                         (xy[:, 1].max() - xy[:, 1].min()) / (h * (1 - 2 * margin)))
+            distance *= extent
+        cam.focal_point = centre
+        cam.position = centre + direction * distance
         self.plotter.renderer.ResetCameraClippingRange()
         self.scene_mesh.update_cutaway(self.plotter, self.session)
+
+    def _display_to_plane(self, xy, point, normal) -> np.ndarray:
+        """World point where the ray through display ``xy`` meets the plane through
+        ``point`` with ``normal``."""
+        o, d = self.display_ray(*xy)
+        t = float(np.dot(point - o, normal) / np.dot(d, normal))
+        return o + t * d
 
     # ------------------------------------------------------------------ picking
     def display_ray(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray]:

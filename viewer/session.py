@@ -348,6 +348,7 @@ class PreparedScene:
         mesh: what the view draws and picks on (None for SSO-only scenes).
         picker: ray picker over ``mesh`` (or the voxels).
         start: a suggested start pose.
+        probe: penetration test of body vertices (``probe(vertices) -> (inside, depth)``).
     """
 
     source: Path | None
@@ -357,6 +358,7 @@ class PreparedScene:
     mesh: DisplayMesh | None
     picker: Picker
     start: StartPose
+    probe: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray | None]] | None = None
 
 
 class Cancelled(Exception):
@@ -416,14 +418,17 @@ def prepare_scene(source: str | Path | None, progress: ProgressFn | None = None,
         report(0.7, "building the display mesh")
         mesh = display_mesh(scene)
     check()
-    report(0.85, "building the picker")
+    report(0.8, "building the picker")
     picker: Picker = MeshPicker(mesh) if mesh is not None else OccupancyPicker(occ)
     picker.warm()
+    check()
+    report(0.85, "building the penetration probe")
+    probe = make_penetration_probe(occ)
     check()
     start = suggested_start(scene, occ, picker)
     name = scene.name if scene is not None else (occ.name or path.stem)
     report(1.0, "done")
-    return PreparedScene(path, name, scene, occ, mesh, picker, start)
+    return PreparedScene(path, name, scene, occ, mesh, picker, start, probe)
 
 
 def suggested_start(scene: Scene | None, occ: SceneOccupancy, picker: Picker) -> StartPose:
@@ -496,31 +501,32 @@ class OccupancyProbe:
 
 
 class SdfProbe:
-    """Penetration depth from a signed distance field (``ssomotion.model.sdf.SceneSDF``,
-    negative inside), when that module exists."""
+    """Penetration depth from the scene's signed distance field
+    (:class:`ssomotion.model.sdf.SceneSDF`, negative inside). As with the SSO probe, a band
+    of ``tolerance`` metres (default half a voxel) below the surface counts as contact."""
 
     kind = "scene SDF"
 
-    def __init__(self, sdf):
+    def __init__(self, sdf, tolerance: float | None = None):
         self.sdf = sdf
+        self.tolerance = sdf.voxel_size / 2 if tolerance is None else float(tolerance)
 
     def __call__(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        query = getattr(self.sdf, "query", None) or self.sdf
-        d = np.asarray(query(np.asarray(vertices, np.float32)), np.float32).reshape(-1)
-        return d < 0, np.maximum(-d, 0.0)
+        d = np.asarray(self.sdf.query_np(np.asarray(vertices, np.float64)), np.float32).reshape(-1)
+        inside = d < -self.tolerance
+        return inside, np.where(inside, -d, 0.0).astype(np.float32)
 
 
-def make_penetration_probe(scene: Scene | None, occ: SceneOccupancy):
-    """A :class:`SdfProbe` when ``ssomotion.model.sdf.SceneSDF`` builds for ``scene``, else
-    the :class:`OccupancyProbe`."""
-    if scene is not None:
-        try:
-            module = importlib.import_module("ssomotion.model.sdf")
-            cls = module.SceneSDF
-            sdf = cls.from_scene(scene) if hasattr(cls, "from_scene") else cls(scene)
-            return SdfProbe(sdf)
-        except Exception as e:  # not written yet, or another API: fall back quietly
-            log.debug("no scene SDF for penetration (%s); using the SSO", e)
+def make_penetration_probe(occ: SceneOccupancy):
+    """A :class:`SdfProbe` when ``ssomotion.model.sdf.SceneSDF`` is available (built from
+    the SSO, about half a second for a room), else the :class:`OccupancyProbe`."""
+    try:
+        module = importlib.import_module("ssomotion.model.sdf")
+        return SdfProbe(module.SceneSDF.from_occupancy(occ))
+    except ModuleNotFoundError as e:
+        log.debug("no scene SDF module (%s); penetration from the SSO voxels", e)
+    except Exception as e:  # another API, a failed build: fall back, but say so
+        log.warning("viewer: scene SDF unavailable (%s: %s); penetration from the SSO voxels", type(e).__name__, e)
     return OccupancyProbe(occ)
 
 
@@ -678,7 +684,7 @@ class Session:
         """Make ``prepared`` the current scene; the start moves to its suggested pose and
         goal, task, path and rollout are cleared (they belonged to the old scene)."""
         self.prepared = prepared
-        self._probe = make_penetration_probe(prepared.scene, prepared.occupancy)
+        self._probe = prepared.probe if prepared.probe is not None else OccupancyProbe(prepared.occupancy)
         self.start = prepared.start
         self.goal, self.task, self.pending_pick, self.planned_path = None, None, None, None
         self.rollout = None

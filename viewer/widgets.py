@@ -21,12 +21,15 @@ from PySide6.QtWidgets import (
     QSizePolicy,
     QSlider,
     QSpinBox,
+    QStyle,
     QVBoxLayout,
     QWidget,
 )
 
 from ssomotion.occupancy.triplane import PLANES
-from viewer.maps import MAP_MODES, MODE_TITLES, PLANE_TITLES, is_model_plane, max_depth, pixel_info, plane_image
+from ssomotion.semantics.palette import label_palette
+from ssomotion.semantics.vocab import GLOBAL
+from viewer.maps import MAP_MODES, MODE_TITLES, PLANE_TITLES, depth_lut, is_model_plane, max_depth, pixel_info, plane_image
 from viewer.session import LAYER_DEFAULTS, NEEDS_CHECKPOINT, Session
 
 #: Screen pixels per map pixel.
@@ -156,7 +159,34 @@ class MapsPanel(QWidget):
         lay.addLayout(top)
         lay.addLayout(grid)
         lay.addWidget(self.readout)
+        self.depth_key = QLabel()
+        self.depth_key.setToolTip("depth colour map (near = bright); dark grey = nothing within the grid")
+        self.label_key = QLabel()
+        self.label_key.setWordWrap(True)
+        self.label_key.setTextFormat(Qt.TextFormat.RichText)
+        lay.addWidget(self.depth_key)
+        lay.addWidget(self.label_key)
         lay.addStretch(1)
+
+    def _refresh_keys(self, session: Session, maps) -> None:
+        modes = set(session.map_modes.values())
+        if "depth" in modes:
+            bar = np.repeat(depth_lut()[None], 12, axis=0)
+            pm = QPixmap.fromImage(to_qimage(bar)).scaled(220, 12)
+            self.depth_key.setPixmap(pm)
+            self.depth_key.setVisible(True)
+            self.depth_key.setToolTip(f"depth 0 m (left) .. {max_depth(maps):.2f} m (right); dark grey: nothing")
+        else:
+            self.depth_key.setVisible(False)
+        if "semantic" in modes:
+            pal = label_palette()
+            ids = sorted(set(np.unique(np.concatenate([maps[p].label.ravel() for p in PLANES])).tolist()) - {0})
+            chips = [f'<span style="background-color: rgb({pal[i][0]},{pal[i][1]},{pal[i][2]});">&nbsp;&nbsp;&nbsp;</span>'
+                     f"&nbsp;{GLOBAL.names[i]}" for i in ids]
+            self.label_key.setText("labels: " + " &nbsp; ".join(chips) if chips else "labels: none")
+            self.label_key.setVisible(True)
+        else:
+            self.label_key.setVisible(False)
 
     def _set_all(self, index: int) -> None:
         mode = self.all_modes.itemData(index)
@@ -178,6 +208,8 @@ class MapsPanel(QWidget):
                                      f"heading {f.heading_deg:.0f}°")
         for p in self.panels.values():
             p.refresh(session)
+        if maps is not None:
+            self._refresh_keys(session, maps)
 
 
 # =========================================================================== controls
@@ -349,10 +381,13 @@ class TimelinePanel(QWidget):
     def __init__(self, session: Session, parent=None):
         super().__init__(parent)
         self.session = session
-        self.reset_btn = QPushButton("⏮")
-        self.back_btn = QPushButton("◀")
-        self.play_btn = QPushButton("▶ Play")
-        self.fwd_btn = QPushButton("▶|")
+        icon = self.style().standardIcon
+        sp = QStyle.StandardPixmap
+        self._play_icon, self._pause_icon = icon(sp.SP_MediaPlay), icon(sp.SP_MediaPause)
+        self.reset_btn = QPushButton(icon(sp.SP_MediaSkipBackward), "")
+        self.back_btn = QPushButton(icon(sp.SP_MediaSeekBackward), "")
+        self.play_btn = QPushButton(self._play_icon, "Play")
+        self.fwd_btn = QPushButton(icon(sp.SP_MediaSeekForward), "")
         self.reset_btn.setToolTip("reset (R)")
         self.back_btn.setToolTip("previous frame (←)")
         self.play_btn.setToolTip("play / pause (Space)")
@@ -414,7 +449,8 @@ class TimelinePanel(QWidget):
             w.blockSignals(False)
         for b in (self.back_btn, self.fwd_btn, self.play_btn):
             b.setEnabled(n > 0)
-        self.play_btn.setText("⏸ Pause" if session.playing else "▶ Play")
+        self.play_btn.setText("Pause" if session.playing else "Play")
+        self.play_btn.setIcon(self._pause_icon if session.playing else self._play_icon)
         if n == 0:
             self.frame_label.setText("no motion (--motion)")
         elif session.showing == "motion":

@@ -72,8 +72,11 @@ class SkeletonClip:
         positions: ``(F, J, 3)`` world positions per frame.
         fps: frames per second.
         up: ``(3,)`` the source's up direction.
-        ends: SMPL-X leaf joint name (``head``, ``left_wrist``, ``left_foot``, ...) -> the
-            source rest position of the end of that bone (an End Site, a fingertip, a toe).
+        ends: SMPL-X joint name -> the source rest position of the end of that joint's bone,
+            for joints whose bone ends at no mapped joint: leaves (``head``, ``left_wrist``,
+            ``left_foot``: an End Site, a fingertip, a toe) and joints whose SMPL-X children
+            the source lacks (e.g. a source without toes: ``left_ankle``). None: that bone
+            rests as SMPL-X's does (e.g. an upright head, a flat foot): no correction.
         floor: height of the floor along ``up`` in source units (None: unknown, 0 assumed).
     """
 
@@ -139,7 +142,7 @@ class Retargeter:
         self.A = np.stack([left, up, np.cross(left, up)])  # rows: source -> SMPL-X rest axes
         self.scale = _leg_length(lambda n: self.J[sk.joint_index(n)]) / _leg_length(lambda n: self._rest_of(rest, self.mapping[n]))
         self.P = {n: (None if s is None else self.scale * self.A @ self._rest_of(rest, s)) for n, s in self.mapping.items()}
-        self.ends = {n: self.scale * self.A @ np.asarray(p, dtype=np.float64) for n, p in (ends or {}).items()}
+        self.ends = {n: None if p is None else self.scale * self.A @ np.asarray(p, dtype=np.float64) for n, p in (ends or {}).items()}
         self.hinges = {n: self.A @ np.asarray(a, dtype=np.float64) for n, a in (hinges or {}).items() if a is not None}
         self.C: dict[str, np.ndarray] = {}
         for name in sk.BODY_JOINT_NAMES:  # parents first: a leaf may reuse its parent's
@@ -176,8 +179,9 @@ class Retargeter:
             if name not in self.ends:
                 parent = sk.BODY_PARENTS[j]
                 return self.C.get(sk.BODY_JOINT_NAMES[parent], np.eye(3)) if parent >= 0 else np.eye(3)
-            u = self.J[_MIDDLE1[name]] - self.J[j] if name in _MIDDLE1 else np.array(_LEAF_DIRECTIONS[name])
-            return rot.shortest_arc(u, self.ends[name] - self.P[name])
+            if self.ends[name] is None:  # the source bone rests as SMPL-X's does
+                return np.eye(3)
+            return rot.shortest_arc(self._end_direction(j), self.ends[name] - self.P[name])
         by_name = {n: (u, v) for n, u, v in pairs}
         lateral = [(n, "right_" + n[5:]) for n in by_name if n.startswith("left_") and "right_" + n[5:] in by_name]
         axial = [p for p in pairs if not p[0].startswith(("left_", "right_"))]
@@ -188,6 +192,15 @@ class Retargeter:
             l, r = lateral[0]
             return rot.shortest_arc(by_name[l][0] - by_name[r][0], by_name[l][1] - by_name[r][1])
         return rot.shortest_arc(pairs[0][1], pairs[0][2])
+
+    def _end_direction(self, j: int) -> np.ndarray:
+        """SMPL-X rest direction of joint ``j``'s bone: to its first child, else (leaves) to
+        the middle finger (wrists), straight up (head), or forward (feet)."""
+        children = np.flatnonzero(sk.BODY_PARENTS == j)
+        if len(children):
+            return self.J[children[0]] - self.J[j]
+        name = sk.BODY_JOINT_NAMES[j]
+        return self.J[_MIDDLE1[name]] - self.J[j] if name in _MIDDLE1 else np.array(_LEAF_DIRECTIONS[name])
 
     # ------------------------------------------------------------------ per clip
     def source_hip_centre(self, clip: SkeletonClip) -> np.ndarray:
@@ -268,11 +281,15 @@ def _leg_length(pos) -> float:
     return total / 2
 
 
-def floor_offset(motion: Motion, body_model, percentile: float = 25.0) -> float:
-    """Height of the floor the clip stands on, metres: a low percentile over frames of the
-    lowest mesh vertex (robust to a few frames of heel penetration or flight)."""
+def floor_offset(motion: Motion, body_model, percentile: float = 25.0, upright: float = 0.6) -> float:
+    """Height of the floor the clip stands on, metres: a low percentile, over the frames in
+    which the body is upright (pelvis more than ``upright`` m above its lowest vertex; all
+    frames when fewer than 5 are), of the lowest mesh vertex. Robust to a few frames of heel
+    penetration or flight, and to lying or sitting on furniture above the floor."""
     low = motion.vertices(body_model)[..., 2].min(axis=1)
-    return float(np.percentile(low, percentile))
+    pelvis = motion.joints(body_model)[:, 0, 2]
+    keep = pelvis - low > upright
+    return float(np.percentile(low[keep] if keep.sum() >= 5 else low, percentile))
 
 
 def floor_drift(motion: Motion, body_model, window_s: float = 1.0) -> np.ndarray:

@@ -66,8 +66,34 @@ class BodyPoints:
         return self.body.joints(params)
 
     def points(self, params: Tensor, ids: Tensor) -> Tensor:
-        """``(N, 69) -> (N, len(ids), 3)`` posed mesh vertices ``ids``."""
-        return self.body(params).vertices[:, ids.to(params.device)]
+        """``(N, 69) -> (N, len(ids), 3)`` posed mesh vertices ``ids`` (mean shape)."""
+        return posed_vertices(self.body, params, ids.to(params.device))
+
+
+def posed_vertices(body, params: Tensor, ids: Tensor) -> Tensor:
+    """Mesh vertices ``ids`` of ``body`` posed by ``params (N, 69)`` -> ``(N, K, 3)``: the
+    body model's forward (pose blend shapes, forward kinematics, linear blend skinning) on
+    those vertices only, ~50x cheaper than skinning the whole mesh. Equal to
+    ``body(params).vertices[:, ids]`` (tested); falls back to that when the body model does
+    not expose its skinning buffers."""
+    from ssomotion.body import model as bm
+
+    m = getattr(body, "smplx", None)
+    needed = ("_rotmats", "joint_template", "parents", "_levels", "has_posedirs")
+    if m is None or not all(hasattr(body, a) for a in needed) or not hasattr(bm, "skin"):
+        return body(params).vertices[:, ids]
+    go, bp, tr = bm.split_params(params)
+    n = params.shape[0]
+    rotmats = body._rotmats(go, bp)
+    v = m.v_template[ids].expand(n, -1, -1)
+    if body.has_posedirs:
+        ident = torch.eye(3, dtype=params.dtype, device=params.device)
+        feature = (rotmats[:, 1:] - ident).reshape(n, -1)
+        dirs = m.posedirs.reshape(m.posedirs.shape[0], -1, 3)[:, ids].reshape(m.posedirs.shape[0], -1)
+        v = v + (feature @ dirs).reshape(n, -1, 3)
+    rest = body.joint_template.expand(n, -1, -1)
+    world_rot, world_pos = bm.forward_kinematics(rotmats, rest, body.parents, body._levels)
+    return bm.skin(m.lbs_weights[ids], world_rot, world_pos, rest, v) + tr[:, None]
 
 
 def farthest_points(points: np.ndarray, k: int) -> np.ndarray:

@@ -68,6 +68,8 @@ class SharedEncoder(nn.Module):
         self.ndim = ndim
 
     def forward(self, x: Tensor) -> Tensor:
+        if self.ndim == 2:  # channels-last convolutions are ~2x faster on CPU (oneDNN), same result
+            x = x.contiguous(memory_format=torch.channels_last)
         x = self.stem(x)
         x = x + self.residual(x)
         x = self.head(x)
@@ -84,17 +86,18 @@ def plane_widths(share: int, cfg: SceneEncoderConfig) -> dict[str, int]:
 
 
 class ModalityEncoder(nn.Module):
-    """A modality's shared encoder and its zero-initialised per-axis linears.
+    """A modality's shared encoder (``in_channels -> width``) and its zero-initialised
+    per-axis linears (``width -> share fractions``).
 
     forward: five plane images ``{plane: (B, C, H, W)}`` -> ``(B, share)`` in
     :data:`MODEL_PLANES` order. Planes of equal shape are run as one batch.
     """
 
-    def __init__(self, in_channels: int, share: int, cfg: SceneEncoderConfig):
+    def __init__(self, in_channels: int, width: int, share: int, cfg: SceneEncoderConfig):
         super().__init__()
-        self.encoder = SharedEncoder(in_channels, cfg.growth * in_channels)
+        self.encoder = SharedEncoder(in_channels, width)
         widths = plane_widths(share, cfg)
-        self.mapping = nn.ModuleDict({a: zero_module(nn.Linear(cfg.growth * in_channels, w)) for a, w in widths.items()})
+        self.mapping = nn.ModuleDict({a: zero_module(nn.Linear(width, w)) for a, w in widths.items()})
 
     def forward(self, images: Mapping[str, Tensor]) -> Tensor:
         feats = _encode_grouped(self.encoder, images)
@@ -138,9 +141,10 @@ class SceneEncoder(nn.Module):
         self.shares = {m: int(latent * getattr(cfg, f"{m}_share")) for m in MODALITIES}
         if sum(self.shares.values()) != latent or any(s % cfg.num_tokens for s in self.shares.values()):
             raise ValueError(f"latent {latent} does not split into modality shares divisible by {cfg.num_tokens} tokens")
-        self.semantic = ModalityEncoder(self.semantic_channels, self.shares["semantic"], cfg)
-        self.depth = ModalityEncoder(1, self.shares["depth"], cfg)
-        self.color = ModalityEncoder(3, self.shares["color"], cfg)
+        g = cfg.growth  # final widths as official: 16 x C_l (also without the reduction), 16 x 1, 16 x 3
+        self.semantic = ModalityEncoder(self.semantic_channels, g * cfg.reduced_dim, self.shares["semantic"], cfg)
+        self.depth = ModalityEncoder(1, g * 1, self.shares["depth"], cfg)
+        self.color = ModalityEncoder(3, g * 3, self.shares["color"], cfg)
 
     @property
     def token_dim(self) -> int:

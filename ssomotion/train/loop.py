@@ -247,23 +247,22 @@ def train_step(model: SSOMotionModel, diffusion: GaussianDiffusion, batch: dict,
 
 
 def _resolve_config(cfg: TrainConfig, requested: ModelConfig | None, ckpt: Checkpoint | None, base_checkpoint) -> ModelConfig:
+    """The model config of the run: a resumed checkpoint's (checked against ``requested``),
+    else ``requested``, else the base checkpoint's with the control branch added."""
+    if ckpt is not None:
+        if requested is not None:
+            check_config(ckpt, requested, "requested model")
+        return ckpt.model_cfg
     if cfg.stage == "base":
         want = requested or ModelConfig.from_preset("small")
         if want.control:
             raise ValueRangeError("the base stage trains the base denoiser only (no control branch)")
-    else:
-        if requested is not None:
-            want = replace(requested, control=True)
-        elif ckpt is not None:
-            want = ckpt.model_cfg
-        elif base_checkpoint is not None:
-            want = replace(read_checkpoint(base_checkpoint).model_cfg, control=True)
-        else:
-            raise ValueRangeError("the control stage needs a base checkpoint")
-    if ckpt is not None:
-        check_config(ckpt, want, "requested model")
-        want = ckpt.model_cfg
-    return want
+        return want
+    if requested is not None:
+        return replace(requested, control=True)
+    if base_checkpoint is not None:
+        return replace(read_checkpoint(base_checkpoint).model_cfg, control=True)
+    raise ValueRangeError("the control stage needs a base checkpoint")
 
 
 def _start_from_base(model: SSOMotionModel, base_checkpoint: str | Path) -> None:

@@ -109,3 +109,27 @@ class SyntheticCorpus(torch.utils.data.Dataset):
         }
         item.update(self._maps(i))
         return item
+
+
+def random_batch(batch_size: int, seed: int = 0, scene_valid: float = 1.0, num_classes: int = 137) -> dict[str, torch.Tensor]:
+    """A batch ``(B, ...)`` of random inputs in the collated corpus layout (shape tests,
+    benchmarks): random motion, joints, actions, direction hints, maps; plus a random
+    ``joint_hint`` / ``joint_hint_mask``."""
+    g = torch.Generator().manual_seed(seed)
+    b = batch_size
+    out: dict[str, torch.Tensor] = {
+        "motion": 0.3 * torch.randn(b, NUM_FRAMES, 69, generator=g),
+        "joints": torch.randn(b, NUM_FRAMES, 22, 3, generator=g),
+        "action": torch.randint(0, 4, (b,), generator=g),
+        "scene_valid": torch.full((b,), float(scene_valid)),
+        "dir_hint": torch.randn(b, 66, generator=g).clamp(-1, 1),
+        "goal": torch.randn(b, 3, generator=g),
+    }
+    out["joint_hint"] = out["joints"].clone()
+    out["joint_hint_mask"] = torch.rand(b, NUM_FRAMES, 22, generator=g) < 0.1
+    for p in MODEL_PLANES:
+        h, w = _PLANE_SHAPES[p]
+        out[f"{p}_depth"] = EMPTY_DEPTH * torch.rand(b, h, w, generator=g)
+        out[f"{p}_rgb"] = torch.randint(0, 256, (b, h, w, 3), generator=g, dtype=torch.uint8)
+        out[f"{p}_label"] = torch.randint(0, num_classes, (b, h, w), generator=g)
+    return out

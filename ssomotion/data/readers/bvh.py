@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ssomotion.data.clips import check_finite
 from ssomotion.data.kinematics import chain_fk
 from ssomotion.body.motion import Motion
 from ssomotion.body.skeleton import BODY_JOINT_NAMES as _BODY_NAMES, BODY_PARENTS as _BODY_PARENTS
@@ -357,10 +358,9 @@ def read_bvh_motion(path: str | Path, body_model, actions=None, source: str = ""
     actions: per-frame labels at 30 fps, a callable ``Motion -> labels``, or None
     (unlabelled)."""
     bvh = read_bvh(path)
+    check_finite(bvh.frames, path, f"cmu_bvh/{Path(path).stem}")
     scheme = naming_scheme(bvh)
     clip = bvh_skeleton_clip(bvh, scheme)
-    if not np.isfinite(bvh.frames).all():
-        raise InputFileError(path, "NaN or infinite channel values")
     motion = bvh_retargeter(bvh, body_model, clip)(clip, source=source or f"bvh:{Path(path).name}", floor="drift")
     if callable(actions):
         actions = actions(motion)

@@ -1,0 +1,89 @@
+"""``ssomotion train``: train the base denoiser, then the control branch (with the base)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train the motion diffusion model (base, then control)",
+                       description="Train the base denoiser on motion clips, then the control branch "
+                                   "(scene, direction and joint hints) jointly with the base.")
+    stages = p.add_subparsers(dest="stage", metavar="STAGE", required=True)
+    base = stages.add_parser("base", help="the base MDM (action + masked joint hints)")
+    base.add_argument("--preset", choices=("small", "paper"), default=None,
+                      help="paper: latent 512, ff 1024, 8 layers; small (default): latent 256, ff 512, 4 layers; "
+                           "a resumed run keeps its own")
+    _common(base, lr=1e-4, steps=600_000)
+    ctrl = stages.add_parser("control", help="the control branch, trained jointly with a trained base")
+    ctrl.add_argument("--base", type=Path, required=True, metavar="CKPT", help="the base checkpoint to start from")
+    ctrl.add_argument("--control-init", choices=("copy", "random"), default="copy",
+                      help="copy: the control stack starts as a copy of the base (ControlNet); random: fresh (official)")
+    _common(ctrl, lr=1e-5, steps=400_000)
+    p.set_defaults(func=run)
+
+
+def _common(p: argparse.ArgumentParser, lr: float, steps: int) -> None:
+    """Options of both stages; ``lr`` and ``steps`` default to the official values."""
+    p.add_argument("--corpus", required=True, metavar="DIR", help="corpus folder, or synthetic[:N] for a smoke run")
+    p.add_argument("-o", "--out", type=Path, help="run folder for checkpoints (default out/train_STAGE)")
+    p.add_argument("--steps", type=int, default=steps, help="total optimisation steps")
+    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--lr", type=float, default=lr)
+    p.add_argument("--weight-decay", type=float, default=0.0)
+    p.add_argument("--grad-clip", type=float, default=1.0, help="max gradient norm (0 = off)")
+    p.add_argument("--ema", type=float, default=None, metavar="DECAY", help="keep an EMA of the weights (e.g. 0.9999)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--save-every", type=int, default=1000, metavar="N", help="write OUT/last.pt every N steps")
+    p.add_argument("--keep-every", type=int, default=None, metavar="N", help="also keep OUT/step_N.pt every N steps")
+    p.add_argument("--resume", nargs="?", const="auto", default=None, metavar="CKPT",
+                   help="continue a run (default: OUT/last.pt)")
+    p.add_argument("--lambda-vel", type=float, default=1.0, help="weight of the joint-velocity loss")
+    p.add_argument("--table", type=Path, default=None, help="label table (default: the shipped MiniLM table)")
+    p.add_argument("--smplx", type=Path, default=None, help="SMPL-X folder (default: $SSOMOTION_SMPLX_DIR, else the mannequin)")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--workers", type=int, default=0, help="data loader worker processes")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ssomotion.body.model import BodyModel
+    from ssomotion.errors import InputFileError
+    from ssomotion.model.config import DiffusionConfig, ModelConfig
+    from ssomotion.semantics.table import default_table, load_table
+    from ssomotion.train.corpus import open_corpus
+    from ssomotion.train.loop import TrainConfig, train
+
+    out = args.out or Path("out") / f"train_{args.stage}"
+    resume = None
+    if args.resume:
+        resume = out / "last.pt" if args.resume == "auto" else Path(args.resume)
+        if not resume.is_file():
+            raise InputFileError(resume, "nothing to resume: no such checkpoint")
+    cfg = TrainConfig(
+        stage=args.stage, steps=args.steps, batch_size=args.batch_size, lr=args.lr, weight_decay=args.weight_decay,
+        grad_clip=args.grad_clip or None, ema_decay=args.ema, seed=args.seed, save_every=args.save_every,
+        keep_every=args.keep_every, num_workers=args.workers, device=args.device,
+    )  # fmt: skip
+    table = load_table(args.table) if args.table else default_table()
+    body = BodyModel(args.smplx).to(args.device)
+    dataset = open_corpus(args.corpus, args.stage, seed=args.seed, body=body)
+    if args.stage == "base":
+        preset = args.preset or (None if resume else "small")
+        model_cfg = preset and ModelConfig.from_preset(preset, table_dim=table.dim, num_classes=len(table))
+    else:
+        from ssomotion.model.checkpoint import read_checkpoint
+        from ssomotion.model.config import replace
+
+        base_cfg = read_checkpoint(args.base).model_cfg
+        model_cfg = replace(base_cfg, control=True, control_init=args.control_init, table_dim=table.dim, num_classes=len(table))
+    print(f"training {args.stage} ({model_cfg.preset if model_cfg else 'resumed'} preset) on {len(dataset)} clips; body: {body.describe()}; checkpoints in {out}")
+    result = train(
+        dataset, out, cfg, table, body, model_cfg=model_cfg, diffusion_cfg=DiffusionConfig(lambda_vel=args.lambda_vel),
+        base_checkpoint=args.base if args.stage == "control" else None, resume=resume,
+        corpus_dir=None if str(args.corpus).startswith("synthetic") else args.corpus, progress=not args.quiet,
+    )  # fmt: skip
+    state = "interrupted" if result.interrupted else "done"
+    print(f"{state} at step {result.step}, loss {result.loss:.4f}; wrote {result.checkpoint}")
+    return 130 if result.interrupted else 0

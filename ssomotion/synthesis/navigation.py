@@ -1,0 +1,398 @@
+"""Walkable floor maps from the SSO, shortest paths on them and timed waypoints.
+
+The official code plans on DIMOS navmeshes of agent radius 0.2 (loose), 0.12 (middle) and
+0.06 m (tight). Here the same is done on the SSO's own grid:
+
+* **floor height**: the most common top layer of floor-labelled voxels, or, without a
+  floor label, the most common lowest occupied layer of the columns;
+* **free cells**: columns (``(gx, gy)`` cells of the voxel size) with occupancy at floor
+  height and none in the obstacle band (0.1-1.8 m above the floor); small floor holes are
+  closed first;
+* **walkable cells**: free cells whose clearance (Euclidean distance transform, to the
+  nearest non-free cell's edge) is at least the agent radius;
+* **paths**: A* over the 8-connected walkable grid (no corner cutting, octile heuristic),
+  then string-pulled (a waypoint is dropped whenever the segment that skips it stays on
+  walkable cells) and timed by a speed.
+
+Coordinates: world x, y in metres; cell ``(i, j)`` has its centre at
+``min_bound[:2] + (i + 0.5, j + 0.5) * voxel_size`` (the SSO's voxel columns).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy import ndimage
+
+from ssomotion.errors import SSOMotionError
+from ssomotion.occupancy.sso import SceneOccupancy
+from ssomotion.semantics.vocab import GLOBAL
+from ssomotion.synthesis.config import DEFAULT_NAVIGATION, DEFAULT_TIMING, NavigationConfig
+
+_SQRT2 = math.sqrt(2.0)
+_NEIGHBOURS = ((1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0), (1, 1, _SQRT2), (1, -1, _SQRT2), (-1, 1, _SQRT2), (-1, -1, _SQRT2))
+
+
+def floor_height(occ: SceneOccupancy, config: NavigationConfig = DEFAULT_NAVIGATION) -> float:
+    """World z of the floor, metres: the centre of the most common top layer of the floor
+    voxels' columns, else of the most common lowest occupied layer of all columns."""
+    if len(occ) == 0:
+        raise SSOMotionError(f"occupancy {occ.name!r} is empty; no floor to walk on")
+    ids = [GLOBAL.index[n] for n in config.floor_labels if n in GLOBAL.index]
+    floor = np.isin(occ.label, ids)
+    idx = occ.index[floor] if floor.any() else occ.index
+    gx, gy = int(occ.grid_size[0]), int(occ.grid_size[1])
+    col = idx[:, 0].astype(np.int64) * gy + idx[:, 1]
+    pick = np.full(gx * gy, -1 if floor.any() else np.iinfo(np.int64).max, np.int64)
+    (np.maximum if floor.any() else np.minimum).at(pick, col, idx[:, 2].astype(np.int64))
+    layers = pick[np.unique(col)]
+    k = int(np.bincount(layers).argmax())
+    return float(occ.min_bound[2] + (k + 0.5) * occ.voxel_size)
+
+
+@dataclass(frozen=True, eq=False)
+class Path:
+    """A timed polyline on the floor.
+
+    Attributes:
+        waypoints: ``(K, 2) float64`` world x, y, metres (K >= 1); the first is the start,
+            the last the goal actually reached (snapped onto the map when needed).
+        speed: m/s it is walked at.
+        radius: name of the walkable map it was planned on (``loose`` / ``middle`` / ...).
+        goal_requested: ``(2,)`` the goal asked for (before snapping).
+    """
+
+    waypoints: np.ndarray
+    speed: float
+    radius: str = ""
+    goal_requested: np.ndarray | None = None
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """``(K - 1,)`` segment lengths, metres."""
+        return np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1)
+
+    @property
+    def cumulative(self) -> np.ndarray:
+        """``(K,)`` distance along the path at each waypoint, metres."""
+        return np.concatenate([[0.0], np.cumsum(self.lengths)])
+
+    @property
+    def length(self) -> float:
+        return float(self.lengths.sum())
+
+    @property
+    def times(self) -> np.ndarray:
+        """``(K,)`` seconds at which each waypoint is reached."""
+        return self.cumulative / self.speed
+
+    @property
+    def duration(self) -> float:
+        return self.length / self.speed
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.waypoints[-1]
+
+    @property
+    def final_heading_deg(self) -> float | None:
+        """Heading of the last segment (0 = +y, counter-clockwise), or None for a point."""
+        d = np.diff(self.waypoints, axis=0)
+        d = d[np.linalg.norm(d, axis=1) > 1e-9]
+        return None if len(d) == 0 else heading_deg_of(d[-1])
+
+    def position_at(self, t: np.ndarray | float) -> np.ndarray:
+        """``(..., 2)`` position at times ``t`` seconds (clamped to the path)."""
+        s = np.clip(np.asarray(t, float) * self.speed, 0.0, self.length)
+        cum = self.cumulative
+        return np.stack([np.interp(s, cum, self.waypoints[:, 0]), np.interp(s, cum, self.waypoints[:, 1])], -1)
+
+    def sample(self, fps: float = DEFAULT_TIMING.fps) -> np.ndarray:
+        """``(T, 2)`` positions at every frame from the start to the goal (both included)."""
+        n = max(1, int(math.ceil(self.duration * fps - 1e-9)))
+        return self.position_at(np.arange(n + 1) / fps)
+
+
+def heading_deg_of(direction: Sequence[float]) -> float:
+    """Heading in degrees of a floor direction ``(dx, dy)``: 0 faces +y, counter-clockwise."""
+    return math.degrees(math.atan2(-float(direction[0]), float(direction[1])))
+
+
+def direction_of(heading_deg: float) -> np.ndarray:
+    """``(2,)`` unit floor direction of a heading in degrees (inverse of :func:`heading_deg_of`)."""
+    a = math.radians(heading_deg)
+    return np.array([-math.sin(a), math.cos(a)])
+
+
+@dataclass(eq=False)
+class WalkableMap:
+    """Walkable floor cells of a scene for one agent radius.
+
+    Attributes:
+        walkable: ``(gx, gy) bool`` cells the agent's centre may occupy.
+        free: ``(gx, gy) bool`` floor cells with nothing in the obstacle band.
+        support: ``(gx, gy) bool`` cells with floor under them.
+        clearance: ``(gx, gy) float32`` distance from a free cell centre to the nearest
+            non-free cell's edge, metres (0 off the free area).
+        origin: ``(2,)`` world x, y of the corner of cell (0, 0), metres.
+        cell: cell edge, metres (the SSO voxel size).
+        floor_z: floor height, metres.
+        radius: agent radius, metres; ``radius_name`` its name.
+    """
+
+    walkable: np.ndarray
+    free: np.ndarray
+    support: np.ndarray
+    clearance: np.ndarray
+    origin: np.ndarray
+    cell: float
+    floor_z: float
+    radius: float
+    radius_name: str
+    config: NavigationConfig = field(default=DEFAULT_NAVIGATION, repr=False)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_occupancy(cls, occ: SceneOccupancy, radius: str | float = "loose",
+                       config: NavigationConfig = DEFAULT_NAVIGATION, floor_z: float | None = None) -> "WalkableMap":
+        """The walkable map of ``occ`` for an agent radius (a name of ``config.radii`` or metres)."""
+        name, r = config.radius(radius)
+        fz = floor_height(occ, config) if floor_z is None else float(floor_z)
+        vs = occ.voxel_size
+        gx, gy = int(occ.grid_size[0]), int(occ.grid_size[1])
+        z = occ.min_bound[2] + (occ.index[:, 2] + 0.5) * vs - fz
+        ij = occ.index[:, :2].astype(np.int64)
+        support = np.zeros((gx, gy), bool)
+        near_floor = np.abs(z) <= config.support_band
+        support[ij[near_floor, 0], ij[near_floor, 1]] = True
+        holes = int(round(config.fill_holes / vs))
+        if holes > 0:
+            support = ndimage.binary_closing(np.pad(support, holes), iterations=holes)[holes:-holes, holes:-holes]
+        lo, hi = config.obstacle_band
+        blocked = (z > lo) & (z < hi)
+        obstacle = np.zeros((gx, gy), bool)
+        obstacle[ij[blocked, 0], ij[blocked, 1]] = True
+        free = support & ~obstacle
+        dist = ndimage.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1]
+        clearance = np.where(free, (dist - 0.5) * vs, 0.0).astype(np.float32)
+        walkable = free & (clearance >= r - 1e-9)
+        return cls(walkable, free, support, clearance, np.asarray(occ.min_bound[:2], float), vs, fz, r, name, config)
+
+    # ------------------------------------------------------------------ cells
+    @property
+    def shape(self) -> tuple[int, int]:
+        return tuple(self.walkable.shape)  # type: ignore[return-value]
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` metres, for ``matplotlib.imshow(extent=...)``."""
+        gx, gy = self.shape
+        return (self.origin[0], self.origin[0] + gx * self.cell, self.origin[1], self.origin[1] + gy * self.cell)
+
+    def cell_of(self, xy: np.ndarray) -> np.ndarray:
+        """``(..., 2) int64`` cell indices of world points ``(..., 2)`` (may lie off the grid)."""
+        return np.floor((np.asarray(xy, float)[..., :2] - self.origin) / self.cell).astype(np.int64)
+
+    def center_of(self, ij: np.ndarray) -> np.ndarray:
+        """``(..., 2)`` world centres of cells ``(..., 2)``."""
+        return self.origin + (np.asarray(ij, float) + 0.5) * self.cell
+
+    def _inside(self, ij: np.ndarray) -> np.ndarray:
+        return ((ij >= 0) & (ij < np.asarray(self.shape))).all(-1)
+
+    def is_walkable(self, xy: np.ndarray) -> np.ndarray:
+        """``(...) bool`` whether world points ``(..., 2)`` lie on walkable cells."""
+        ij = self.cell_of(xy)
+        inside = self._inside(ij)
+        ij = np.where(inside[..., None], ij, 0)
+        return inside & self.walkable[ij[..., 0], ij[..., 1]]
+
+    def segment_walkable(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether the straight segment ``a -> b`` (world ``(2,)``) stays on walkable cells."""
+        n = max(2, int(math.ceil(np.linalg.norm(np.asarray(b) - np.asarray(a)) / (0.25 * self.cell))) + 1)
+        pts = np.linspace(a, b, n)
+        return bool(self.is_walkable(pts).all())
+
+    def components(self) -> np.ndarray:
+        """``(gx, gy) int32`` 8-connected component id of each walkable cell (0 = none)."""
+        return ndimage.label(self.walkable, structure=np.ones((3, 3), bool))[0]
+
+    def nearest(self, xy: Sequence[float], mask: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """The cell of ``mask`` (default: walkable) nearest to ``xy`` and its distance, metres.
+
+        The returned point is ``xy`` itself when it lies on a ``mask`` cell, else that cell's
+        centre. Raises :class:`SSOMotionError` when ``mask`` is empty.
+        """
+        mask = self.walkable if mask is None else mask
+        if not mask.any():
+            raise SSOMotionError(f"the {self.radius_name} walkable map has no walkable cells")
+        p = np.asarray(xy, float)[:2]
+        ij = self.cell_of(p)
+        if self._inside(ij) and mask[ij[0], ij[1]]:
+            return p, 0.0
+        cells = np.argwhere(mask)
+        centres = self.center_of(cells)
+        d = np.linalg.norm(centres - p, axis=1)
+        k = int(d.argmin())
+        return centres[k], float(d[k])
+
+    # ------------------------------------------------------------------ planning
+    def plan(self, start_xy: Sequence[float], goal_xy: Sequence[float], speed: float | None = None) -> Path:
+        """Shortest collision-free path from ``start_xy`` to ``goal_xy`` (world ``(2,)``, metres).
+
+        A start off the map (within ``config.start_snap``) starts from the nearest walkable
+        cell; a goal inside furniture or otherwise off the start's walkable region moves to
+        its nearest reachable cell when that is within ``config.goal_snap``. The path
+        starts at ``start_xy`` itself.
+
+        Raises:
+            SSOMotionError: the start is far from any walkable cell, or the goal is
+            unreachable (its nearest reachable cell is farther than ``config.goal_snap``).
+        """
+        speed = DEFAULT_TIMING.speed("walk") if speed is None else float(speed)
+        start = np.asarray(start_xy, float)[:2]
+        goal = np.asarray(goal_xy, float)[:2]
+        s_xy, s_d = self.nearest(start)
+        if s_d > self.config.start_snap:
+            raise SSOMotionError(f"start ({start[0]:.2f}, {start[1]:.2f}) is {s_d:.2f} m from the nearest walkable floor "
+                                 f"({self.radius_name} map, agent radius {self.radius:.2f} m)")
+        comp = self.components()
+        s_ij = self.cell_of(s_xy)
+        region = comp == comp[s_ij[0], s_ij[1]]
+        g_xy, g_d = self.nearest(goal, region)
+        if g_d > self.config.goal_snap:
+            raise SSOMotionError(f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is unreachable from ({start[0]:.2f}, {start[1]:.2f}) on the "
+                                 f"{self.radius_name} map (agent radius {self.radius:.2f} m): the nearest reachable floor is {g_d:.2f} m away")
+        cells = astar(self.walkable, tuple(s_ij), tuple(self.cell_of(g_xy)))
+        if cells is None:  # cannot happen: same component
+            raise SSOMotionError(f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is unreachable from ({start[0]:.2f}, {start[1]:.2f})")
+        pts = [s_xy] + [self.center_of(c) for c in cells[1:-1]] + [g_xy]
+        pts = self.shortcut(np.asarray(pts))
+        if s_d > 0:
+            pts = np.concatenate([start[None], pts])
+        return Path(_dedupe(pts), speed, self.radius_name, goal)
+
+    def shortcut(self, points: np.ndarray) -> np.ndarray:
+        """String-pulling: from each kept point, jump to the farthest later point that is
+        in straight walkable sight (``(K, 2)`` -> ``(K', 2)``, first and last kept)."""
+        out = [points[0]]
+        i, n = 0, len(points)
+        while i < n - 1:
+            j = n - 1
+            while j > i + 1 and not self.segment_walkable(points[i], points[j]):
+                j -= 1
+            out.append(points[j])
+            i = j
+        return np.asarray(out)
+
+    # ------------------------------------------------------------------ pictures
+    def to_image(self, paths: Sequence[Path] = (), points: Sequence[Sequence[float]] = ()) -> np.ndarray:
+        """``(gy, gx, 3) uint8`` top-down picture, north (+y) up, x to the right: walkable
+        white, free but too close to obstacles light orange, obstacles on the floor dark
+        red, no floor grey; ``paths`` drawn blue, ``points`` green. Use :attr:`extent` for
+        axes in metres."""
+        img = np.full(self.shape + (3,), (90, 90, 90), np.uint8)
+        img[self.support & ~self.free] = (150, 40, 40)
+        img[self.free] = (250, 205, 150)
+        img[self.walkable] = (255, 255, 255)
+        for path in paths:
+            for a, b in zip(path.waypoints[:-1], path.waypoints[1:]):
+                n = max(2, int(np.linalg.norm(b - a) / (0.5 * self.cell)) + 1)
+                self._paint(img, np.linspace(a, b, n), (30, 80, 220))
+        self._paint(img, np.asarray(points, float).reshape(-1, 2), (20, 170, 40))
+        return np.ascontiguousarray(img.transpose(1, 0, 2)[::-1])
+
+    def _paint(self, img: np.ndarray, xy: np.ndarray, rgb: tuple[int, int, int]) -> None:
+        ij = self.cell_of(xy)
+        ij = ij[self._inside(ij)]
+        img[ij[:, 0], ij[:, 1]] = rgb
+
+
+def _dedupe(pts: np.ndarray) -> np.ndarray:
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    return pts[keep]
+
+
+def astar(walkable: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
+    """Shortest 8-connected path of cells from ``start`` to ``goal`` on ``walkable`` (A*).
+
+    Straight steps cost 1, diagonal ones sqrt(2); a diagonal step needs both cells it cuts
+    past to be walkable. The heuristic is the octile distance (admissible and consistent),
+    ties broken toward the goal, so the result is deterministic. Returns the cells from
+    ``start`` to ``goal`` inclusive, or None when there is no path.
+    """
+    gx, gy = walkable.shape
+    if not (walkable[start] and walkable[goal]):
+        return None
+
+    def h(i: int, j: int) -> float:
+        dx, dy = abs(i - goal[0]), abs(j - goal[1])
+        return (dx + dy) + (_SQRT2 - 2.0) * min(dx, dy)
+
+    cost = np.full((gx, gy), np.inf)
+    parent = np.full((gx, gy, 2), -1, np.int64)
+    cost[start] = 0.0
+    heap = [(h(*start), 0.0, start)]
+    while heap:
+        f, g, (i, j) = heapq.heappop(heap)
+        if (i, j) == goal:
+            break
+        if g > cost[i, j]:
+            continue
+        for di, dj, step in _NEIGHBOURS:
+            a, b = i + di, j + dj
+            if not (0 <= a < gx and 0 <= b < gy) or not walkable[a, b]:
+                continue
+            if di and dj and not (walkable[i + di, j] and walkable[i, j + dj]):
+                continue
+            ng = g + step
+            if ng < cost[a, b] - 1e-12:
+                cost[a, b] = ng
+                parent[a, b] = (i, j)
+                heapq.heappush(heap, (ng + h(a, b), -ng, (a, b)))
+    if not np.isfinite(cost[goal]):
+        return None
+    out = [goal]
+    while out[-1] != start:
+        out.append(tuple(int(v) for v in parent[out[-1]]))
+    return out[::-1]
+
+
+class Navigator:
+    """Walkable maps of one scene for every agent radius, built on first use; plans try
+    them loose first, then tighter (the official fallback order).
+
+    Args:
+        occ: the scene's occupancy.
+        config: navigation numbers.
+    """
+
+    def __init__(self, occ: SceneOccupancy, config: NavigationConfig = DEFAULT_NAVIGATION):
+        self.occ = occ
+        self.config = config
+        self.floor_z = floor_height(occ, config)
+        self._maps: dict[str, WalkableMap] = {}
+
+    def map(self, radius: str = "loose") -> WalkableMap:
+        if radius not in self._maps:
+            self._maps[radius] = WalkableMap.from_occupancy(self.occ, radius, self.config, floor_z=self.floor_z)
+        return self._maps[radius]
+
+    def plan(self, start_xy: Sequence[float], goal_xy: Sequence[float], speed: float | None = None) -> Path:
+        """:meth:`WalkableMap.plan` on the loosest map that has a path; the error of the
+        tightest map when none has."""
+        error: SSOMotionError | None = None
+        for name in self.config.radii:
+            try:
+                return self.map(name).plan(start_xy, goal_xy, speed)
+            except SSOMotionError as e:
+                error = e
+        assert error is not None
+        raise error
+
+    def is_walkable(self, xy: np.ndarray, radius: str = "loose") -> np.ndarray:
+        return self.map(radius).is_walkable(xy)

@@ -1,0 +1,151 @@
+"""Scene guidance: the terms, and guided sampling pushing a body out of a box."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from ssomotion.body.model import default_body_model
+from ssomotion.body.poses import named_pose, place_on_floor
+from ssomotion.model.config import ACTIONS, GuidanceConfig, ModelConfig, SamplerConfig
+from ssomotion.model.denoiser import Conditions, SSOMotionModel
+from ssomotion.model.diffusion import GaussianDiffusion
+from ssomotion.model.guidance import BodyPoints, GuidanceTargets, SceneGuidance
+from ssomotion.model.sdf import SceneSDF
+from ssomotion.occupancy import SceneOccupancy
+from ssomotion.semantics.table import default_table
+from ssomotion.semantics.vocab import GLOBAL
+from ssomotion.train.synthetic import random_batch
+
+SIT = ACTIONS.index("sit")
+
+
+@pytest.fixture(scope="module")
+def body():
+    return default_body_model()
+
+
+@pytest.fixture(scope="module")
+def points(body) -> BodyPoints:
+    return BodyPoints(body)
+
+
+@pytest.fixture(scope="module")
+def standing(body) -> torch.Tensor:
+    """(1, 30, 69) a body standing still on the floor z = 0, pelvis above the origin."""
+    return torch.tensor(place_on_floor(body, named_pose("stand")))[None, None].repeat(1, 30, 1)
+
+
+@pytest.fixture(scope="module")
+def box_sdf() -> SceneSDF:
+    """A solid box x in [-0.12, 0.32], y in [-0.16, 0.16], z in [0, 0.52] around the legs."""
+    lo, n = np.array([-0.6, -0.6, -0.2]), 30
+    solid = np.zeros((n, n, n), bool)
+    a = np.round((np.array([-0.12, -0.16, 0.0]) - lo) / 0.04).astype(int)
+    b = np.round((np.array([0.32, 0.16, 0.52]) - lo) / 0.04).astype(int)
+    solid[a[0] : b[0], a[1] : b[1], a[2] : b[2]] = True
+    idx = np.argwhere(solid)
+    occ = SceneOccupancy.from_voxels(idx, np.full((len(idx), 3), 90), np.full(len(idx), GLOBAL.id_of("table")), 0.04, lo, np.array([n] * 3))
+    return SceneSDF.from_occupancy(occ)
+
+
+class GaussianPrior(nn.Module):
+    """The exact x0 predictor of data ~ N(m0, sd^2 I): a stand-in for a trained denoiser."""
+
+    num_frames, motion_dim = 30, 69
+
+    def __init__(self, m0: torch.Tensor, sd: float, diffusion: GaussianDiffusion):
+        super().__init__()
+        self.m0, self.sd = m0, sd
+        self.abar = torch.as_tensor(diffusion.alphas_cumprod, dtype=torch.float32)
+
+    @property
+    def device(self) -> torch.device:
+        return torch.device("cpu")
+
+    def forward(self, x, t, cond, use_control=True):
+        ab = self.abar[t].reshape(-1, 1, 1)
+        gain = self.sd**2 * ab.sqrt() / (ab * self.sd**2 + 1 - ab)
+        return self.m0 + gain * (x - ab.sqrt() * self.m0)
+
+
+def _cond(b: int = 1) -> Conditions:
+    return Conditions(action=torch.full((b,), SIT), joint_hint=torch.zeros(b, 30, 66), joint_frames=torch.zeros(b, 30, dtype=torch.bool))
+
+
+def test_terms_of_a_still_body_on_the_floor(points, standing, box_sdf):
+    cfg = GuidanceConfig()
+    targets = GuidanceTargets(action=torch.tensor([SIT]), floor_z=torch.zeros(1))
+    walk = GuidanceTargets(action=torch.tensor([ACTIONS.index("walk")]), floor_z=torch.zeros(1))
+    sit_terms = SceneGuidance(cfg, points, targets).losses(standing)
+    walk_terms = SceneGuidance(cfg, points, walk).losses(standing)
+    assert sit_terms["smoothness"].item() == 0 and sit_terms["skating"].item() == 0
+    assert "penetration" not in sit_terms  # no SDF given
+    on_floor = walk_terms["foot_contact"].item()
+    assert on_floor < 0.1 * 0.01  # the toes and heels are within 2 cm of the floor
+    lifted = standing.clone()
+    lifted[..., 68] += 0.2
+    assert SceneGuidance(cfg, points, walk).losses(lifted)["foot_contact"].item() == pytest.approx(on_floor + 0.1 * 0.2, rel=1e-4)
+    inside = SceneGuidance(cfg, points, GuidanceTargets(action=torch.tensor([SIT]), sdf=box_sdf)).losses(standing)
+    assert inside["penetration"].item() > 1.0  # weight 1e3 x mean depth inside the box
+
+
+def test_hint_term_and_scale(points, standing):
+    joints = points.joints(standing.reshape(-1, 69)).reshape(1, 30, 22, 3)
+    mask = torch.zeros(1, 30, 22, dtype=torch.bool)
+    mask[0, [0, 10, 20], 0] = True
+    targets = GuidanceTargets(action=torch.tensor([SIT]), hint=joints + torch.tensor([0.0, 0.3, 0.0]), hint_mask=mask)
+    g = SceneGuidance(GuidanceConfig(), points, targets)
+    assert g.losses(standing)["hint"].item() == pytest.approx(0.3 * 3 / (30 * 22), rel=1e-4)
+    assert g.scale("cpu").item() == pytest.approx(20 / 3)
+
+
+@pytest.mark.parametrize("via", ["model", "x"])
+def test_guided_sampling_reduces_penetration(points, standing, box_sdf, via):
+    diffusion = GaussianDiffusion()
+    prior = GaussianPrior(standing, 0.05, diffusion)
+    targets = GuidanceTargets(action=torch.tensor([SIT]), sdf=box_sdf)
+    guidance = SceneGuidance(GuidanceConfig(via=via), points, targets)
+    before = guidance.losses(standing)["penetration"].item()
+    run = lambda g: diffusion.sample(prior, _cond(), SamplerConfig(steps=20), guidance=g, generator=torch.Generator().manual_seed(1))  # noqa: E731
+    plain, guided = run(None), run(guidance)
+    pene_plain = guidance.losses(plain)["penetration"].item()
+    pene_guided = guidance.losses(guided)["penetration"].item()
+    assert pene_plain > 0.5 * before
+    assert pene_guided < 0.1 * pene_plain and torch.isfinite(guided).all()
+
+
+def test_surface_points_equal_the_full_mesh(body, points):
+    from ssomotion.body.model import BodyModel
+    from ssomotion.model.guidance import posed_vertices
+
+    params = 0.3 * torch.randn(4, 69, generator=torch.Generator().manual_seed(0))
+    ids = torch.cat([points.surface_ids, points.foot_ids])
+    torch.testing.assert_close(posed_vertices(body, params, ids), body(params).vertices[:, ids])
+    own = BodyModel()  # with pose blend shapes (the mannequin has none; SMPL-X has)
+    own.smplx.posedirs = 1e-3 * torch.randn(own.smplx.posedirs.shape, generator=torch.Generator().manual_seed(1))
+    own.has_posedirs = True
+    torch.testing.assert_close(posed_vertices(own, params, ids), own(params).vertices[:, ids], rtol=1e-5, atol=1e-6)
+
+
+def test_guidance_steps_only_for_t_at_least_10(points, standing, box_sdf):
+    diffusion = GaussianDiffusion()
+    prior = GaussianPrior(standing, 0.05, diffusion)
+    guidance = SceneGuidance(GuidanceConfig(via="x"), points, GuidanceTargets(action=torch.tensor([SIT]), sdf=box_sdf))
+    steps = list(diffusion.denoise(prior, _cond(), SamplerConfig(steps=20), guidance=guidance, generator=torch.Generator().manual_seed(0)))
+    assert [s.guidance_loss is not None for s in steps] == [s.t >= 10 for s in steps]
+
+
+@pytest.mark.parametrize("preset", ["small", "paper"])
+def test_guidance_runs_with_both_presets(body, points, box_sdf, preset):
+    model = SSOMotionModel(ModelConfig.from_preset(preset, control=True), torch.tensor(np.array(default_table().embeddings))).eval()
+    batch = random_batch(1)
+    batch["action"] = torch.tensor([SIT])
+    cond = model.encode_conditions(batch)
+    guidance = SceneGuidance(GuidanceConfig(), points, GuidanceTargets(action=cond.action, sdf=box_sdf, floor_z=torch.zeros(1)))
+    diffusion = GaussianDiffusion()
+    steps = list(diffusion.denoise(model, cond, SamplerConfig(steps=3), guidance=guidance, generator=torch.Generator().manual_seed(0)))
+    assert len(steps) == 3 and steps[0].guidance_loss is not None and torch.isfinite(steps[-1].x_prev).all()
+    assert all(p.grad is None for p in model.parameters())  # guidance differentiates x only

@@ -1,0 +1,429 @@
+"""The viewer's GUI-free Session: scenes, start pose and live maps, motion playback, picking,
+click-vs-drag, errors, the rollout event protocol. No Qt, no window."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ssomotion.occupancy.triplane import PLANES
+from ssomotion.scene.rooms import DEMO_STAND_POSE, cluttered_room
+from ssomotion.semantics.vocab import GLOBAL
+from viewer.body import CapsulePoser, heading_of_orient
+from viewer.geometry import FLOOR_LABELS, display_mesh, free_spot, heading_toward, sensor_box_corners
+from viewer.maps import pixel_info, plane_image
+from viewer.motion import load_motion
+from viewer.picking import FLOOR, OBJECT, STRUCTURE
+from viewer.session import (
+    NEEDS_CHECKPOINT,
+    Change,
+    ClickTracker,
+    DenoisingStep,
+    Finished,
+    PathPlanned,
+    RoundDone,
+    RoundStarted,
+    Session,
+    TaskSwitched,
+    find_rollout_backend,
+)
+
+DOWN = (0.0, 0.0, -1.0)
+
+
+@pytest.fixture(scope="module")
+def demo_prepared():
+    """The demo room prepared once (voxelising takes a second)."""
+    from viewer.session import prepare_scene
+
+    return prepare_scene(None)
+
+
+@pytest.fixture
+def session(demo_prepared) -> Session:
+    s = Session(body=CapsulePoser("tests"))
+    s.apply_scene(demo_prepared)
+    return s
+
+
+def record(session: Session) -> list[Change]:
+    seen: list[Change] = []
+    session.subscribe(seen.append)
+    return seen
+
+
+def write_walk(path, body, n=40, x0=-0.3, x1=0.5, y=-0.25, fps=30.0, joints=True):
+    """A motion file: standing frames along a straight line in +x, facing +x."""
+    xs = np.linspace(x0, x1, n)
+    params = np.stack([body.stand_params(x, y, 0.0, -90.0) for x in xs])
+    arrays = dict(params=params, fps=np.float64(fps), action=np.array("walk"), instruction=np.array("walk east"))
+    if joints:
+        arrays["joints"] = body.joints(params)
+    np.savez(path, **arrays)
+    return xs
+
+
+# --------------------------------------------------------------------------- scene + maps
+def test_demo_scene_loads_with_start_and_maps(session):
+    assert session.scene_name == "demo_room"
+    assert session.mesh is not None and len(session.mesh.faces) == len(session.scene.faces)
+    assert len(session.occupancy) > 10_000
+    x, y, h = DEMO_STAND_POSE
+    assert (session.start.x, session.start.y, session.start.heading_deg) == pytest.approx((x, y, h))
+    assert session.start.floor_z == pytest.approx(0.0, abs=1e-6)
+    maps = session.maps
+    assert set(maps.planes) == set(PLANES)
+    for p in ("neg_x", "pos_x", "neg_y", "pos_y"):
+        assert maps[p].depth.shape == (81, 101) and maps[p].rgb.shape == (81, 101, 3) and maps[p].label.shape == (81, 101)
+    for p in ("down", "up"):
+        assert maps[p].depth.shape == (101, 101) and maps[p].label.dtype == np.int32
+    assert (maps["down"].label > 0).mean() > 0.9  # the floor is under the body
+
+
+def test_set_start_updates_maps_once_per_frame(session):
+    before = session.maps
+    seen = record(session)
+    assert session.set_start(0.0, 0.5, 90.0)
+    assert Change.START in seen and Change.FRAME in seen
+    n = session.maps_computed
+    maps = session.maps
+    assert session.maps is maps and session.maps_computed == n + 1  # cached per frame
+    assert maps.frame.pelvis[:2] == pytest.approx((0.0, 0.5))
+    assert maps.frame.heading_deg == pytest.approx(90.0)
+    assert not maps.equals(before)
+    assert session.rotate_start(-95.0) and session.start.heading_deg == pytest.approx(-5.0)
+    assert session.rotate_start(-180.0) and session.start.heading_deg == pytest.approx(175.0)
+    assert session.aim_start((1.0, 0.5)) and session.start.heading_deg == pytest.approx(-90.0)
+
+
+def test_body_frame_and_sensor_box_follow_the_start(session):
+    session.set_start(0.2, -0.1, 30.0)
+    st = session.body_state
+    assert st.standin
+    assert st.frame.pelvis == pytest.approx((0.2, -0.1, CapsulePoser.pelvis_height), abs=1e-5)
+    assert st.frame.heading_deg == pytest.approx(30.0, abs=1e-4)
+    corners = sensor_box_corners(session.current_frame)
+    assert np.ptp(corners[:, 2]) == pytest.approx(3.2)
+    assert np.linalg.norm(corners[1] - corners[0]) == pytest.approx(4.0)
+
+
+def test_penetration_from_the_sso(session):
+    session.set_start(-0.3, -0.25, 0.0)  # free floor: soles rest on the floor, no penetration
+    assert session.body_state.penetrating.sum() == 0
+    session.set_start(-1.70, 1.95, 0.0)  # standing in the sofa
+    st = session.body_state
+    assert st.penetrating.sum() > 10
+    assert session.penetration_kind in ("SSO voxels", "scene SDF")
+    if session.penetration_kind == "scene SDF":  # depth-coloured
+        assert st.depth is not None and (st.depth[st.penetrating] > 0).all() and (st.depth[~st.penetrating] == 0).all()
+
+
+def test_occupancy_probe_counts_contact_as_no_penetration(session):
+    from viewer.session import OccupancyProbe
+
+    probe = OccupancyProbe(session.occupancy)
+    pts = np.array([[0.0, 1.2, 0.0], [0.0, 1.2, -0.04], [-1.7, 0.88, 0.43], [0.0, 1.2, 1.0]])
+    inside, depth = probe(pts)
+    assert inside.tolist() == [False, True, True, False] and depth is None
+
+
+def test_sso_only_scene(tmp_path, session):
+    sso = tmp_path / "room_sso.npz"
+    session.occupancy.save(sso)
+    assert session.load_scene(sso), session.status
+    assert session.mesh is None and session.scene is None and len(session.occupancy) > 0
+    hit = session.pick((-2.25, -0.25, 3.0), DOWN)
+    assert hit is not None and hit.label_name == "chair" and hit.kind == OBJECT
+    assert session.maps["down"].label.shape == (101, 101)
+
+
+def test_decimated_preview_keeps_labels():
+    from ssomotion.scene.rooms import demo_room
+
+    scene = demo_room()
+    mesh = display_mesh(scene, max_faces=1000, preview_faces=600)
+    assert mesh.decimated_from == len(scene.faces)
+    assert len(mesh.faces) < 1000
+    assert set(np.unique(mesh.face_labels)) <= set(np.unique(scene.face_label_array()))
+    assert (mesh.face_instances >= 0).any()
+
+
+def test_free_spot_is_free():
+    from ssomotion.occupancy import voxelize
+
+    occ = voxelize(cluttered_room(3))
+    x, y = free_spot(occ)
+    centres = occ.centers()
+    near = (np.hypot(centres[:, 0] - x, centres[:, 1] - y) < 0.25) & (centres[:, 2] > 0.15) & (centres[:, 2] < 1.7)
+    assert not near.any()
+
+
+# --------------------------------------------------------------------------- motion playback
+def test_motion_seek_play_loop(tmp_path, session):
+    xs = write_walk(tmp_path / "walk.npz", session.body, n=40)
+    seen = record(session)
+    assert session.load_motion(tmp_path / "walk.npz"), session.status
+    assert Change.MOTION in seen and session.num_frames == 40 and session.showing == "motion"
+    assert session.motion.meta["action"] == "walk"
+    assert session.seek(10)
+    assert session.body_state.frame.pelvis[0] == pytest.approx(xs[10], abs=1e-4)
+    assert session.current_frame.heading_deg == pytest.approx(-90.0, abs=1e-3)
+    assert session.maps.frame.pelvis[0] == pytest.approx(xs[10], abs=1e-4)
+    assert session.step(1) and session.frame_index == 11
+    assert session.step(-2) and session.frame_index == 9
+    # playback: 0.5 s at 30 fps = 15 frames
+    assert session.play() and session.playing
+    session.advance(0.25)
+    session.advance(0.25)
+    assert session.frame_index == 24
+    session.advance(1.0)  # 30 more: wraps around (loop)
+    assert session.frame_index == (24 + 30) % 40 and session.playing
+    session.set_loop(False)
+    session.advance(5.0)
+    assert session.frame_index == 39 and not session.playing
+    session.seek(5)
+    assert session.step_round() and session.frame_index == 30  # rounds of 30 frames
+    assert session.step_round() and session.frame_index == 39  # no loop: stops at the end
+    session.set_loop(True)
+    assert session.step_round() and session.frame_index == 0
+    session.reset()
+    assert session.frame_index == 0 and not session.playing
+    tr = session.trajectory()
+    assert tr.shape == (40, 3) and tr[:, 0] == pytest.approx(xs, abs=1e-4)
+
+
+def test_motion_of_zero_params_and_translation_path(tmp_path, session):
+    """Params of zeros + a translation path (no body pose at all) play as well."""
+    t = np.linspace(0, 1, 20)
+    params = np.zeros((20, 69), np.float32)
+    params[:, 66] = t
+    params[:, 68] = 0.9
+    np.savez(tmp_path / "zeros.npz", params=params, fps=30)
+    assert session.load_motion(tmp_path / "zeros.npz"), session.status
+    session.seek(19)
+    assert session.body_state.vertices.shape[1] == 3
+    assert np.isfinite(session.current_frame.pelvis).all()
+    assert session.maps is not None
+
+
+def test_motion_with_the_body_model(tmp_path, demo_prepared):
+    """The real BodyModel (mannequin) path, when ssomotion.body provides it."""
+    from viewer.body import ModelPoser, load_body_poser
+
+    body = load_body_poser()
+    if not isinstance(body, ModelPoser):
+        pytest.skip(f"no body model yet: {body.describe()}")
+    s = Session(body=body)
+    s.apply_scene(demo_prepared)
+    st = s.body_state
+    assert not st.standin and st.vertices.shape[0] > 5000
+    assert st.vertices[:, 2].min() == pytest.approx(0.0, abs=0.01)  # soles on the floor
+    assert st.frame.heading_deg == pytest.approx(DEMO_STAND_POSE[2], abs=0.5)
+    assert st.penetrating.sum() == 0
+    xs = write_walk(tmp_path / "walk.npz", body, n=12, joints=False)  # joints computed on load
+    assert s.load_motion(tmp_path / "walk.npz")
+    s.seek(6)
+    assert s.current_frame.pelvis[0] == pytest.approx(xs[6], abs=1e-3)
+    assert s.current_frame.heading_deg == pytest.approx(-90.0, abs=0.5)
+
+
+# --------------------------------------------------------------------------- errors keep state
+def test_bad_scene_file_keeps_the_scene(tmp_path, session):
+    bad = tmp_path / "broken.ply"
+    bad.write_bytes(b"ply\nformat nonsense\n")
+    seen = record(session)
+    assert not session.load_scene(bad)
+    assert session.status.is_error and "broken.ply" in session.status.text and "kept demo_room" in session.status.text
+    assert session.scene_name == "demo_room" and Change.SCENE not in seen
+    assert not session.load_scene(tmp_path / "missing.obj")
+    assert "missing.obj" in session.status.text and session.scene_name == "demo_room"
+
+
+def test_bad_motion_file_keeps_the_motion(tmp_path, session):
+    write_walk(tmp_path / "walk.npz", session.body, n=8)
+    session.load_motion(tmp_path / "walk.npz")
+    np.savez(tmp_path / "bad.npz", params=np.zeros((5, 12)))
+    assert not session.load_motion(tmp_path / "bad.npz")
+    assert session.status.is_error and "(T, 69)" in session.status.text
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    assert not session.load_motion(tmp_path / "junk.npz") and "junk.npz" in session.status.text
+    assert session.num_frames == 8
+
+
+def test_bad_values_are_reported(session):
+    assert not session.set_start(float("nan"), 0.0)
+    assert session.status.is_error and session.start.x == pytest.approx(DEMO_STAND_POSE[0])
+    assert not session.set_layer("nope", True) and "nope" in session.status.text
+    assert not session.set_map_mode("pos_x", "infrared")
+    assert not session.set_goal((1.0, float("inf")))
+
+
+# --------------------------------------------------------------------------- click vs drag
+def test_click_tracker_click_and_drag():
+    t = ClickTracker(tolerance_px=4)
+    t.press(100, 100)
+    t.move(102, 101)
+    c = t.release(103, 100)
+    assert c is not None and (c.x, c.y) == (103, 100) and not c.shift
+    t.press(100, 100, shift=True)
+    assert t.move(130, 100) and t.dragging
+    assert t.release(131, 100) is None  # a drag (camera rotation) is no click
+    t.press(100, 100)
+    t.move(140, 100)
+    assert t.release(100, 100) is None  # out and back is still a drag
+    assert t.release(10, 10) is None  # release without press
+    t.press(5, 5, shift=True)
+    assert t.release(5, 5).shift
+
+
+# --------------------------------------------------------------------------- picking
+def test_pick_maps_rays_to_object_instances(session):
+    scene = session.scene
+    for obj in scene.objects:
+        (x0, y0, _), (x1, y1, z1) = obj.bbox
+        hit = session.pick(((x0 + x1) / 2, (y0 + y1) / 2, 5.0), DOWN)
+        assert hit is not None, obj.category
+        if hit.instance != obj.instance:  # a ray through the middle may pass between slats / legs
+            continue
+        assert session.target_name(hit) == f"{obj.category} #{obj.instance}"
+        assert hit.kind == OBJECT and hit.point[2] <= z1 + 1e-6
+    armchair = session.pick((-2.25, -0.25, 5.0), DOWN)
+    assert armchair.instance == 3 and session.object_of(3).category == "armchair"
+    floor = session.pick((0.1, 1.2, 5.0), DOWN)
+    assert floor.kind == FLOOR and floor.instance == -1 and floor.point[2] == pytest.approx(0.0, abs=1e-6)
+    # an oblique ray from a camera: it hits the sofa, the first object on its way
+    origin = np.array([-1.7, -3.0, 3.0])
+    target = np.array([-1.7, 2.0, 0.3])
+    hit = session.pick(origin, target - origin)
+    assert session.object_of(hit.instance).category == "sofa"
+
+
+def test_clicks_set_goal_start_and_tasks(session):
+    seen = record(session)
+    r = session.click((0.1, 1.2, 5.0), DOWN)
+    assert r.kind == "goal" and session.goal == pytest.approx((0.1, 1.2, 0.0), abs=1e-6) and Change.GOAL in seen
+    r = session.click((0.4, -0.6, 5.0), DOWN, shift=True)
+    assert r.kind == "start" and (session.start.x, session.start.y) == pytest.approx((0.4, -0.6))
+    assert session.goal is not None  # the start does not move the goal
+    r = session.click((2.0, 1.4, 5.0), DOWN)  # the bed
+    assert r.kind == "object" and session.task is None
+    opts = {o.action: o.enabled for o in r.options}
+    assert opts == {"sit": True, "lie": True, "walk": True}
+    assert session.choose_task("lie")
+    assert session.task.action == "lie" and session.task.target == "bed #6" and session.task.instance == 6
+    r = session.click((1.15, -2.06, 5.0), DOWN)  # a dining chair: no lying on it
+    assert {o.action: o.enabled for o in r.options}["lie"] is False
+    session.set_instruction("walk to the bed and lie down")
+    assert session.instruction == "walk to the bed and lie down" and Change.INSTRUCTION in seen
+
+
+def test_walls_are_ignored_and_hidden_walls_let_rays_through(session):
+    origin, direction = (0.0, 0.0, 1.2), (0.0, -1.0, 0.0)  # horizontally south, into the wall
+    hit = session.pick(origin, direction)
+    assert hit.kind == STRUCTURE and hit.label_name == "wall"
+    r = session.click(origin, direction)
+    assert r.kind == "ignored" and session.goal is None
+    hidden = session.mesh.wall_faces
+    assert session.pick(origin, direction, hidden=hidden) is None
+    # looking down through a hidden wall top reaches the floor behind it... or nothing
+    hit = session.pick((0.0, -2.55, 5.0), DOWN, hidden=hidden)
+    assert hit is None or hit.kind == FLOOR
+
+
+# --------------------------------------------------------------------------- maps helpers
+def test_plane_images_and_pixel_info(session):
+    maps = session.maps
+    for mode in ("rgb", "depth", "semantic"):
+        img = plane_image(maps["pos_y"], mode, 2.04)
+        assert img.shape == (81, 101, 3) and img.dtype == np.uint8
+    info = pixel_info(maps, "down", 50, 50)
+    assert info.label_name == "floor" and 0.0 < info.depth < 2.04
+    assert "floor" in info.describe() and "depth" in info.describe()
+    assert pixel_info(maps, "down", 500, 0) is None
+    up = pixel_info(maps, "up", 50, 50)
+    assert up.empty and "nothing" in up.describe()
+
+
+def test_layers_and_display_options(session):
+    seen = record(session)
+    assert session.toggle_layer("voxels") and session.layers["voxels"]
+    assert Change.LAYERS in seen
+    assert session.set_scene_colors("semantic") and session.set_walls("hidden")
+    assert session.set_map_mode("all", "depth") and set(session.map_modes.values()) == {"depth"}
+    with pytest.raises(TypeError):
+        session.layers["voxels"] = False  # read-only view; use set_layer
+
+
+# --------------------------------------------------------------------------- rollouts
+def test_no_synthesis_means_disabled_with_reason(session):
+    backend, reason = find_rollout_backend(None)
+    assert backend is None and reason.startswith(NEEDS_CHECKPOINT)
+    assert not session.can_synthesize and session.rollout_unavailable.startswith(NEEDS_CHECKPOINT)
+    assert not session.start_rollout() and session.status.is_error
+
+
+class FakeBackend:
+    """Stands in for synthesis in this test only: two rounds of 3 denoising steps."""
+
+    name = "fake"
+
+    def __init__(self, body):
+        self.body = body
+        self.requests = []
+
+    def __call__(self, request):
+        self.requests.append(request)
+        yield PathPlanned(np.array([[request.start.x, request.start.y, 0.0], [request.goal[0], request.goal[1], 0.0]]))
+        yield TaskSwitched(0, "walk", "goal")
+        frames = []
+        for r in range(2):
+            yield RoundStarted(r, 30 * r, maps=None)
+            x0 = np.stack([self.body.stand_params(request.start.x + 0.01 * (30 * r + i), request.start.y, 0.0, -90.0)
+                           for i in range(30)])
+            for k in range(3):
+                yield DenoisingStep(r, k, 3, x_t=np.zeros((30, 69)), x0=x0)
+            frames.append(x0)
+            yield RoundDone(r, x0)
+        yield Finished(params=np.concatenate(frames))
+
+
+def test_rollout_event_protocol(demo_prepared):
+    body = CapsulePoser("tests")
+    backend = FakeBackend(body)
+    s = Session(body=body, rollout_backend=backend)
+    s.apply_scene(demo_prepared)
+    s.set_goal((0.3, 1.5))
+    s.set_instruction("walk to the window")
+    assert s.can_synthesize and s.start_rollout()
+    events = s.step_rollout("step")
+    assert backend.requests[0].instruction == "walk to the window" and backend.requests[0].goal[:2] == (0.3, 1.5)
+    assert [type(e) for e in events] == [PathPlanned, TaskSwitched, RoundStarted, DenoisingStep]
+    assert s.planned_path.shape == (2, 3) and s.rollout.preview_x0.shape == (30, 69) and s.rollout.step == 0
+    s.step_rollout("round")
+    assert s.num_frames == 30 and s.frame_index == 29 and s.rollout.preview_x0 is None
+    s.step_rollout("step")
+    assert s.rollout.round == 1
+    s.step_rollout("all")
+    assert s.rollout.finished and s.num_frames == 60
+    assert s.pull_rollout("step") == []
+    assert s.trajectory()[:, 0] == pytest.approx(s.start.x + 0.01 * np.arange(60), abs=1e-4)
+
+
+def test_heading_helpers():
+    assert heading_toward((0, 0), (0, 1)) == pytest.approx(0.0)
+    assert heading_toward((0, 0), (-1, 0)) == pytest.approx(90.0)
+    assert heading_toward((0, 0), (0.001, 0)) is None
+    body = CapsulePoser()
+    for h in (0.0, 90.0, -135.0):
+        p = body.stand_params(0, 0, 0, h)
+        assert math.degrees(heading_of_orient(p[:3])) == pytest.approx(h, abs=1e-4)
+    assert FLOOR_LABELS[GLOBAL.id_of("floor")] and not FLOOR_LABELS[GLOBAL.id_of("wall")]
+
+
+def test_load_motion_reads_metadata(tmp_path):
+    body = CapsulePoser()
+    write_walk(tmp_path / "m.npz", body, n=5)
+    m = load_motion(tmp_path / "m.npz")
+    assert len(m) == 5 and m.fps == 30.0 and m.meta["instruction"] == "walk east" and m.joints.shape == (5, 22, 3)

@@ -1,0 +1,439 @@
+"""The Qt main window: a ``pyvistaqt.QtInteractor`` (the 3D :class:`~viewer.renderables.SceneView`)
+with docks for the controls, the tri-plane maps and the timeline, and a status bar.
+
+It only wires widgets to the :class:`~viewer.session.Session`: session changes are
+collected and applied at most once per display frame (:attr:`MainWindow.frame_interval_ms`),
+so maps and the 3D view follow playback and start-pose drags without piling up work.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+from PySide6.QtCore import QEvent, QObject, QPoint, Qt, QTimer
+from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter, QShortcut
+from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMenu, QScrollArea, QWidget
+
+from ssomotion.errors import SSOMotionError
+from viewer.renderables import ALL_CHANGES, SceneView
+from viewer.session import Change, ClickTracker, Session, prepare_motion, prepare_scene
+from viewer.widgets import ControlsPanel, MapsPanel, TimelinePanel
+from viewer.worker import Worker
+
+log = logging.getLogger(__name__)
+
+#: Start heading step of Shift+Left / Shift+Right, degrees.
+HEADING_STEP = 5.0
+
+
+class MainWindow(QMainWindow):
+    """The viewer window over ``session``."""
+
+    frame_interval_ms = 16
+
+    def __init__(self, session: Session, size: tuple[int, int] = (1600, 1000)):
+        super().__init__()
+        from pyvistaqt import QtInteractor
+
+        self.session = session
+        self.setWindowTitle("SSOMotion viewer")
+        self.resize(*size)
+        self.plotter = QtInteractor(self)
+        self.setCentralWidget(self.plotter)
+        self.view = SceneView(self.plotter, session)
+        self.tracker = ClickTracker()
+        self._shift_drag = False
+        self._pending: set[Change] = set()
+        self._last_flush = 0.0
+        self._flush_timer = QTimer(self)
+        self._flush_timer.setSingleShot(True)
+        self._flush_timer.timeout.connect(self.flush)
+        self._play_timer = QTimer(self)
+        self._play_timer.setInterval(self.frame_interval_ms)
+        self._play_timer.timeout.connect(self._tick)
+        self._last_tick = time.perf_counter()
+        self.worker: Worker | None = None
+        self._after_job = []
+
+        self.controls = ControlsPanel(session)
+        self.maps_panel = MapsPanel(session)
+        self.timeline = TimelinePanel(session)
+        self._dock("Scene and task", self.controls, Qt.DockWidgetArea.LeftDockWidgetArea, scroll=True)
+        self._dock("Tri-plane maps (live, body frame)", self.maps_panel, Qt.DockWidgetArea.RightDockWidgetArea, scroll=True)
+        timeline = self._dock("Timeline", self.timeline, Qt.DockWidgetArea.BottomDockWidgetArea)
+        timeline.setTitleBarWidget(QWidget())  # no title row: the timeline is one line
+        self.controls.open_scene.connect(self.ask_open_scene)
+        self.controls.open_motion.connect(self.ask_open_motion)
+        self.controls.synthesize.connect(self.synthesize)
+        self.controls.step_round.connect(self.step_round)
+        self.controls.step_denoise.connect(self.step_denoise)
+        self.timeline.cancel.connect(self.cancel_job)
+        self.status_label = QLabel()
+        self.statusBar().addWidget(self.status_label, 1)
+        self._shortcuts()
+        self.plotter.installEventFilter(self)
+        self.plotter.iren.add_observer("EndInteractionEvent", lambda *_: self._camera_moved())
+        session.subscribe(self._on_change)
+        self._on_change(Change.STATUS)
+        self._pending |= set(ALL_CHANGES)
+        self.flush()
+
+    def _dock(self, title: str, widget, area, scroll: bool = False) -> QDockWidget:
+        dock = QDockWidget(title, self)
+        dock.setObjectName(title)
+        dock.setFeatures(QDockWidget.DockWidgetFeature.DockWidgetMovable | QDockWidget.DockWidgetFeature.DockWidgetFloatable)
+        if scroll:
+            area_widget = QScrollArea()
+            area_widget.setWidget(widget)
+            area_widget.setWidgetResizable(True)
+            area_widget.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+            area_widget.setMinimumWidth(widget.sizeHint().width() + 18)
+            dock.setWidget(area_widget)
+        else:
+            dock.setWidget(widget)
+        self.addDockWidget(area, dock)
+        return dock
+
+    # ------------------------------------------------------------------ keyboard
+    def _shortcuts(self) -> None:
+        s = self.session
+        keys = {
+            "Space": s.toggle_play,
+            "Left": lambda: s.step(-1),
+            "Right": lambda: s.step(1),
+            "Shift+Left": lambda: s.rotate_start(HEADING_STEP),
+            "Shift+Right": lambda: s.rotate_start(-HEADING_STEP),
+            "N": self.step_round,
+            "D": self.step_denoise,
+            "R": self.reset,
+            "P": self.save_screenshot,
+        }
+        self.shortcuts = {}
+        for key, fn in keys.items():
+            sc = QShortcut(QKeySequence(key), self)
+            sc.setContext(Qt.ShortcutContext.WindowShortcut)
+            sc.activated.connect(fn)
+            self.shortcuts[key] = sc
+
+    def reset(self) -> None:
+        self.session.reset()
+        self.view.reset_camera()
+        self._schedule({Change.FRAME})
+
+    # ------------------------------------------------------------------ mouse on the 3D view
+    def eventFilter(self, obj: QObject, ev: QEvent) -> bool:
+        if obj is not self.plotter:
+            return False
+        t = ev.type()
+        if t in (QEvent.Type.KeyPress, QEvent.Type.KeyRelease):
+            return True  # no VTK key bindings (q / e quit, w wireframe, ...): the window's shortcuts rule
+        if t == QEvent.Type.MouseButtonPress and ev.button() == Qt.MouseButton.LeftButton:
+            p = ev.position()
+            shift = bool(ev.modifiers() & Qt.KeyboardModifier.ShiftModifier)
+            self.tracker.press(p.x(), p.y(), "left", shift)
+            if shift:
+                self._shift_drag = True
+                self._click_at(p.x(), p.y(), shift=True)
+                return True
+            return False
+        if t == QEvent.Type.MouseMove and self.tracker.pressed:
+            p = ev.position()
+            dragging = self.tracker.move(p.x(), p.y())
+            if self._shift_drag:
+                if dragging:
+                    hit = self._hit_at(p.x(), p.y())
+                    if hit is not None:
+                        self.session.aim_start(hit.point)
+                return True
+            return False
+        if t == QEvent.Type.MouseButtonRelease and ev.button() == Qt.MouseButton.LeftButton:
+            p = ev.position()
+            click = self.tracker.release(p.x(), p.y())
+            if self._shift_drag:
+                self._shift_drag = False
+                return True
+            if click is not None:
+                QTimer.singleShot(0, lambda: self._click_at(click.x, click.y, shift=False))
+            return False
+        if t == QEvent.Type.MouseButtonRelease or t == QEvent.Type.Wheel:
+            QTimer.singleShot(0, self._camera_moved)
+        return False
+
+    def display_point(self, x: float, y: float) -> tuple[float, float]:
+        """Widget (logical, top-left origin) -> VTK display pixel (bottom-left origin)."""
+        r = self.plotter.devicePixelRatioF()
+        return x * r, (self.plotter.height() - y) * r - 1
+
+    def widget_point(self, world) -> QPoint:
+        """Inverse of :meth:`display_point` for a world point (tests, menus)."""
+        dx, dy = self.view.world_to_display(world)
+        r = self.plotter.devicePixelRatioF()
+        return QPoint(int(round(dx / r)), int(round(self.plotter.height() - (dy + 1) / r)))
+
+    def _ray_at(self, x: float, y: float):
+        return self.view.display_ray(*self.display_point(x, y))
+
+    def _hit_at(self, x: float, y: float):
+        o, d = self._ray_at(x, y)
+        return self.session.pick(o, d, self.view.hidden_faces())
+
+    def _click_at(self, x: float, y: float, shift: bool):
+        o, d = self._ray_at(x, y)
+        result = self.session.click(o, d, shift=shift, hidden=self.view.hidden_faces())
+        if result.kind == "object":
+            self._task_menu(result, QPoint(int(x), int(y)))
+        return result
+
+    def _task_menu(self, result, pos: QPoint) -> None:
+        menu = QMenu(self)
+        menu.setTitle(self.session.target_name(result.hit))
+        header = menu.addAction(self.session.target_name(result.hit))
+        header.setEnabled(False)
+        menu.addSeparator()
+        for opt in result.options:
+            act = QAction(opt.text, menu)
+            act.setEnabled(opt.enabled)
+            act.triggered.connect(lambda _=False, a=opt.action, h=result.hit: self.session.choose_task(a, h))
+            menu.addAction(act)
+        self.task_menu = menu
+        menu.popup(self.plotter.mapToGlobal(pos))
+
+    def _camera_moved(self) -> None:
+        self.view.on_camera_moved()
+        self.plotter.render()
+
+    # ------------------------------------------------------------------ change handling
+    def _on_change(self, change: Change) -> None:
+        if change == Change.STATUS:
+            st = self.session.status
+            self.status_label.setText(st.text)
+            self.status_label.setStyleSheet("color: #c1121f; font-weight: bold;" if st.is_error else "")
+        if change == Change.PLAYBACK:
+            self._sync_play_timer()
+        self._schedule({change})
+
+    def _schedule(self, changes: set[Change]) -> None:
+        self._pending |= changes
+        if not self._flush_timer.isActive():
+            wait = self.frame_interval_ms - (time.perf_counter() - self._last_flush) * 1000
+            self._flush_timer.start(max(0, int(wait)))
+
+    def flush(self) -> None:
+        """Apply the pending changes to the 3D view and the panels (once per display frame)."""
+        changes, self._pending = frozenset(self._pending), set()
+        self._last_flush = time.perf_counter()
+        if not changes:
+            return
+        try:
+            self.view.sync(changes)
+            if changes & {Change.FRAME, Change.SCENE, Change.DISPLAY, Change.START, Change.MOTION}:
+                self.maps_panel.refresh(self.session)
+            if changes & {Change.MOTION, Change.FRAME, Change.PLAYBACK, Change.SCENE}:
+                self.timeline.refresh(self.session)
+            self.controls.refresh(self.session)
+        except SSOMotionError as e:
+            self.session.error(str(e))
+        self.plotter.render()
+
+    def _sync_play_timer(self) -> None:
+        if self.session.playing and not self._play_timer.isActive():
+            self._last_tick = time.perf_counter()
+            self._play_timer.start()
+        elif not self.session.playing:
+            self._play_timer.stop()
+
+    def _tick(self) -> None:
+        now = time.perf_counter()
+        self.session.advance(now - self._last_tick)
+        self._last_tick = now
+
+    # ------------------------------------------------------------------ background jobs
+    @property
+    def busy(self) -> bool:
+        return self.worker is not None
+
+    def run_job(self, name: str, fn, on_done) -> bool:
+        """Run ``fn(progress, cancelled)`` on a worker thread; ``on_done(result)`` on this one."""
+        if self.worker is not None:
+            self.session.error(f"busy with {self.worker.name}; wait or Cancel")
+            return False
+        w = Worker(name, fn, self)
+        self.worker = w
+        self.timeline.set_busy(name, 0.0)
+
+        def finish() -> None:
+            self.worker = None
+            self.timeline.set_busy(None)
+            w.deleteLater()
+
+        def done(result) -> None:
+            finish()
+            try:
+                on_done(result)
+            except SSOMotionError as e:
+                self.session.error(f"{name}: {e}")
+
+        def failed(e) -> None:
+            finish()
+            self.session.error(f"{name}: {e}" if isinstance(e, SSOMotionError) else f"{name}: internal error {type(e).__name__}: {e}")
+
+        def cancelled() -> None:
+            finish()
+            self.session.info(f"{name}: cancelled (state kept)")
+
+        w.progress.connect(lambda f, t: self.timeline.set_busy(t, f))
+        w.done.connect(done)
+        w.failed.connect(failed)
+        w.cancelled.connect(cancelled)
+        w.start()
+        return True
+
+    def cancel_job(self) -> None:
+        if self.worker is not None:
+            self.worker.cancel()
+            self.timeline.set_busy("cancelling…", 1.0)
+
+    def wait_idle(self, timeout_s: float = 120.0) -> bool:
+        """Process events until no job runs and the view is up to date (scripts, tests)."""
+        from PySide6.QtWidgets import QApplication
+
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            QApplication.processEvents()
+            if self.worker is None and not self._pending and not self._flush_timer.isActive():
+                return True
+            time.sleep(0.01)
+        return False
+
+    def load_scene(self, source, then=None) -> bool:
+        """Load a scene (None: demo room) on a worker thread; the body model too on first use."""
+        s = self.session
+
+        def job(progress, cancelled):
+            prepared = prepare_scene(source, progress, cancelled)
+            if not s.body_loaded:
+                progress(0.95, "loading the body model")
+                from viewer.body import load_body_poser
+
+                return prepared, load_body_poser()
+            return prepared, None
+
+        def done(result) -> None:
+            prepared, body = result
+            if body is not None:
+                s.set_body(body)
+            s.apply_scene(prepared)
+            if then is not None:
+                then()
+
+        label = "loading " + (Path(source).name if source else "demo room")
+        return self.run_job(label, job, done)
+
+    def load_motion(self, path, then=None) -> bool:
+        s = self.session
+
+        def job(progress, cancelled):
+            progress(0.1, f"reading {Path(path).name}")
+            return prepare_motion(path, s.body)
+
+        def done(motion) -> None:
+            s.apply_motion(motion)
+            if then is not None:
+                then()
+
+        return self.run_job(f"loading {Path(path).name}", job, done)
+
+    def ask_open_scene(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Open scene or SSO", "",
+                                              "Scenes and SSO (*.ply *.obj *.glb *.gltf *.off *.stl *.npz *.npy);;All files (*)")
+        if path:
+            self.load_scene(path)
+
+    def ask_open_motion(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self, "Open motion", "", "Motion (*.npz);;All files (*)")
+        if path:
+            self.load_motion(path)
+
+    # ------------------------------------------------------------------ synthesis
+    def synthesize(self) -> None:
+        if self.session.start_rollout():
+            self.step_round()
+
+    def step_round(self) -> None:
+        s = self.session
+        if s.rollout is None or s.rollout.finished:
+            s.step_round()  # review the rounds of a loaded motion
+            return
+        self._pull("round")
+
+    def step_denoise(self) -> None:
+        s = self.session
+        if s.rollout is None or s.rollout.finished:
+            s.info(s.rollout_unavailable or "press Synthesize first")
+            return
+        self._pull("step")
+
+    def _pull(self, until: str) -> None:
+        s = self.session
+
+        def apply(events) -> None:
+            for ev in events:
+                s.apply_rollout_event(ev)
+
+        self.run_job(f"synthesis ({until})", lambda progress, cancelled: s.pull_rollout(until), apply)
+
+    # ------------------------------------------------------------------ screenshots
+    def grab_window(self) -> QImage:
+        """The whole window as an image, the 3D view included.
+
+        The VTK view is rendered first; if the window grab shows it black / uniform (some GL
+        setups do not grab OpenGL widgets), the render window's own pixels are painted in.
+        """
+        from PySide6.QtWidgets import QApplication
+
+        self.flush()
+        self.plotter.render()
+        QApplication.processEvents()
+        img = self.grab().toImage().convertToFormat(QImage.Format.Format_RGB888)
+        origin = self.plotter.mapTo(self, QPoint(0, 0))
+        r = img.devicePixelRatio()
+        x0, y0 = int(origin.x() * r), int(origin.y() * r)
+        w, h = int(self.plotter.width() * r), int(self.plotter.height() * r)
+        area = qimage_to_array(img)[y0 : y0 + h, x0 : x0 + w]
+        if area.size == 0 or area.std() < 1.0:
+            shot = np.ascontiguousarray(self.plotter.screenshot(return_img=True, transparent_background=False)[..., :3])
+            from viewer.widgets import to_qimage
+
+            painter = QPainter(img)
+            painter.drawImage(x0, y0, to_qimage(shot).scaled(w, h))
+            painter.end()
+            log.info("viewer: the window grab had a uniform 3D area; painted the VTK render into it")
+        return img
+
+    def save_screenshot(self, path: str | Path | None = None) -> Path | None:
+        """Save the whole window as PNG (default: ``ssomotion-view-<time>.png`` here)."""
+        path = Path(path) if path else Path.cwd() / f"ssomotion-view-{datetime.now():%Y%m%d-%H%M%S}.png"
+        from ssomotion.io import atomic_path
+
+        img = self.grab_window()
+        try:
+            with atomic_path(path, suffix=".png") as tmp:
+                if not img.save(str(tmp), "PNG"):
+                    raise OSError("Qt could not write the PNG")
+        except OSError as e:
+            self.session.error(f"screenshot {path}: {e}")
+            return None
+        self.session.info(f"screenshot saved to {path}")
+        return path
+
+
+def qimage_to_array(img: QImage) -> np.ndarray:
+    """``QImage`` (any format) -> ``(H, W, 3) uint8``."""
+    img = img.convertToFormat(QImage.Format.Format_RGB888)
+    w, h, bpl = img.width(), img.height(), img.bytesPerLine()
+    buf = np.frombuffer(img.constBits(), np.uint8, count=bpl * h).reshape(h, bpl)
+    return buf[:, : 3 * w].reshape(h, w, 3).copy()
