@@ -54,6 +54,18 @@ def test_default_benchmark_sizes_and_determinism(bench):
     assert len({s.digest for s in bench.values()}) == 3
 
 
+#: The digests of BENCHMARK_VERSION's episode lists. When a change to the rooms, the furniture
+#: or the generators moves them, bump BENCHMARK_VERSION and update these (results of two
+#: versions are not comparable).
+PINNED = {"ssomotion-bench-1": {"locomotion": "3572e22ea6a86547", "sit": "75fd33c9937ba7f9", "lie": "c8a91c5e9d8dfbb2"}}
+
+
+def test_benchmark_is_pinned_to_its_version(bench):
+    got = {task: s.digest for task, s in bench.items()}
+    assert got == PINNED.get(BENCHMARK_VERSION), (
+        f"the benchmark episodes changed ({got}); bump BENCHMARK_VERSION and pin the new digests")
+
+
 def test_locomotion_episodes_follow_the_rule(bench):
     cfg = LocomotionConfig()
     loco = bench["locomotion"]
@@ -180,3 +192,34 @@ def test_custom_generators_take_their_arguments():
         interaction_episodes("lie", objects=[("chair", 1)])  # a chair has no lie surface
     with pytest.raises(ValueRangeError):
         interaction_episodes("jump")
+
+
+@pytest.mark.slow
+def test_starts_and_goals_are_walkable_on_the_navigation_loose_map(bench):
+    nav = pytest.importorskip("ssomotion.synthesis.navigation")
+    from ssomotion.occupancy import voxelize
+
+    for task, s in bench.items():
+        maps = {spec: nav.WalkableMap.from_occupancy(voxelize(scene), "loose") for spec, scene in build_scenes(s).items()}
+        for e in s:
+            pts = np.array([e.start, e.goal] if task == "locomotion" else [e.start])
+            assert maps[e.scene].is_walkable(pts).all(), e.id
+
+
+def test_episodes_for_a_scene_file_with_the_navigation_map(tmp_path):
+    nav = pytest.importorskip("ssomotion.synthesis.navigation")
+    from ssomotion.occupancy import voxelize
+    from ssomotion.scene.loaders import save_scene
+    from ssomotion.scene.rooms import demo_room
+
+    bare = dataclasses.replace(demo_room(), objects=(), meta={})  # a scan: no annotations
+    spec = SceneSpec("file", path=str(save_scene(bare, tmp_path / "scan.ply")))
+    scene = spec.build()
+    occ = voxelize(scene)
+    loose = nav.WalkableMap.from_occupancy(occ, "loose")
+    eps = scene_episodes(scene, spec, loose, occupancy=occ, pairs=3, seed=1)
+    assert len(eps["locomotion"]) == 3 and len(eps["sit"]) >= 6 and len(eps["lie"]) == 2
+    for s in eps.values():
+        assert all(e.scene == spec for e in s)
+        assert loose.is_walkable(np.array([e.start for e in s])).all()
+    assert EpisodeSet.load(eps["sit"].save(tmp_path / "sit.json")) == eps["sit"]

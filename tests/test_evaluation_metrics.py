@@ -269,3 +269,19 @@ def test_real_body_sunk_into_a_box(body):
     expected = np.clip(0.3 - z, 0.0, None).sum()
     assert expected > 10  # the legs are in it
     assert penetration_per_frame(verts[:3], sdf) == pytest.approx([expected] * 3, rel=1e-6)
+
+
+def test_locomotion_penetration_on_the_navigation_tight_map(body):
+    nav = pytest.importorskip("ssomotion.synthesis.navigation")
+    from ssomotion.evaluation.episodes import FootprintWalkable
+    from ssomotion.occupancy import voxelize
+    from ssomotion.scene.rooms import demo_room
+
+    scene = demo_room()
+    tight = nav.WalkableMap.from_occupancy(voxelize(scene), "tight")
+    joints, verts = body
+    free = np.array([0.0, -1.5, 0.0])  # the open strip through the middle of the room
+    assert FootprintWalkable.of(scene, 0.5)(free[None, :2])[0]
+    assert locomotion_penetration(verts + free, tight)["pene"] == 1.0  # an object with is_walkable
+    bed = np.array([2.05, 1.2, 0.0])  # standing in the bed's footprint
+    assert locomotion_penetration(verts + bed, tight) == {"pene": 0.0, "pene_all": 0.0}

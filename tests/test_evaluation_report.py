@@ -9,7 +9,7 @@ import pytest
 from PIL import Image
 
 from ssomotion.errors import ValueRangeError
-from ssomotion.evaluation.episodes import locomotion_episodes, LocomotionConfig
+from ssomotion.evaluation.episodes import LocomotionConfig, locomotion_episodes
 from ssomotion.evaluation.metrics import INTERACTION_SELECTION, LOCOMOTION_SELECTION, aggregate
 from ssomotion.evaluation.reference import PAPER_NOTE, PAPER_ROWS, TASK_METRICS, paper_value
 from ssomotion.evaluation.report import (

@@ -18,6 +18,16 @@ from ssomotion.train.masking import HISTORY_FRAMES, random_joint_hint
 from ssomotion.train.synthetic import SyntheticCorpus
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    """One intra-op thread: the test machine's cores are shared, and contended OpenMP
+    threads make small ops many times slower."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def tiny() -> ModelConfig:
     return ModelConfig(denoiser=replace(PRESETS["small"], latent=64, ff=128, layers=2), preset="tiny")
 
@@ -73,9 +83,8 @@ def test_a_few_steps_reduce_the_loss(corpus, body, tmp_path):
             return diffusion.training_losses(model, batch["motion"], cond, t, body.joints, noise=noise)["loss"].mean().item()
 
     cfg = TrainConfig(stage="base", steps=40, batch_size=8, lr=2e-3, save_every=40, seed=0)
-    model0 = SSOMotionModel(tiny())
     torch.manual_seed(cfg.seed)
-    model0 = SSOMotionModel(tiny())  # the same initial weights as the run (same seed, same order)
+    model0 = SSOMotionModel(tiny())  # the run's initial weights (same seed, same order)
     before = eval_loss(model0)
     res = train(corpus, tmp_path, cfg, default_table(), body, model_cfg=tiny(), progress=False)
     ckpt = read_checkpoint(res.checkpoint)

@@ -43,7 +43,20 @@ def run_view(scene: str | Path | None = None, motion: str | Path | None = None, 
 def _session(checkpoint):
     from viewer.session import Session
 
+    _one_torch_thread()
     return Session(checkpoint=checkpoint)
+
+
+def _one_torch_thread() -> None:
+    """The viewer poses one body per frame; torch's thread pool only adds latency to such a
+    tiny batch (36 ms instead of 5 ms per frame on two cores, fighting the renderer). A
+    rollout backend that needs threads may raise it again."""
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
 
 
 def run_window(scene, motion, checkpoint, screenshot, start, size) -> int:

@@ -21,7 +21,7 @@ from ssomotion.occupancy.frame import sensor_points
 from ssomotion.semantics.palette import label_palette
 from ssomotion.semantics.vocab import GLOBAL
 from viewer.body import BODY_PARENTS
-from viewer.geometry import sensor_box_edges
+from viewer.geometry import WALL_LABELS, sensor_box_edges
 from viewer.session import SENSOR_POINT_STRIDE, Change, Session
 
 ALL_CHANGES = frozenset(Change)
@@ -58,6 +58,37 @@ def _segments(pairs: np.ndarray) -> pv.PolyData:
 
 def _faces_cells(faces: np.ndarray) -> np.ndarray:
     return np.column_stack([np.full(len(faces), 3, np.int64), faces]).ravel()
+
+
+def cutaway_view(plotter: pv.Plotter, mode: str) -> tuple[tuple, np.ndarray | None]:
+    """``(key, horizontal view direction)`` of the wall cut-away for the current camera; the
+    key changes only when the cut changes (mode, 5-degree azimuth step, top-down or not).
+    The direction is None when no wall is cut (``solid``, ``hidden`` or a top-down view)."""
+    cam = plotter.camera
+    d = np.asarray(cam.position) - np.asarray(cam.focal_point)
+    horiz = d[:2] / max(float(np.linalg.norm(d[:2])), 1e-9)
+    steep = bool(np.linalg.norm(d[:2]) < 0.2 * abs(d[2]))  # nearly top-down: keep all walls
+    az = round(math.degrees(math.atan2(horiz[1], horiz[0])) / 5.0)
+    return (mode, az, steep), (horiz if mode == "cutaway" and not steep else None)
+
+
+def cut_mask(points: np.ndarray, centre: np.ndarray, horiz: np.ndarray | None, mode: str) -> np.ndarray:
+    """``(N,) bool`` wall elements at ``points (N, 3)`` to hide: those on the camera side of
+    the room ``centre`` (cut-away), all (``hidden``) or none."""
+    if mode == "hidden":
+        return np.ones(len(points), bool)
+    if horiz is None:
+        return np.zeros(len(points), bool)
+    return (points[:, :2] - centre[:2]) @ horiz > 0.05
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(V, 3) float32`` area-weighted unit vertex normals of a triangle mesh."""
+    v = np.asarray(vertices, np.float32)
+    fn = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+    idx = faces.ravel()
+    n = np.stack([np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], 1)
+    return (n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)).astype(np.float32)
 
 
 class Renderable:
@@ -123,7 +154,7 @@ class SceneMesh(Renderable):
         self._center = (mesh.vertices.min(0) + mesh.vertices.max(0)) / 2
         self.hidden_faces = np.zeros(len(mesh.faces), bool)
         style = dict(scalars="colors", rgb=True, show_scalar_bar=False, ambient=0.25, diffuse=0.8, specular=0.05,
-                     reset_camera=False, pickable=False)
+                     reset_camera=False, render=False, pickable=False)
         for name, sel in (("room", np.flatnonzero(~walls)), ("walls", self._wall_ids)):
             if len(sel) == 0:
                 continue
@@ -139,22 +170,11 @@ class SceneMesh(Renderable):
         walls (``hidden``) or none (``solid``); cheap when the view did not turn."""
         if self._walls is None:
             return
-        mode = session.walls
-        cam = plotter.camera
-        d = np.asarray(cam.position) - np.asarray(cam.focal_point)
-        horiz = d[:2] / max(np.linalg.norm(d[:2]), 1e-9)
-        steep = np.linalg.norm(d[:2]) < 0.2 * abs(d[2])  # nearly top-down: keep all walls
-        az = round(math.degrees(math.atan2(horiz[1], horiz[0])) / 5.0)
-        key = (mode, az, steep)
+        key, horiz = cutaway_view(plotter, session.walls)
         if key == self._cut_key:
             return
         self._cut_key = key
-        if mode == "solid" or (mode == "cutaway" and steep):
-            hide = np.zeros(len(self._wall_ids), bool)
-        elif mode == "hidden":
-            hide = np.ones(len(self._wall_ids), bool)
-        else:
-            hide = (self._wall_centers[:, :2] - self._center[:2]) @ horiz > 0.05
+        hide = cut_mask(self._wall_centers, self._center, horiz, session.walls)
         keep = self._wall_faces_all[~hide]
         self._walls.faces = _faces_cells(keep) if len(keep) else np.zeros(0, np.int64)
         self.hidden_faces[:] = False
@@ -168,16 +188,24 @@ class SceneMesh(Renderable):
 
 
 class Voxels(Renderable):
-    """The SSO voxels: cubes for small scenes, square points otherwise."""
+    """The SSO voxels: cubes for small scenes, square points otherwise; wall voxels are cut
+    away like the mesh walls."""
 
     layer = "voxels"
 
+    def __init__(self) -> None:
+        super().__init__()
+        self._key = None
+        self._cut_key = None
+
     def sync(self, plotter, session, changes):
-        if changes & {Change.SCENE, Change.DISPLAY, Change.LAYERS} and self.visible(session):
+        if self.visible(session):
             key = (id(session.occupancy), session.scene_colors)
-            if getattr(self, "_key", None) != key:
+            if self._key != key:
                 self._key = key
                 self._build(plotter, session)
+                self._cut_key = None
+            self.update_cutaway(plotter, session)
         self._show(self.visible(session))
 
     def _build(self, plotter, session) -> None:
@@ -186,17 +214,41 @@ class Voxels(Renderable):
         if occ is None or len(occ) == 0:
             return
         colors = occ.rgb if session.scene_colors == "rgb" else label_palette()[occ.label]
-        cloud = pv.PolyData(occ.centers())
-        cloud.point_data["colors"] = colors
-        if len(occ) <= MAX_VOXEL_CUBES:
-            cubes = cloud.glyph(geom=pv.Cube(x_length=occ.voxel_size, y_length=occ.voxel_size, z_length=occ.voxel_size),
-                                orient=False, scale=False)
-            self.actors["voxels"] = plotter.add_mesh(cubes, scalars="colors", rgb=True, name="voxels",
-                                                     reset_camera=False, pickable=False, show_scalar_bar=False)
-        else:
-            self.actors["voxels"] = plotter.add_mesh(cloud, scalars="colors", rgb=True, style="points", point_size=4,
-                                                     render_points_as_spheres=False, name="voxels", reset_camera=False,
-                                                     pickable=False, show_scalar_bar=False)
+        centres = occ.centers()
+        walls = WALL_LABELS[occ.label]
+        self._centre = (occ.min_bound + occ.max_bound) / 2
+        self._wall_centres, self._wall_colors = centres[walls], colors[walls]
+        self._cubes = len(occ) <= MAX_VOXEL_CUBES
+        self._voxel = occ.voxel_size
+        self.actors["voxels"] = self._add(plotter, centres[~walls], colors[~walls], "voxels")
+        self.actors["wall_voxels"] = self._add(plotter, self._wall_centres, self._wall_colors, "wall_voxels")
+
+    def _cloud(self, centres: np.ndarray, colors: np.ndarray) -> pv.PolyData:
+        cloud = pv.PolyData(centres if len(centres) else np.zeros((1, 3)))
+        cloud.point_data["colors"] = colors if len(centres) else np.zeros((1, 3), np.uint8)
+        if self._cubes:
+            v = self._voxel
+            cloud = cloud.glyph(geom=pv.Cube(x_length=v, y_length=v, z_length=v), orient=False, scale=False)
+        return cloud
+
+    def _add(self, plotter, centres, colors, name):
+        style = dict(scalars="colors", rgb=True, name=name, reset_camera=False, render=False, pickable=False, show_scalar_bar=False)
+        if not self._cubes:
+            style.update(style="points", point_size=4, render_points_as_spheres=False)
+        return plotter.add_mesh(self._cloud(centres, colors), **style)
+
+    def update_cutaway(self, plotter, session) -> None:
+        if "wall_voxels" not in self.actors:
+            return
+        key, horiz = cutaway_view(plotter, session.walls)
+        if key == self._cut_key:
+            return
+        self._cut_key = key
+        keep = ~cut_mask(self._wall_centres, self._centre, horiz, session.walls)
+        self._remove(plotter, "wall_voxels")
+        if keep.any():
+            self.actors["wall_voxels"] = self._add(plotter, self._wall_centres[keep], self._wall_colors[keep], "wall_voxels")
+            self.actors["wall_voxels"].SetVisibility(self.visible(session))
 
 
 # =========================================================================== body frame
@@ -216,11 +268,11 @@ class SensorBox(Renderable):
             if "box" not in self.actors:
                 self._box = _segments(edges)
                 self.actors["box"] = plotter.add_mesh(self._box, color=SENSOR_BOX_COLOR, line_width=1.5, opacity=0.8, name="sensor_box",
-                                                      reset_camera=False, pickable=False)
+                                                      reset_camera=False, render=False, pickable=False)
                 self._axes = _segments(axes)
                 self._axes.cell_data["colors"] = np.array([[230, 57, 70], [42, 157, 70]], np.uint8)
                 self.actors["axes"] = plotter.add_mesh(self._axes, scalars="colors", rgb=True, line_width=4,
-                                                       name="body_axes", reset_camera=False, pickable=False,
+                                                       name="body_axes", reset_camera=False, render=False, pickable=False,
                                                        show_scalar_bar=False)
             else:
                 self._box.points = edges.reshape(-1, 3)
@@ -249,7 +301,7 @@ class SensorPoints(Renderable):
                 self._cloud.point_data["colors"] = colors
                 self.actors["points"] = plotter.add_mesh(self._cloud, scalars="colors", rgb=True, style="points",
                                                          point_size=5, render_points_as_spheres=False, name="sensor_points",
-                                                         reset_camera=False, pickable=False, show_scalar_bar=False)
+                                                         reset_camera=False, render=False, pickable=False, show_scalar_bar=False)
             else:
                 self._cloud.points = pts
                 self._cloud.point_data["colors"] = colors
@@ -283,19 +335,23 @@ class Body(Renderable):
                 self._n_verts = len(st.vertices)
                 self._mesh = pv.PolyData(st.vertices.astype(np.float64), _faces_cells(st.faces))
                 self._mesh.point_data["colors"] = colors
-                self.actors["mesh"] = plotter.add_mesh(self._mesh, scalars="colors", rgb=True, smooth_shading=True,
-                                                       specular=0.2, name="body", reset_camera=False, pickable=False,
+                self._mesh.point_data["Normals"] = vertex_normals(st.vertices, st.faces)
+                self._mesh.point_data.active_normals_name = "Normals"
+                self.actors["mesh"] = plotter.add_mesh(self._mesh, scalars="colors", rgb=True, specular=0.2, name="body",
+                                                       reset_camera=False, render=False, pickable=False,
                                                        show_scalar_bar=False)
+                self.actors["mesh"].prop.interpolation = "gouraud"  # smooth, with our normals (no VTK filter per frame)
                 self._bones = _segments(bones)
-                self.actors["bones"] = plotter.add_mesh(self._bones, color=SKELETON_COLOR, line_width=4, name="skeleton",
-                                                        reset_camera=False, pickable=False)
+                self.actors["bones"] = plotter.add_mesh(self._bones, color=SKELETON_COLOR, line_width=3, name="skeleton",
+                                                        reset_camera=False, render=False, pickable=False)
                 self._joints = pv.PolyData(st.joints.astype(np.float64))
-                self.actors["joints"] = plotter.add_mesh(self._joints, color=SKELETON_COLOR, point_size=9,
+                self.actors["joints"] = plotter.add_mesh(self._joints, color=SKELETON_COLOR, point_size=6,
                                                          render_points_as_spheres=True, name="joints",
-                                                         reset_camera=False, pickable=False)
+                                                         reset_camera=False, render=False, pickable=False)
             else:
                 self._mesh.points = st.vertices
                 self._mesh.point_data["colors"] = colors
+                self._mesh.point_data["Normals"] = vertex_normals(st.vertices, st.faces)
                 self._bones.points = bones.reshape(-1, 3)
                 self._joints.points = st.joints
         body_on, skel_on = self.visible(session), bool(session.layers["skeleton"])
@@ -325,23 +381,23 @@ class Markers(Renderable):
                 fwd = np.array([-math.sin(h), math.cos(h), 0.0])
                 base = np.array([s.x, s.y, s.floor_z])
                 self.actors["start"] = plotter.add_mesh(_disc(base, 0.28, 0.012), color=START_COLOR, opacity=0.85,
-                                                        name="start", reset_camera=False, pickable=False)
+                                                        name="start", reset_camera=False, render=False, pickable=False)
                 arrow = pv.Arrow(start=base + (0, 0, 0.03), direction=fwd, scale=0.55, tip_length=0.35,
                                  tip_radius=0.12, shaft_radius=0.04)
                 self.actors["start_arrow"] = plotter.add_mesh(arrow, color=START_COLOR, name="start_arrow",
-                                                              reset_camera=False, pickable=False)
+                                                              reset_camera=False, render=False, pickable=False)
         if changes & {Change.GOAL, Change.SCENE}:
             self._remove(plotter, "goal", "goal_pin", "goal_head")
             if session.goal is not None:
                 g = np.asarray(session.goal)
                 self.actors["goal"] = plotter.add_mesh(_disc(g, 0.22, 0.012), color=GOAL_COLOR, opacity=0.85,
-                                                       name="goal", reset_camera=False, pickable=False)
+                                                       name="goal", reset_camera=False, render=False, pickable=False)
                 self.actors["goal_pin"] = plotter.add_mesh(pv.Cylinder(center=g + (0, 0, 0.45), direction=(0, 0, 1),
                                                                        radius=0.02, height=0.9),
-                                                           color=GOAL_COLOR, name="goal_pin", reset_camera=False,
+                                                           color=GOAL_COLOR, name="goal_pin", reset_camera=False, render=False,
                                                            pickable=False)
                 self.actors["goal_head"] = plotter.add_mesh(pv.Sphere(radius=0.08, center=g + (0, 0, 0.95)),
-                                                            color=GOAL_COLOR, name="goal_head", reset_camera=False,
+                                                            color=GOAL_COLOR, name="goal_head", reset_camera=False, render=False,
                                                             pickable=False)
         if changes & {Change.TASK, Change.SCENE}:
             self._remove(plotter, "task_box", "task_label")
@@ -356,10 +412,10 @@ class Markers(Renderable):
                     shape = pv.Sphere(radius=0.1, center=t.point)
                     top = np.asarray(t.point) + (0, 0, 0.25)
                 self.actors["task_box"] = plotter.add_mesh(shape, color=TASK_COLOR, style="wireframe", line_width=3,
-                                                           name="task_box", reset_camera=False, pickable=False)
+                                                           name="task_box", reset_camera=False, render=False, pickable=False)
                 self.actors["task_label"] = plotter.add_point_labels(
                     top[None], [t.describe()], font_size=14, point_size=1, shape_color=TASK_COLOR, shape_opacity=0.85,
-                    text_color="black", always_visible=True, name="task_label", reset_camera=False, show_points=False)
+                    text_color="black", always_visible=True, name="task_label", reset_camera=False, render=False, show_points=False)
         self._show(self.visible(session))
 
 
@@ -371,7 +427,7 @@ class Paths(Renderable):
             self._remove(plotter, "path")
             if session.planned_path is not None and len(session.planned_path) >= 2:
                 self.actors["path"] = plotter.add_mesh(_polyline(session.planned_path + (0, 0, 0.02)), color=PATH_COLOR,
-                                                       line_width=5, name="path", reset_camera=False, pickable=False)
+                                                       line_width=5, name="path", reset_camera=False, render=False, pickable=False)
         if changes & {Change.MOTION, Change.SCENE}:
             self._remove(plotter, "trajectory")
             tr = session.trajectory()
@@ -379,7 +435,7 @@ class Paths(Renderable):
                 ground = tr.copy()
                 ground[:, 2] = session.start.floor_z + 0.015
                 self.actors["trajectory"] = plotter.add_mesh(_polyline(ground), color=TRAJECTORY_COLOR, line_width=3,
-                                                             name="trajectory", reset_camera=False, pickable=False)
+                                                             name="trajectory", reset_camera=False, render=False, pickable=False)
         for name in ("path", "trajectory"):
             if name in self.actors:
                 self.actors[name].SetVisibility(bool(session.layers[name]))
@@ -399,7 +455,7 @@ class RolloutPreview(Renderable):
                 joints = session.body.joints(r.preview_x0[:: self.every])
                 bones = np.concatenate([np.stack([j[1:], j[BODY_PARENTS[1:]]], 1) for j in joints])
                 self.actors["ghosts"] = plotter.add_mesh(_segments(bones), color=PREVIEW_COLOR, line_width=2, opacity=0.6,
-                                                         name="x0_preview", reset_camera=False, pickable=False)
+                                                         name="x0_preview", reset_camera=False, render=False, pickable=False)
         self._show(self.visible(session))
 
 
@@ -421,8 +477,18 @@ class Legend(Renderable):
         pal = label_palette()
         entries = [[GLOBAL.names[i], pal[i] / 255.0] for i in sorted(order)]
         if entries:
-            plotter.add_legend(entries, bcolor="white", border=True, size=(0.16, 0.03 * len(entries) + 0.02),
-                               loc="lower right", face="rectangle")
+            legend = plotter.add_legend(entries, bcolor="white", border=True, size=(0.11, 0.022 * len(entries) + 0.01),
+                                        loc="lower right", face="rectangle")
+            for i in range(len(entries)):  # readable text; the colour is in the swatch
+                legend.SetEntryColor(i, 0.1, 0.1, 0.1)
+                legend.SetEntrySymbol(i, _swatch(entries[i][1]))
+
+
+def _swatch(rgb) -> pv.PolyData:
+    """A filled square in colour ``rgb`` (0..1) for a legend entry."""
+    sq = pv.Plane(i_resolution=1, j_resolution=1).triangulate()
+    sq.point_data["colors"] = np.tile((np.asarray(rgb) * 255).astype(np.uint8), (sq.n_points, 1))
+    return sq
 
 
 class Overlay(Renderable):
@@ -443,7 +509,14 @@ class Overlay(Renderable):
                  f"penetration ({session.penetration_kind}): {pen} vertices" if session.layers["penetration"] else ""]
         text = "\n".join(line for line in lines if line)
         color = "#b5179e" if st.standin else "#222222"
-        plotter.add_text(text, position="upper_left", font_size=10, color=color, name="overlay")
+        actor = self.actors.get("text")
+        if actor is None or self._color != color:
+            self._remove(plotter, "text")
+            self._color = color
+            self.actors["text"] = plotter.add_text(text, position="upper_left", font_size=10, color=color,
+                                                   name="overlay", render=False)
+        else:
+            actor.SetText(2, text)  # vtkCornerAnnotation: 2 = upper left
 
 
 # =========================================================================== the view
@@ -459,10 +532,25 @@ class SceneView:
             Legend(), Overlay(),
         ]  # fmt: skip
         plotter.set_background(BACKGROUND[1], top=BACKGROUND[0])
+        self._framed_scene: int | None = None
+        self._aa = False
+
+    def set_antialiasing(self, on: bool) -> None:
+        """FXAA on / off (costly on software OpenGL: use it for still images there)."""
+        if on == self._aa:
+            return
+        self._aa = on
         with warnings.catch_warnings():  # off-screen EGL builds fall back to SSAA, with a warning
             warnings.simplefilter("ignore")
-            plotter.enable_anti_aliasing("fxaa")
-        self._framed_scene: int | None = None
+            self.plotter.enable_anti_aliasing("fxaa") if on else self.plotter.disable_anti_aliasing()
+
+    def software_gl(self) -> bool:
+        """Whether the render window runs on a software OpenGL (llvmpipe, softpipe, swrast)."""
+        try:
+            caps = self.plotter.ren_win.ReportCapabilities().lower()
+        except Exception:
+            return False
+        return any(name in caps for name in ("llvmpipe", "softpipe", "swrast", "software rasterizer"))
 
     def sync(self, changes: Iterable[Change] = ALL_CHANGES) -> None:
         """Update all actors for ``changes`` (and frame the camera on a new scene)."""
@@ -475,7 +563,9 @@ class SceneView:
 
     def on_camera_moved(self) -> None:
         """Call after the user turned the view: updates the wall cut-away."""
-        self.scene_mesh.update_cutaway(self.plotter, self.session)
+        for r in self.renderables:
+            if hasattr(r, "update_cutaway") and r.visible(self.session):
+                r.update_cutaway(self.plotter, self.session)
 
     # ------------------------------------------------------------------ camera
     def reset_camera(self, azimuth_deg: float = 20.0, elevation_deg: float | None = None, margin: float = 0.03) -> None:
@@ -490,7 +580,7 @@ class SceneView:
         centre = (lo + hi) / 2
         w, h = self.plotter.window_size
         if elevation_deg is None:  # tall viewports look down more steeply, using their height
-            elevation_deg = 50.0 + 18.0 * float(np.clip(h / max(w, 1) - 0.6, 0.0, 1.0))
+            elevation_deg = 50.0 + 25.0 * float(np.clip(h / max(w, 1) - 0.6, 0.0, 0.8))
         az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
         direction = np.array([math.sin(az) * math.cos(el), -math.cos(az) * math.cos(el), math.sin(el)])
         cam = self.plotter.camera
@@ -511,7 +601,7 @@ class SceneView:
         cam.focal_point = centre
         cam.position = centre + direction * distance
         self.plotter.renderer.ResetCameraClippingRange()
-        self.scene_mesh.update_cutaway(self.plotter, self.session)
+        self.on_camera_moved()
 
     def _display_to_plane(self, xy, point, normal) -> np.ndarray:
         """World point where the ray through display ``xy`` meets the plane through
@@ -552,6 +642,7 @@ def render_offscreen(session: Session, size: tuple[int, int] = (1400, 900)) -> n
     plotter = pv.Plotter(off_screen=True, window_size=list(size))
     try:
         view = SceneView(plotter, session)
+        view.set_antialiasing(True)
         view.sync()
         plotter.render()
         return np.asarray(plotter.screenshot(return_img=True))

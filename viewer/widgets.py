@@ -159,7 +159,14 @@ class MapsPanel(QWidget):
         lay.addLayout(top)
         lay.addLayout(grid)
         lay.addWidget(self.readout)
-        self.depth_key = QLabel()
+        self.depth_key = QWidget()
+        self.depth_bar = QLabel()
+        self.depth_max = QLabel()
+        row = QHBoxLayout(self.depth_key)
+        row.setContentsMargins(0, 0, 0, 0)
+        row.addWidget(QLabel("depth 0 m"))
+        row.addWidget(self.depth_bar)
+        row.addWidget(self.depth_max, 1)
         self.depth_key.setToolTip("depth colour map (near = bright); dark grey = nothing within the grid")
         self.label_key = QLabel()
         self.label_key.setWordWrap(True)
@@ -172,10 +179,9 @@ class MapsPanel(QWidget):
         modes = set(session.map_modes.values())
         if "depth" in modes:
             bar = np.repeat(depth_lut()[None], 12, axis=0)
-            pm = QPixmap.fromImage(to_qimage(bar)).scaled(220, 12)
-            self.depth_key.setPixmap(pm)
+            self.depth_bar.setPixmap(QPixmap.fromImage(to_qimage(bar)).scaled(180, 12))
+            self.depth_max.setText(f"{max_depth(maps):.2f} m · dark grey: empty")
             self.depth_key.setVisible(True)
-            self.depth_key.setToolTip(f"depth 0 m (left) .. {max_depth(maps):.2f} m (right); dark grey: nothing")
         else:
             self.depth_key.setVisible(False)
         if "semantic" in modes:

@@ -77,10 +77,18 @@ class MainWindow(QMainWindow):
         self._shortcuts()
         self.plotter.installEventFilter(self)
         self.plotter.iren.add_observer("EndInteractionEvent", lambda *_: self._camera_moved())
+        self._still_aa_only: bool | None = None  # decided once the GL context exists (showEvent)
         session.subscribe(self._on_change)
         self._on_change(Change.STATUS)
         self._pending |= set(ALL_CHANGES)
         self.flush()
+
+    def showEvent(self, ev) -> None:
+        super().showEvent(ev)
+        if self._still_aa_only is None:
+            # anti-aliasing while interacting on a GPU; on software OpenGL only for screenshots
+            self._still_aa_only = self.view.software_gl()
+            self.view.set_antialiasing(not self._still_aa_only)
 
     def _dock(self, title: str, widget, area, scroll: bool = False) -> QDockWidget:
         dock = QDockWidget(title, self)
@@ -396,9 +404,13 @@ class MainWindow(QMainWindow):
         from PySide6.QtWidgets import QApplication
 
         self.flush()
-        self.plotter.render()
-        QApplication.processEvents()
-        img = self.grab().toImage().convertToFormat(QImage.Format.Format_RGB888)
+        self.view.set_antialiasing(True)
+        try:
+            self.plotter.render()
+            QApplication.processEvents()
+            img = self.grab().toImage().convertToFormat(QImage.Format.Format_RGB888)
+        finally:
+            self.view.set_antialiasing(not self._still_aa_only)
         origin = self.plotter.mapTo(self, QPoint(0, 0))
         r = img.devicePixelRatio()
         x0, y0 = int(origin.x() * r), int(origin.y() * r)

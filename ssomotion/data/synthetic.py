@@ -42,6 +42,7 @@ from ssomotion.data.posing import (
     hip_positions,
     leg_ik,
     motion_from_globals,
+    params_from_globals,
     ramp,
     right_xy,
     smooth_step,
@@ -51,6 +52,12 @@ from ssomotion.data.posing import (
 FPS = 30.0
 SOURCE = "synthetic"
 DEG = np.pi / 180.0
+#: Lift (m per unit sine of the toe-roll angle) that keeps the skin under a bent toe base
+#: above the floor.
+TOE_SAG = 0.035
+#: How far the buttocks reach behind the pelvis joint while sitting down (m): the pelvis does
+#: not go below seat level while it is within this distance of the seat's front edge.
+BUTTOCK_DEPTH = 0.2
 
 
 def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
@@ -172,6 +179,8 @@ def _rocked(geom: BodyGeometry, xy, yaw, pitch: np.ndarray) -> tuple[np.ndarray,
     pivot = np.where(pitch[:, None] < 0, geom.heel, geom.ball)  # (T, 3) rest offsets from the ankle
     # ankle = pivot_world + base R (-pivot_rest)
     ankle = a0 + pivot @ base.T + np.einsum("ij,tjk,tk->ti", base, r, -pivot)
+    # the skin under the bent toe base sags below the sole (linear blend skinning): lift a little
+    ankle[:, 2] += TOE_SAG * np.sin(np.maximum(pitch, 0.0))
     return ankle, base @ r
 
 
@@ -247,9 +256,9 @@ class Gait:
         v = speed if speed is not None else _u(rng, 0.7, 1.1)
         cadence = 1.55 + 0.45 * (v - 0.7) / 0.4 + _u(rng, -0.08, 0.08)  # steps per second
         return cls(
-            speed=v, step_time=1.0 / cadence, bob=_u(rng, 0.008, 0.016), drop=_u(rng, 0.015, 0.035),
+            speed=v, step_time=1.0 / cadence, bob=_u(rng, 0.01, 0.02), drop=_u(rng, 0.0, 0.012),
             pelvis_rot=_u(rng, 2.0, 6.0) * DEG, pelvis_list=_u(rng, 1.5, 4.0) * DEG, clearance=_u(rng, 0.03, 0.06),
-            heel_roll=_u(rng, 8.0, 16.0) * DEG, toe_roll=_u(rng, 20.0, 32.0) * DEG, hold=(_u(rng, 0.2, 0.8), _u(rng, 0.2, 0.8)),
+            heel_roll=_u(rng, 8.0, 16.0) * DEG, toe_roll=_u(rng, 16.0, 28.0) * DEG, hold=(_u(rng, 0.2, 0.8), _u(rng, 0.2, 0.8)),
         )  # fmt: skip
 
 
@@ -321,41 +330,43 @@ def plan_steps(path: np.ndarray, gait: Gait, style: Style, rng: np.random.Genera
 
 
 def _support_keys(plants: list[Plant], gait: Gait, geom: BodyGeometry, end: float, sway: float):
-    """Pelvis key times, positions ``(K, 3)`` and headings ``(K,)`` from the footsteps."""
-    by_side = {s: sorted([p for p in plants if p.side == s], key=lambda p: p.down) for s in SIDES}
+    """Pelvis key times, positions ``(K, 3)`` and headings ``(K,)`` from the footsteps:
+    standing holds at both ends, the midpoint of the feet in every double support (low, the
+    pelvis turned towards the trailing side), and in every single support a point level with
+    the stance foot, ``sway`` m from the midline towards it (high)."""
+    by_side = {s: [p for p in plants if p.side == s] for s in SIDES}
     h = geom.pelvis_height - gait.drop
-    events = sorted([p for p in plants if np.isfinite(p.down)], key=lambda p: p.down)
+    stand_h = geom.pelvis_height - 0.3 * gait.drop
 
     def planted(side, time):
-        return [p for p in by_side[side] if p.down <= time <= p.up][0]
+        return next(p for p in by_side[side] if p.down <= time <= p.up)
 
     def centre(time):
         a, b = planted("left", time), planted("right", time)
         return 0.5 * (a.xy + b.xy), float(np.angle(np.exp(1j * a.yaw) + np.exp(1j * b.yaw)))
 
-    t_keys, pos, yaw = [], [], []
+    keys: list[tuple[float, list[float], float]] = []
     c, y = centre(0.0)
     start = min(p.up for p in plants)
-    for tk in (0.0, max(start - 0.25, 0.05)):
-        t_keys.append(tk), pos.append([*c, geom.pelvis_height - 0.3 * gait.drop]), yaw.append(y)
-    for k, p in enumerate(events):
-        other = "left" if p.side == "right" else "right"
-        tds = p.down + 0.12 * gait.step_time
-        c, y = centre(tds)
-        last = k == len(events) - 1
-        t_keys.append(tds), pos.append([*c, h - (0.0 if last else gait.bob)]), yaw.append(y + (0.0 if last else (1 if p.side == "right" else -1) * gait.pelvis_rot))
-        if not last:  # mid single support on foot p
-            tms = p.down + 0.62 * gait.step_time
-            stance = planted(p.side, tms) if tms <= p.up else p
-            sgn = 1.0 if p.side == "right" else -1.0
-            mid = 0.5 * (c + stance.xy) - sgn * (0.5 - sway) * (stance.xy - c) * 0.0
-            toward = stance.xy - c
-            mid = c + toward * sway / max(np.linalg.norm(toward), 1e-6) + 0.5 * (np.dot(toward, forward_xy(y)) * forward_xy(y))
-            t_keys.append(tms), pos.append([*mid, h + gait.bob]), yaw.append(y)
+    keys += [(0.0, [*c, stand_h], y), (max(start - 0.25, 0.05), [*c, stand_h], y)]
+    swings = sorted([q for q in plants if np.isfinite(q.down)], key=lambda q: q.down)
+    for k, q in enumerate(swings):
+        prev = next(p for p in by_side[q.side] if p.up < q.down and p.up == max(r.up for r in by_side[q.side] if r.up < q.down))
+        t_mid = 0.5 * (prev.up + q.down)
+        stance = planted("left" if q.side == "right" else "right", t_mid)
+        c, y = centre(prev.up - 1e-6)
+        r = right_xy(y)
+        lateral = float(np.dot(c - stance.xy, r))
+        mid = stance.xy + lateral * r - sway * np.sign(lateral) * r
+        keys.append((t_mid, [*mid, h + gait.bob], y))
+        last = k == len(swings) - 1
+        c, y = centre(q.down + 1e-6)
+        turn = 0.0 if last else (1.0 if q.side == "right" else -1.0) * gait.pelvis_rot
+        keys.append((q.down + 0.12 * gait.step_time, [*c, stand_h if last else h - gait.bob], y + turn))
     c, y = centre(end)
-    for tk in (end - gait.hold[1] * 0.5, end):
-        t_keys.append(tk), pos.append([*c, geom.pelvis_height - 0.3 * gait.drop]), yaw.append(y)
-    return np.array(t_keys), np.array(pos), np.unwrap(np.array(yaw))
+    keys += [(end - 0.5 * gait.hold[1], [*c, stand_h], y), (end, [*c, stand_h], y)]
+    t_keys = np.array([k[0] for k in keys])
+    return t_keys, np.array([k[1] for k in keys]), np.unwrap(np.array([k[2] for k in keys]))
 
 
 def walk(rng: np.random.Generator, geom: BodyGeometry, path: np.ndarray | None = None, gait: Gait | None = None,
@@ -382,7 +393,7 @@ def walk(rng: np.random.Generator, geom: BodyGeometry, path: np.ndarray | None =
     fixed = {}
     for s in SIDES:
         sgn = 1.0 if s == "left" else -1.0
-        knee_dir = np.concatenate([forward_xy(np.arctan2(-feet[s][1][:, 1, 2], feet[s][1][:, 0, 2]) * 0 + _foot_yaw(feet[s][1]) + sgn * style.knee_out), np.zeros((len(t), 1))], axis=1)
+        knee_dir = np.concatenate([forward_xy(_foot_yaw(feet[s][1]) + sgn * style.knee_out), np.zeros((len(t), 1))], axis=1)
         thigh, shin = leg_ik(geom, s, hips[s], feet[s][0], knee_dir)
         fixed[f"{s}_hip"], fixed[f"{s}_knee"], fixed[f"{s}_ankle"] = thigh, shin, feet[s][1]
         fixed[f"{s}_foot"] = feet[s][1] @ rot.rot_axis("x", -feet[s][2])
@@ -454,16 +465,14 @@ def sit_down(rng: np.random.Generator, geom: BodyGeometry, seat_height: float, s
     back = ramp(u, 0.05, 0.85)
     down = ramp(u, 0.18, 1.0)
     pelvis = stand + (target - stand) * np.stack([back, back, down], axis=1)
-    # breathing after sitting
-    pelvis[:, 2] += 0.0 * u
     g0 = upright(np.zeros(len(t))) @ rot.rot_axis("x", lean)
-    floor_z = np.where(pelvis[:, 1] < target[1] + seat_front + 0.08, target[2], -np.inf)
+    floor_z = np.where(pelvis[:, 1] < target[1] + seat_front + BUTTOCK_DEPTH, target[2], -np.inf)
     pelvis = _limit_reach(geom, pelvis, g0, {s: ankles[s][0] for s in SIDES}, floor_z=floor_z)
     fixed = _planted_legs(geom, g0, pelvis, ankles, style)
     settle = ramp(u, 0.55, 1.0)
     reach = ramp(u, 0.0, 0.4) * (1 - settle)
-    swing = -(0.5 * lean_max * reach + _u(rng, 18.0, 32.0) * DEG * settle)
-    elbow = _u(rng, 25.0, 55.0) * DEG * settle
+    swing = -(0.5 * lean_max * reach + _u(rng, 8.0, 22.0) * DEG * settle)
+    elbow = _u(rng, 40.0, 70.0) * DEG * settle
     arms = _arm_locals(style, swing, swing, elbow, elbow)
     breathe = style.breathe * np.sin(2 * np.pi * t / _u(rng, 3.0, 4.5)) * settle
     local = {**_spine_locals(style.lean * 0.3 + 0.25 * (lean - lean_sit) * (1 - settle) + breathe), **arms}
@@ -532,10 +541,12 @@ def lie_down(rng: np.random.Generator, geom: BodyGeometry, surface_height: float
     start_pelvis = last[66:] + geom.joints[0]
     target = np.array([-head * _u(rng, 0.0, 0.12), -depth, surface_height + geom.lie_offset])
     keys_u = [0.0, 0.3, 0.7, 1.0]
-    lean_k = np.array([np.arcsin(np.clip(_lean_of(local0[0]), -1, 1)), 22 * DEG, 70 * DEG, 90 * DEG])  # backward lean
+    # backward lean of the trunk, turn, hip and knee flexion at the key times: the thighs rise
+    # (lean + hip flexion - 90 degrees > 0) before the legs swing over the surface
+    lean_k = np.array([-_forward_lean(local0[0]), 20 * DEG, 65 * DEG, 90 * DEG])
     yaw_k = np.array([0.0, 0.08, 0.85, 1.0]) * head * np.pi / 2
-    hip_k = np.array([90.0, _u(rng, 95, 105), _u(rng, 55, 65), _u(rng, 5, 15)]) * DEG
-    knee_k = np.array([90.0, _u(rng, 40, 50), _u(rng, 15, 25), _u(rng, 3, 12)]) * DEG
+    hip_k = np.array([90.0, _u(rng, 84, 90), _u(rng, 42, 50), _u(rng, 4, 12)]) * DEG
+    knee_k = np.array([90.0, _u(rng, 50, 60), _u(rng, 20, 30), _u(rng, 3, 10)]) * DEG
     pos_k = np.array([0.0, 0.08, 0.7, 1.0])
     lean = _pchip(keys_u, lean_k, u)
     yaw = _pchip(keys_u, yaw_k, u)
@@ -567,8 +578,6 @@ def lie_down(rng: np.random.Generator, geom: BodyGeometry, surface_height: float
     local["neck"] = rot.slerp(np.broadcast_to(local0[J["neck"]], (len(t), 3, 3)), rot.rot_axis("x", np.full(len(t), neck_flex)), settle)
     local["head"] = rot.slerp(np.broadcast_to(local0[J["head"]], (len(t), 3, 3)), np.broadcast_to(np.eye(3), (len(t), 3, 3)), settle)
     g = chain_globals(g0, local, {})
-    from ssomotion.data.posing import params_from_globals
-
     params = params_from_globals(geom, g, pelvis)
     lie_m = Motion(params, fps=FPS, actions=("lie",) * len(params))
     motion = Motion(np.concatenate([sit_m.params, lie_m.params]), fps=FPS, actions=("lie",) * (n0 + len(params)), source=f"{SOURCE}:lie")
@@ -576,9 +585,10 @@ def lie_down(rng: np.random.Generator, geom: BodyGeometry, surface_height: float
     return motion, LieInfo(target, float(head), contact, float(surface_height), np.array([0.0, -edge_in]))
 
 
-def _lean_of(orient: np.ndarray) -> float:
-    """Backward lean (sine) of a pelvis world rotation: minus the forward tilt of its up axis."""
-    return float(-(orient @ np.array([0.0, 1.0, 0.0]))[1] * 0.0 - 0.0 + 0.0)
+def _forward_lean(orient: np.ndarray) -> float:
+    """Forward lean (radians) of an upright-facing pelvis rotation ``upright(0) Rx(lean)``."""
+    r = upright(0.0).T @ orient
+    return float(np.arctan2(r[2, 1], r[1, 1]))
 
 
 def get_up(rng: np.random.Generator, geom: BodyGeometry, surface_height: float, **kwargs) -> tuple[Motion, LieInfo]:

@@ -6,7 +6,8 @@ Four tasks, each a frozen dataclass per episode:
   (:func:`~ssomotion.scene.rooms.cluttered_room`), a start and a goal on opposite halves of
   a randomly chosen object: the object's box grown by ``crop_margin`` is cut in two by a
   random line through its centre and each point is drawn uniformly from the walkable floor
-  of one half (DIMOS ``sample_navmesh``; there on the loose navmesh, agent radius 0.2 m).
+  of one half (DIMOS ``sample_navmesh``; there on the loose navmesh, agent radius 0.2 m;
+  here 0.25 m from the rooms' exact geometry, see :class:`LocomotionConfig`).
   We also ask 1.5-4 m between them and that both lie in one connected walkable region.
   The start heading faces the goal, plus uniform noise.
 * :class:`InteractionEpisode` (sit / lie, after DIMOS's 10 ShapeNet objects): 10 procedural
@@ -37,6 +38,7 @@ import numpy as np
 from scipy import ndimage
 
 from ssomotion.errors import InputFileError, SSOMotionError, ValueRangeError
+from ssomotion.evaluation.metrics import as_walkable
 from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES
 from ssomotion.scene.scene import Scene
@@ -218,7 +220,9 @@ class WalkableRaster:
 
     @classmethod
     def of(cls, is_walkable: WalkableFn, lo: Sequence[float], hi: Sequence[float], cell: float = 0.05) -> "WalkableRaster":
-        """Rasterise ``is_walkable`` over the box ``[lo, hi]`` (``(2,)`` each, metres)."""
+        """Rasterise ``is_walkable`` (a predicate or an object with ``is_walkable``) over the
+        box ``[lo, hi]`` (``(2,)`` each, metres)."""
+        is_walkable = as_walkable(is_walkable)
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         n = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
         origin = lo + cell / 2
@@ -483,7 +487,9 @@ class LocomotionConfig:
 
     Attributes:
         pairs_per_room: episodes per room.
-        agent_radius: clearance of start / goal from obstacles (DIMOS: loose navmesh, 0.2 m).
+        agent_radius: clearance of start / goal from obstacles, metres: DIMOS's loose navmesh
+            (0.2 m) plus 0.05 m, so that every start / goal is also walkable on the loose map
+            built from the 4 cm SSO grid (:class:`ssomotion.synthesis.navigation.WalkableMap`).
         crop_margin: the chosen object's box is grown by this on each side (DIMOS: 1 m).
         min_dist, max_dist: start-goal distance range, metres.
         heading_noise: start heading = facing the goal + U(-noise, noise), radians.
@@ -492,7 +498,7 @@ class LocomotionConfig:
     """
 
     pairs_per_room: int = 10
-    agent_radius: float = 0.2
+    agent_radius: float = 0.25
     crop_margin: float = 1.0
     min_dist: float = 1.5
     max_dist: float = 4.0
@@ -506,7 +512,7 @@ class InteractionConfig:
     """How interaction start poses are drawn.
 
     Attributes:
-        agent_radius: clearance of the start from obstacles, metres.
+        agent_radius: clearance of the start from obstacles, metres (as for locomotion).
         min_dist, max_dist: start distance from the target (xy), metres.
         heading_noise: start heading = facing the target + U(-noise, noise), radians.
         margin: free floor around the object in its own room, metres.
@@ -514,7 +520,7 @@ class InteractionConfig:
         max_tries: draws before giving up.
     """
 
-    agent_radius: float = 0.2
+    agent_radius: float = 0.25
     min_dist: float = 1.5
     max_dist: float = 2.5
     heading_noise: float = math.radians(30.0)
@@ -559,12 +565,14 @@ def sample_locomotion_pairs(scene_spec: SceneSpec, anchors: Sequence[Anchor], is
     Args:
         scene_spec: recorded in the episodes.
         anchors: objects to straddle; empty = start and goal anywhere on the walkable floor.
-        is_walkable: ``(N, 2) -> (N,) bool`` at the start/goal clearance.
+        is_walkable: ``(N, 2) -> (N,) bool`` at the start/goal clearance (or an object with
+            ``is_walkable``, e.g. a navigation ``WalkableMap``).
         bounds_xy: ``(2, 2)`` [lo, hi] of the floor, metres.
         rng: the generator (the only source of randomness).
         n: episodes to draw.
         prefix: episode id prefix (default ``locomotion/<scene name>``).
     """
+    is_walkable = as_walkable(is_walkable)
     raster = WalkableRaster.of(is_walkable, bounds_xy[0], bounds_xy[1], config.cell)
     prefix = prefix or f"locomotion/{scene_spec.name}"
     out: list[LocomotionEpisode] = []
@@ -605,6 +613,7 @@ def sample_interaction_start(target: Sequence[float], is_walkable: WalkableFn, r
     """A start ``((x, y), heading)`` at ``U(min_dist, max_dist)`` from the target's xy in a
     uniform direction, on walkable floor of the largest walkable region, facing the target
     plus noise; None when none is found in ``max_tries`` draws."""
+    is_walkable = as_walkable(is_walkable)
     t = np.asarray(target, float)[:2]
     biggest = raster.largest_region()
     for _ in range(config.max_tries):

@@ -76,16 +76,18 @@ class PaperRow:
         metrics: our metric name -> value (the paper's "avg. dist" is our ``min_dist``: the
             official script reports the minimum over frames of the distance to the goal).
         table: the LaTeX label of its table.
+        decimals: the decimals the table prints.
     """
 
     system: str
     task: str
     metrics: Mapping[str, float]
     table: str
+    decimals: int = 2
 
 
-def _rows(task: str, table: str, names: tuple[str, ...], rows: dict[str, tuple[float, ...]]) -> tuple[PaperRow, ...]:
-    return tuple(PaperRow(system, task, MappingProxyType(dict(zip(names, vals))), table) for system, vals in rows.items())
+def _rows(task: str, table: str, names: tuple[str, ...], rows: dict[str, tuple[float, ...]], decimals: int = 2) -> tuple[PaperRow, ...]:
+    return tuple(PaperRow(system, task, MappingProxyType(dict(zip(names, vals))), table, decimals) for system, vals in rows.items())
 
 
 _LOCO = ("min_dist", "contact", "pene", "time")
@@ -113,7 +115,7 @@ PAPER_ROWS: tuple[PaperRow, ...] = (
     })
     + _rows("prediction", "tab:prediction", ("mpjpe", "mpvpe", "goal_dist"), {
         "SSOMotion": (0.095, 0.118, 0.045),
-    })
+    }, decimals=3)
 )  # fmt: skip
 
 #: The paper's own method, as named in :data:`PAPER_ROWS`.

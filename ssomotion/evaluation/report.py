@@ -54,6 +54,17 @@ TASK_TITLES: Mapping[str, str] = {
 AGGREGATION_WORDS: Mapping[str, str] = {
     "mean": "mean over all samples (DIMOS)", "best": "best sample per episode (official SSOMotion scripts)",
 }
+#: What a task's numbers mean, printed under its table.
+TASK_NOTES: Mapping[str, str] = {
+    "locomotion": "dist: minimum over frames of the horizontal distance from the nearest joint to the goal (the "
+                  "paper's \"avg. dist\"); success: dist < 0.2 m; contact: DIMOS foot-contact score; loco pene: mean "
+                  "fraction of body vertices over walkable floor (tight map); time: frames / 30.",
+    "sit": "pene mean / max: per frame, the sum over body vertices of |SDF| inside the object (its own mesh), "
+           "metres; then the mean / max over frames. time: frames / 30.",
+    "lie": "pene mean / max: as for sit.",
+    "prediction": "MPJPE over the 22 body joints, MPVPE over the mesh vertices, goal dist: final predicted "
+                  "pelvis to the final ground-truth pelvis; 30 future frames.",
+}
 #: Agent radius of the walkable map drawn under locomotion paths (the tight map), metres.
 MAP_RADIUS = 0.06
 
@@ -191,7 +202,7 @@ def results_markdown(results: Mapping[str, Any]) -> str:
         head, rule = _header(task)
         lines += [f"## {TASK_TITLES[task]}", "", head, rule]
         for r in paper_rows(task):
-            vals = " | ".join("—" if r.metrics.get(k) is None else f"{r.metrics[k]:g}" for k in TASK_METRICS[task])
+            vals = " | ".join(_fmt(r.metrics.get(k), r.decimals) for k in TASK_METRICS[task])
             lines.append(f"| {r.system} | paper ({PAPER_NOTE}; {r.table}) | {vals} |")
         lines += ours
         extra = sorted(set(results.get(task, {})) - set(TASK_METRICS[task]))
@@ -200,6 +211,8 @@ def results_markdown(results: Mapping[str, Any]) -> str:
         sel = results.get("samples", {}).get(task, {}).get("selection")
         if sel:
             lines += ["", f"Best-sample rule: {sel}."]
+        if task in TASK_NOTES:
+            lines += ["", TASK_NOTES[task]]
         lines.append("")
     if results.get("meta"):
         lines += ["## Run", ""] + [f"- {k}: {v}" for k, v in results["meta"].items()] + [""]
@@ -258,12 +271,12 @@ def plot_metric_bars(results: Mapping[str, Any], task: str, metric: str, path: s
     ref = paper_value(task, metric)
     if ref is not None:
         ax.axhline(ref, color="#c0392b", linestyle="--", linewidth=1.2, label=f"paper {PAPER_SYSTEM}: {ref:g} ({PAPER_NOTE})")
-        ax.legend(fontsize=6.5, loc="lower right")
+        ax.legend(fontsize=6.5, loc="upper right")
     unit = f" ({info.unit})" if info and info.unit else ""
     arrow = "" if info is None else (" ↑" if info.higher_is_better else " ↓")
     ax.set_ylabel((info.label if info else metric) + unit, fontsize=9)
     ax.set_title(f"{TASK_TITLES[task]}: {info.label if info else metric}{arrow}", fontsize=9)
-    ax.set_ylim(0, max(vals + ([ref] if ref is not None else [])) * 1.2 or 1.0)
+    ax.set_ylim(0, max(vals + ([ref] if ref is not None else [])) * 1.35 or 1.0)
     fig.tight_layout()
     return _save_figure(fig, path)
 
@@ -320,8 +333,10 @@ def plot_locomotion_maps(episodes: Iterable[LocomotionEpisode], paths: Mapping[s
 
     Args:
         scenes: built scenes by spec (built here when missing).
-        walkable_for: scene -> walkable predicate drawn under the paths (default: the tight
-            map of a procedural room's exact geometry, agent radius :data:`MAP_RADIUS`).
+        walkable_for: scene -> walkable predicate (or navigation ``WalkableMap``) drawn under
+            the paths; pass the tight map the metric used. The default, the tight map of a
+            procedural room's exact geometry (agent radius :data:`MAP_RADIUS`), needs a
+            procedural room.
     """
     walkable_for = walkable_for or (lambda s: FootprintWalkable.of(s, MAP_RADIUS))
     scenes = dict(scenes or {})

@@ -103,6 +103,8 @@ class SurfaceConfig:
         lie_band: heights above the floor of a bed's / sofa's top, metres.
         min_seat_area / min_lie_area: smallest usable surface, m^2.
         tall_above: occupancy this far above the surface (metres) is a back-rest / headboard.
+        max_seat_depth: a top found in the SSO whose short side is longer than this is a bed:
+            sitting on it uses a strip along its edge, metres.
         probe: depth of the strip beyond a surface edge in which occupancy is counted to
             find the free (front) side, metres.
     """
@@ -112,6 +114,7 @@ class SurfaceConfig:
     min_seat_area: float = 0.06
     min_lie_area: float = 0.8
     tall_above: float = 0.15
+    max_seat_depth: float = 1.0
     probe: float = 0.6
 
 

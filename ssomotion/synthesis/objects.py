@@ -42,7 +42,6 @@ SYNONYMS: Mapping[str, tuple[str, ...]] = MappingProxyType({
     "stool": ("stool",), "bench": ("bench",),
     "mattress": ("bed",),
     "table": ("table", "dining_table", "coffee_table", "desk"),
-    "coffee_table": ("coffee_table", "table"), "dining_table": ("dining_table", "table"),
     "bookshelf": ("bookshelf", "shelves", "shelf", "shelving"), "bookcase": ("bookshelf", "shelves", "shelf", "shelving"),
     "shelf": ("shelf", "shelves", "bookshelf", "shelving"), "shelves": ("shelves", "shelf", "bookshelf", "shelving"),
     "cupboard": ("cabinet", "wardrobe", "wall_cabinet", "base_cabinet"), "closet": ("wardrobe", "cabinet"),
@@ -200,7 +199,9 @@ class ObjectCatalog:
 
     def find(self, name: str, near: str | SceneObject | None = None, origin_xy: Sequence[float] | None = None) -> SceneObject:
         """The object called ``name``; among several, the one closest to ``near`` (an object
-        or a name: the closest pair wins), else closest to ``origin_xy``, else the lowest id.
+        or a name: the closest pair wins; ``name`` then matches across all tiers, so "the
+        chair near the coffee table" finds an armchair), else closest to ``origin_xy``, else
+        the lowest id.
 
         Raises :class:`SSOMotionError` listing the scene's objects when nothing matches.
         """
@@ -208,7 +209,7 @@ class ObjectCatalog:
         if not cands:
             raise SSOMotionError(f"{self.scene_name} has no {name!r}; it has {self.describe()}")
         if near is not None:
-            refs = [near] if isinstance(near, SceneObject) else self.candidates(near, broad=True)
+            refs = [near] if isinstance(near, SceneObject) else self.candidates(near)
             if not refs:
                 raise SSOMotionError(f"{self.scene_name} has no {near!r} (named as the reference of {name!r}); it has {self.describe()}")
             refs = [r for r in refs if r.instance not in {c.instance for c in cands}] or refs

@@ -9,8 +9,9 @@ A surface is a dict in the format of the procedural furniture annotations
   the head end (headboard, pillow).
 
 Objects without annotations (PROX-E, Replica, SSO files) get one surface from their voxels
-(:func:`surface_from_occupancy`): the largest near-horizontal layer of top voxels in the
-height band (0.3-0.8 m above the floor), as an oriented rectangle; the front of a seat
+(:func:`surface_from_occupancy`): the largest near-horizontal layer of the object's highest
+voxels per column in the height band (0.3-0.8 m above the floor), as a minimum-area
+rectangle; the front of a seat
 points away from the occupancy that rises above it (a back-rest), or, without one, to the
 side with the least occupancy beyond the edge; the head of a bed is the end with the tall
 occupancy (headboard), else the end nearer to other occupancy (a wall).
@@ -31,26 +32,27 @@ from ssomotion.synthesis.config import DEFAULT_NAVIGATION, SurfaceConfig
 Surface = dict[str, Any]
 
 
-def rectangle(points: np.ndarray, pad: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Oriented bounding rectangle of ``(n, 2)`` points by PCA.
+def rectangle(points: np.ndarray, pad: float = 0.0, step_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Minimum-area oriented rectangle of ``(n, 2)`` points (angles searched every
+    ``step_deg``; ties go to the smallest angle, so grid-aligned shapes stay aligned).
 
-    Returns ``(corners (4, 2) counter-clockwise, centre (2,), axes (2, 2) rows = major, minor
-    unit axes, half extents (2,))``; each half extent is padded by ``pad``.
+    Returns ``(corners (4, 2) counter-clockwise, centre (2,), axes (2, 2) rows = long, short
+    unit axes, half extents (2,) along them)``; each half extent is padded by ``pad``.
     """
-    c = points.mean(0)
-    if len(points) > 1:
-        _, vecs = np.linalg.eigh(np.cov((points - c).T) + 1e-12 * np.eye(2))
-        u = vecs[:, ::-1].T  # rows: major, minor
-    else:
-        u = np.eye(2)
-    if np.cross(u[0], u[1]) < 0:
-        u[1] = -u[1]
-    proj = (points - c) @ u.T
-    lo, hi = proj.min(0) - pad, proj.max(0) + pad
-    centre = c + ((lo + hi) / 2) @ u
+    angles = np.radians(np.arange(0.0, 90.0, step_deg))
+    u = np.stack([np.cos(angles), np.sin(angles)], 1)  # (A, 2)
+    v = np.stack([-u[:, 1], u[:, 0]], 1)
+    pu, pv = points @ u.T, points @ v.T  # (n, A)
+    area = (np.ptp(pu, 0) + 2 * pad) * (np.ptp(pv, 0) + 2 * pad)
+    k = int(np.flatnonzero(area <= area.min() + 1e-9)[0])
+    axes = np.stack([u[k], v[k]])
+    lo, hi = np.array([pu[:, k].min(), pv[:, k].min()]) - pad, np.array([pu[:, k].max(), pv[:, k].max()]) + pad
+    if hi[1] - lo[1] > hi[0] - lo[0]:  # long axis first, keeping the frame right-handed
+        axes, lo, hi = np.stack([axes[1], -axes[0]]), np.array([lo[1], -hi[0]]), np.array([hi[1], -lo[0]])
+    centre = ((lo + hi) / 2) @ axes
     half = (hi - lo) / 2
-    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half
-    return centre + corners @ u, centre, u, half
+    corners = centre + (np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half) @ axes
+    return corners, centre, axes, half
 
 
 def polygon_frame(surface: Surface) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -122,7 +124,10 @@ def surface_from_occupancy(occ: SceneOccupancy, obj: SceneObject, kind: str, flo
     if len(vox) == 0:
         return None
     vs = occ.voxel_size
-    top = vox[occ.lookup(vox + [0, 0, 1]) < 0]
+    order = np.lexsort((-vox[:, 2], vox[:, 1], vox[:, 0]))  # per column, highest first
+    v_sorted = vox[order]
+    first = np.concatenate([[True], np.any(np.diff(v_sorted[:, :2], axis=0) != 0, axis=1)])
+    top = v_sorted[first]  # the object's highest voxel of each column
     z = occ.min_bound[2] + (top[:, 2] + 0.5) * vs
     lo, hi = config.seat_band if kind == "seat" else config.lie_band
     top = top[(z - floor_z >= lo) & (z - floor_z <= hi)]
@@ -207,11 +212,16 @@ def object_surfaces(obj: SceneObject, kind: str, occ: SceneOccupancy, floor_z: f
     return [] if found is None else [found]
 
 
+def _short_side(surface: Surface) -> float:
+    return float(2 * rectangle(np.asarray(surface["polygon"], float))[3].min())
+
+
 def choose_surface(obj: SceneObject, action: str, occ: SceneOccupancy, floor_z: float, near_xy: Sequence[float] | None,
                    bed_edge_depth: float, config: SurfaceConfig = SurfaceConfig()) -> Surface:
     """The surface ``action`` (``sit`` / ``lie``) uses on ``obj``: the seat (or lying
     surface) whose centroid is nearest ``near_xy`` (default: the object's centre); sitting
-    on an object with only a lying surface (a bed) uses a strip along its edge.
+    on an object with only a lying surface (a bed), or whose SSO top is deeper than
+    ``config.max_seat_depth``, uses a strip along its edge.
 
     Raises :class:`SSOMotionError` when the object offers nothing to sit / lie on.
     """
@@ -219,6 +229,8 @@ def choose_surface(obj: SceneObject, action: str, occ: SceneOccupancy, floor_z: 
     if kind is None:
         raise SSOMotionError(f"target poses exist for sit and lie, not {action!r}")
     surfaces = object_surfaces(obj, kind, occ, floor_z, config)
+    if kind == "seat" and not obj.surfaces and surfaces and _short_side(surfaces[0]) > config.max_seat_depth:
+        surfaces = []  # a bed-sized top found in the SSO: sit on its edge
     if not surfaces and kind == "seat":
         lies = object_surfaces(obj, "lie", occ, floor_z, config)
         if lies:
