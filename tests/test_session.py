@@ -222,6 +222,8 @@ def test_motion_with_the_body_model(tmp_path, demo_prepared):
     assert st.vertices[:, 2].min() == pytest.approx(0.0, abs=0.01)  # soles on the floor
     assert st.frame.heading_deg == pytest.approx(DEMO_STAND_POSE[2], abs=0.5)
     assert st.penetrating.sum() == 0
+    s.set_start(-1.17, 0.93, 35.0)  # legs through the thin coffee table top
+    assert s.body_state.penetrating.sum() > 50
     xs = write_walk(tmp_path / "walk.npz", body, n=12, joints=False)  # joints computed on load
     assert s.load_motion(tmp_path / "walk.npz")
     s.seek(6)

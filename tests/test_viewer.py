@@ -195,6 +195,17 @@ def test_shift_click_sets_start_and_furniture_click_offers_tasks(window):
     QTest.mouseClick(window.plotter, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ShiftModifier, p)
     settle(window)
     assert np.hypot(s.start.x - 0.3, s.start.y + 0.8) < 0.05, s.status.text
+    # shift-drag turns the start toward the pointer (here: east, heading -90), the camera stays
+    cam = window.plotter.camera.position
+    east = _floor_point_pixel(window, (1.0, -0.8))
+    QTest.mousePress(window.plotter, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ShiftModifier, p)
+    for k in range(1, 11):
+        QTest.mouseMove(window.plotter, p + (east - p) * (k / 10))
+    QTest.mouseRelease(window.plotter, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.ShiftModifier, east)
+    settle(window)
+    assert s.start.heading_deg == pytest.approx(-90.0, abs=4.0)
+    assert np.hypot(s.start.x - 0.3, s.start.y + 0.8) < 0.05
+    assert window.plotter.camera.position == pytest.approx(cam)
     bed = s.object_of(6)
     (x0, y0, _), (x1, y1, z1) = bed.bbox
     p = window.widget_point(((x0 + x1) / 2, (y0 + y1) / 2 - 0.2, 0.55))
@@ -254,3 +265,60 @@ def test_view_command_reports_a_missing_scene(tmp_path):
     r = subprocess.run([sys.executable, "-m", "ssomotion", "view", str(tmp_path / "nope.ply"), "--screenshot",
                         str(tmp_path / "x.png")], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "nope.ply" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_map_hover_reads_out_label_and_depth(window):
+    from PySide6.QtCore import QPoint
+    from PySide6.QtTest import QTest
+
+    img = window.maps_panel.panels["down"].image
+    QTest.mouseMove(img, QPoint(101, 101))  # map pixel (50, 50): under the pelvis
+    settle(window)
+    text = window.maps_panel.readout.text()
+    assert "down" in text and "[50, 50]" in text and "floor" in text and "depth" in text
+
+
+def test_loading_runs_in_a_worker_and_can_be_cancelled(window, tmp_path):
+    from ssomotion.scene.loaders import save_scene
+    from ssomotion.scene.rooms import cluttered_room
+
+    ply = save_scene(cluttered_room(5), tmp_path / "room5.ply")
+    s = window.session
+    assert window.load_scene(ply)
+    assert window.busy and window.timeline.cancel_btn.isEnabled()  # returned at once: the GUI thread is free
+    window.cancel_job()
+    assert window.wait_idle(60)
+    assert s.scene_name == "demo_room" and "cancelled" in s.status.text
+    assert not window.timeline.cancel_btn.isEnabled()
+    assert window.load_scene(ply) and window.wait_idle(120)  # and without cancelling it loads
+    assert s.scene_name == "cluttered_5" and s.mesh is not None
+    assert window.load_scene(None) and window.wait_idle(120)
+    assert s.scene_name == "demo_room"
+
+
+def test_view_renders_off_screen_without_a_display(tmp_path):
+    """No DISPLAY and no Xvfb: one line, then the off-screen render (3D view + contact sheet)."""
+    out = tmp_path / "headless.png"
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}
+    code = ("import viewer.display as d; d.PrivateXvfb.available = staticmethod(lambda: False); "
+            "from ssomotion.cli import main; raise SystemExit(main(['view', '--screenshot', %r, '--size', '800x600']))" % str(out))
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    first = r.stdout.strip().splitlines()[0]
+    assert first.startswith("ssomotion view: no display") and "off-screen" in first
+    from PIL import Image
+
+    img = np.asarray(Image.open(out).convert("RGB"))
+    assert img.shape[0] == 600 and img.shape[1] > 800  # the 3D view, then the sheet beside it
+    assert img[:, :800].std() > 10 and img[:, 800:].std() > 10
+
+
+def test_p_saves_a_screenshot(window, tmp_path, monkeypatch):
+    from PySide6.QtCore import Qt
+    from PySide6.QtTest import QTest
+
+    monkeypatch.chdir(tmp_path)
+    QTest.keyClick(window, Qt.Key.Key_P)
+    settle(window)
+    shots = list(tmp_path.glob("ssomotion-view-*.png"))
+    assert len(shots) == 1 and "screenshot saved" in window.session.status.text

@@ -1,7 +1,7 @@
 """``ssomotion view``: open the window, or take a screenshot of it, or render off-screen.
 
-* With a display: the Qt window; ``screenshot`` loads everything, grabs the whole window
-  (3D view and panels) to a PNG and exits.
+* With a display: the Qt window; with ``screenshot`` it loads everything, grabs the whole
+  window (3D view and panels) to a PNG and exits.
 * Without a display but with Xvfb installed and a ``screenshot`` asked for: the same, on a
   private Xvfb.
 * Otherwise: one line on stdout, then an off-screen render (the 3D view through the same
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,23 +22,45 @@ from viewer.display import PrivateXvfb, have_display
 
 log = logging.getLogger(__name__)
 
-DEFAULT_SIZE = (1600, 1000)
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """What ``ssomotion view`` opens and sets up before handing over (or screenshotting).
+
+    Attributes:
+        scene: scene or SSO file; None = the demo room.
+        motion: motion ``.npz`` to play.
+        checkpoint: synthesis checkpoint.
+        screenshot: save the window to this PNG and exit.
+        start: ``(x, y, heading_deg)``; goal: ``(x, y)``; task: ``(action, instance)``;
+        instruction: text; maps: one mode for all panels or six, in plane order.
+        size: window size in pixels.
+    """
+
+    scene: Path | None = None
+    motion: Path | None = None
+    checkpoint: Path | None = None
+    screenshot: Path | None = None
+    start: tuple[float, float, float] | None = None
+    goal: tuple[float, float] | None = None
+    task: tuple[str, int] | None = None
+    instruction: str | None = None
+    maps: tuple[str, ...] = ()
+    size: tuple[int, int] = (1600, 1000)
 
 
-def run_view(scene: str | Path | None = None, motion: str | Path | None = None, checkpoint: str | Path | None = None,
-             screenshot: str | Path | None = None, start: tuple[float, float, float] | None = None,
-             size: tuple[int, int] = DEFAULT_SIZE) -> int:
+def run_view(opts: ViewOptions) -> int:
     """Entry point of ``ssomotion view`` (returns the exit code; user errors raise
     :class:`SSOMotionError`)."""
     if have_display():
-        return run_window(scene, motion, checkpoint, screenshot, start, size)
-    if screenshot is not None and PrivateXvfb.available():
-        with PrivateXvfb(size):
-            return run_window(scene, motion, checkpoint, screenshot, start, size)
-    out = Path(screenshot) if screenshot else Path(f"{Path(scene).stem if scene else 'demo_room'}_view.png")
+        return run_window(opts)
+    if opts.screenshot is not None and PrivateXvfb.available():
+        with PrivateXvfb(opts.size):
+            return run_window(opts)
+    out = Path(opts.screenshot) if opts.screenshot else Path(f"{Path(opts.scene).stem if opts.scene else 'demo_room'}_view.png")
     why = "DISPLAY is not set" + ("" if PrivateXvfb.available() else " and Xvfb is not installed")
-    print(f"ssomotion view: no display ({why}); rendering the 3D view and the maps off-screen to {out}")
-    return run_headless(scene, motion, checkpoint, out, start, size)
+    print(f"ssomotion view: no display ({why}); rendering the 3D view and the maps off-screen to {out}", flush=True)
+    return run_headless(opts, out)
 
 
 def _session(checkpoint):
@@ -59,7 +82,29 @@ def _one_torch_thread() -> None:
         pass
 
 
-def run_window(scene, motion, checkpoint, screenshot, start, size) -> int:
+def apply_setup(session, opts: ViewOptions) -> None:
+    """Apply the start / goal / task / instruction / map modes of ``opts`` (after the scene
+    loaded); raises :class:`SSOMotionError` with the session's message on a bad value."""
+    from ssomotion.occupancy.triplane import PLANES
+
+    steps = []
+    if opts.start is not None:
+        steps.append(lambda: session.set_start(*opts.start))
+    if opts.goal is not None:
+        steps.append(lambda: session.set_goal(opts.goal))
+    if opts.task is not None:
+        steps.append(lambda: session.set_task(*opts.task))
+    if opts.maps:
+        modes = opts.maps * len(PLANES) if len(opts.maps) == 1 else opts.maps
+        steps.append(lambda: all(session.set_map_mode(p, m) for p, m in zip(PLANES, modes)))
+    for step in steps:
+        if not step():
+            raise SSOMotionError(session.status.text)
+    if opts.instruction is not None:
+        session.set_instruction(opts.instruction)
+
+
+def run_window(opts: ViewOptions) -> int:
     from viewer.body import preload
 
     preload()  # torch before any GL context (see viewer.body.preload)
@@ -67,30 +112,30 @@ def run_window(scene, motion, checkpoint, screenshot, start, size) -> int:
         os.environ["QT_QPA_PLATFORM"] = "xcb"
     from PySide6.QtWidgets import QApplication
 
-    from viewer.window import MainWindow
+    from viewer.window import MainWindow, qimage_to_array
 
     app = QApplication.instance() or QApplication(["ssomotion view"])
-    session = _session(checkpoint)
-    win = MainWindow(session, size)
+    session = _session(opts.checkpoint)
+    win = MainWindow(session, opts.size)
     win.show()
-    if screenshot is None:
+    if opts.screenshot is None:
         def after_scene() -> None:
-            if start is not None:
-                session.set_start(*start)
-            if motion is not None:
-                win.load_motion(motion)
+            try:
+                apply_setup(session, opts)
+            except SSOMotionError:
+                pass  # the message is in the status bar
+            if opts.motion is not None:
+                win.load_motion(opts.motion)
 
-        win.load_scene(scene, then=after_scene)
+        win.load_scene(opts.scene, then=after_scene)
         return int(app.exec())
     try:
-        _load_blocking(win, scene, motion, start)
-        path = Path(screenshot)
+        _load_blocking(win, opts)
+        path = Path(opts.screenshot)
         img = win.grab_window()
-        from viewer.window import qimage_to_array
-
         arr = qimage_to_array(img)
-        origin = win.plotter.mapTo(win, win.plotter.rect().topLeft())
-        area = arr[origin.y() : origin.y() + win.plotter.height(), origin.x() : origin.x() + win.plotter.width()]
+        o = win.plotter.mapTo(win, win.plotter.rect().topLeft())
+        area = arr[o.y() : o.y() + win.plotter.height(), o.x() : o.x() + win.plotter.width()]
         if area.std() < 1.0:
             raise SSOMotionError(f"screenshot {path}: the 3D view rendered as a uniform image (no OpenGL?)")
         if win.save_screenshot(path) is None:
@@ -102,23 +147,22 @@ def run_window(scene, motion, checkpoint, screenshot, start, size) -> int:
         app.processEvents()
 
 
-def _load_blocking(win, scene, motion, start) -> None:
+def _load_blocking(win, opts: ViewOptions) -> None:
     s = win.session
-    win.load_scene(scene)
+    win.load_scene(opts.scene)
     win.wait_idle()
     if s.prepared is None:
         raise SSOMotionError(s.status.text or "could not load the scene")
-    if start is not None and not s.set_start(*start):
-        raise SSOMotionError(s.status.text)
-    if motion is not None:
-        win.load_motion(motion)
+    if opts.motion is not None:
+        win.load_motion(opts.motion)
         win.wait_idle()
         if s.motion is None:
-            raise SSOMotionError(s.status.text or f"could not load {motion}")
+            raise SSOMotionError(s.status.text or f"could not load {opts.motion}")
+    apply_setup(s, opts)
     win.wait_idle()
 
 
-def run_headless(scene, motion, checkpoint, out: Path, start, size) -> int:
+def run_headless(opts: ViewOptions, out: Path) -> int:
     """Off-screen render of the 3D view beside the contact sheet, to ``out``."""
     import tempfile
 
@@ -130,17 +174,15 @@ def run_headless(scene, motion, checkpoint, out: Path, start, size) -> int:
     from viewer.renderables import render_offscreen
 
     preload()
-    s = _session(checkpoint)
-    if not s.load_scene(scene):
+    s = _session(opts.checkpoint)
+    if not s.load_scene(opts.scene):
         raise SSOMotionError(s.status.text)
-    if start is not None and not s.set_start(*start):
+    if opts.motion is not None and not s.load_motion(opts.motion):
         raise SSOMotionError(s.status.text)
-    if motion is not None and not s.load_motion(motion):
-        raise SSOMotionError(s.status.text)
-    view = render_offscreen(s, size)
+    apply_setup(s, opts)
+    view = render_offscreen(s, opts.size)
     with tempfile.TemporaryDirectory() as tmp:
-        sheet_path = contact_sheet(s.maps, Path(tmp) / "sheet.png")
-        sheet = Image.open(sheet_path).convert("RGB")
+        sheet = Image.open(contact_sheet(s.maps, Path(tmp) / "sheet.png")).convert("RGB")
         sheet.load()
     h = view.shape[0]
     sheet = sheet.resize((max(1, round(sheet.width * h / sheet.height)), h), Image.Resampling.LANCZOS)

@@ -44,6 +44,11 @@ BACKGROUND = ("#f4f5f7", "#c9ced6")  # top, bottom
 MAX_VOXEL_CUBES = 40_000
 
 
+def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``(8, 3)`` corners of the box ``[lo, hi]``."""
+    return np.array([[(hi if i & b else lo)[k] for k, b in enumerate((1, 2, 4))] for i in range(8)])
+
+
 def _polyline(points: np.ndarray) -> pv.PolyData:
     return pv.lines_from_points(np.asarray(points, np.float64))
 
@@ -569,15 +574,19 @@ class SceneView:
 
     # ------------------------------------------------------------------ camera
     def reset_camera(self, azimuth_deg: float = 20.0, elevation_deg: float | None = None, margin: float = 0.03) -> None:
-        """Look at the scene from the south (``azimuth`` toward east), from above, as close
-        as the floor box (up to 1 m above the floor) fits the viewport with ``margin``."""
+        """Look at the scene from the south (``azimuth`` toward east) and from above, as close
+        as fits the viewport with ``margin``: the floor box up to 1.5 m must fit across (the
+        side walls are cut away), the box up to the wall tops (at most 3 m) must fit from
+        top to bottom and is centred."""
         occ = self.session.occupancy
         if occ is None:
             return
         lo, hi = occ.min_bound.copy(), occ.max_bound.copy()
-        hi[2] = min(hi[2], lo[2] + 1.0)  # fit the lower part of the room, where the body is
-        corners = np.array([[(hi if i & b else lo)[k] for k, b in enumerate((1, 2, 4))] for i in range(8)])
-        centre = (lo + hi) / 2
+        low_hi, tall_hi = hi.copy(), hi.copy()
+        low_hi[2] = min(hi[2], lo[2] + 1.5)
+        tall_hi[2] = min(hi[2], lo[2] + 3.0)
+        low, tall = _box_corners(lo, low_hi), _box_corners(lo, tall_hi)
+        centre = (lo + tall_hi) / 2
         w, h = self.plotter.window_size
         if elevation_deg is None:  # tall viewports look down more steeply, using their height
             elevation_deg = 50.0 + 25.0 * float(np.clip(h / max(w, 1) - 0.6, 0.0, 0.8))
@@ -585,18 +594,16 @@ class SceneView:
         direction = np.array([math.sin(az) * math.cos(el), -math.cos(az) * math.cos(el), math.sin(el)])
         cam = self.plotter.camera
         cam.up = (0.0, 0.0, 1.0)
-        distance = float(np.linalg.norm(hi - lo)) * 1.5
-        for _ in range(6):  # perspective: refine the distance until the corners just fit
+        distance = float(np.linalg.norm(tall_hi - lo)) * 1.5
+        for _ in range(6):  # perspective: refine until the boxes just fit
             cam.focal_point = centre
             cam.position = centre + direction * distance
             self.plotter.renderer.ResetCameraClippingRange()
-            xy = np.array([self.world_to_display(c) for c in corners])
-            # the box's screen centre may not be the focal point: re-centre, then scale
-            mid = (xy.min(0) + xy.max(0)) / 2
-            shift = self._display_to_plane(mid, centre, direction) - centre
-            centre = centre + shift
-            extent = max((xy[:, 0].max() - xy[:, 0].min()) / (w * (1 - 2 * margin)),
-                         (xy[:, 1].max() - xy[:, 1].min()) / (h * (1 - 2 * margin)))
+            xy_low = np.array([self.world_to_display(c) for c in low])
+            xy_tall = np.array([self.world_to_display(c) for c in tall])
+            mid = np.array([(xy_low[:, 0].min() + xy_low[:, 0].max()) / 2, (xy_tall[:, 1].min() + xy_tall[:, 1].max()) / 2])
+            centre = self._display_to_plane(mid, centre, direction)
+            extent = max(np.ptp(xy_low[:, 0]) / (w * (1 - 2 * margin)), np.ptp(xy_tall[:, 1]) / (h * (1 - 2 * margin)))
             distance *= extent
         cam.focal_point = centre
         cam.position = centre + direction * distance

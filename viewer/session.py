@@ -28,11 +28,11 @@ from __future__ import annotations
 import importlib
 import logging
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Iterable, Iterator, Mapping, Protocol, Union
+from typing import Any, Callable, Iterator, Mapping, Protocol, Union
 
 import numpy as np
 
@@ -502,14 +502,19 @@ class OccupancyProbe:
 
 class SdfProbe:
     """Penetration depth from the scene's signed distance field
-    (:class:`ssomotion.model.sdf.SceneSDF`, negative inside). As with the SSO probe, a band
-    of ``tolerance`` metres (default half a voxel) below the surface counts as contact."""
+    (:class:`ssomotion.model.sdf.SceneSDF`, negative inside).
+
+    The SDF's zero level lies on voxel faces, up to a voxel from the true surface (a sole on
+    the demo floor reads -1 cm), so a band of ``tolerance`` metres (default 0.3 voxel)
+    counts as contact. It must stay well under half a voxel: thin parts (a 4 cm table top)
+    are never deeper than that inside.
+    """
 
     kind = "scene SDF"
 
     def __init__(self, sdf, tolerance: float | None = None):
         self.sdf = sdf
-        self.tolerance = sdf.voxel_size / 2 if tolerance is None else float(tolerance)
+        self.tolerance = 0.3 * sdf.voxel_size if tolerance is None else float(tolerance)
 
     def __call__(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         d = np.asarray(self.sdf.query_np(np.asarray(vertices, np.float64)), np.float32).reshape(-1)
@@ -624,7 +629,7 @@ class Session:
 
     def error(self, text: str) -> None:
         self.status = Status(text, "error")
-        log.info("viewer error: %s", text)
+        log.debug("status (error): %s", text)
         self._emit(Change.STATUS)
 
     def _guard(self, fn: Callable[[], Any], what: str) -> bool:
@@ -783,6 +788,16 @@ class Session:
         self.info(f"pending task: {self.task.describe()}")
         self._emit(Change.TASK)
         return True
+
+    def set_task(self, action: str, instance: int) -> bool:
+        """Store the pending task ``action`` on object ``instance`` (as a click on its top)."""
+        obj = self.object_of(int(instance))
+        if obj is None:
+            ids = ", ".join(str(o.instance) for o in self.scene.objects) if self.scene is not None else ""
+            self.error(f"task: {self.scene_name or 'the scene'} has no object #{instance}" + (f" (objects: {ids})" if ids else ""))
+            return False
+        (x0, y0, _), (x1, y1, z1) = obj.bbox
+        return self.choose_task(action, Hit(np.array([(x0 + x1) / 2, (y0 + y1) / 2, z1]), 0.0, obj.label, obj.instance))
 
     def set_instruction(self, text: str) -> None:
         """Store the instruction text (synthesis parses it into tasks)."""

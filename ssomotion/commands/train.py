@@ -15,22 +15,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     base.add_argument("--preset", choices=("small", "paper"), default=None,
                       help="paper: latent 512, ff 1024, 8 layers; small (default): latent 256, ff 512, 4 layers; "
                            "a resumed run keeps its own")
-    _common(base, lr=1e-4, steps=600_000)
+    _common(base)
     ctrl = stages.add_parser("control", help="the control branch, trained jointly with a trained base")
     ctrl.add_argument("--base", type=Path, required=True, metavar="CKPT", help="the base checkpoint to start from")
     ctrl.add_argument("--control-init", choices=("copy", "random"), default="copy",
                       help="copy: the control stack starts as a copy of the base (ControlNet); random: fresh (official)")
-    _common(ctrl, lr=1e-5, steps=400_000)
+    _common(ctrl)
     p.set_defaults(func=run)
 
 
-def _common(p: argparse.ArgumentParser, lr: float, steps: int) -> None:
-    """Options of both stages; ``lr`` and ``steps`` default to the official values."""
+def _common(p: argparse.ArgumentParser) -> None:
+    """Options of both stages (steps and lr default to the stage's official values)."""
     p.add_argument("--corpus", required=True, metavar="DIR", help="corpus folder, or synthetic[:N] for a smoke run")
     p.add_argument("-o", "--out", type=Path, help="run folder for checkpoints (default out/train_STAGE)")
-    p.add_argument("--steps", type=int, default=steps, help="total optimisation steps")
+    p.add_argument("--steps", type=int, default=None, help="total optimisation steps (official: base 600k, control 400k)")
     p.add_argument("--batch-size", type=int, default=64)
-    p.add_argument("--lr", type=float, default=lr)
+    p.add_argument("--lr", type=float, default=None, help="learning rate (official: base 1e-4, control 1e-5)")
     p.add_argument("--weight-decay", type=float, default=0.0)
     p.add_argument("--grad-clip", type=float, default=1.0, help="max gradient norm (0 = off)")
     p.add_argument("--ema", type=float, default=None, metavar="DECAY", help="keep an EMA of the weights (e.g. 0.9999)")
@@ -44,6 +44,7 @@ def _common(p: argparse.ArgumentParser, lr: float, steps: int) -> None:
     p.add_argument("--smplx", type=Path, default=None, help="SMPL-X folder (default: $SSOMOTION_SMPLX_DIR, else the mannequin)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--workers", type=int, default=0, help="data loader worker processes")
+    p.add_argument("--threads", type=int, default=None, help="torch intra-op threads (default: torch's choice)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -55,6 +56,10 @@ def run(args: argparse.Namespace) -> int:
     from ssomotion.train.corpus import open_corpus
     from ssomotion.train.loop import TrainConfig, train
 
+    import torch
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
     out = args.out or Path("out") / f"train_{args.stage}"
     resume = None
     if args.resume:

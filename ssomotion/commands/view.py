@@ -27,8 +27,30 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="load everything, save the whole window as PNG to PATH and exit")
     p.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "HEADING"),
                    help="start pose: pelvis x, y (m) and heading (deg; 0 faces +y, counter-clockwise)")
+    p.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), help="walk goal on the floor (m)")
+    p.add_argument("--task", metavar="ACTION:ID", help="pending task on an object instance, e.g. sit:3 or lie:6")
+    p.add_argument("--instruction", metavar="TEXT", help="instruction text (parsed by synthesis)")
+    p.add_argument("--maps", default="", metavar="MODE[,...]",
+                   help="map panel modes: one of rgb, depth, semantic for all, or six comma-separated "
+                        "(order: neg_x, pos_x, neg_y, pos_y, down, up)")
     p.add_argument("--size", default="1600x1000", metavar="WxH", help="window size in pixels (default 1600x1000)")
     p.set_defaults(func=run)
+
+
+def _task(text: str | None) -> tuple[str, int] | None:
+    if text is None:
+        return None
+    action, _, instance = text.partition(":")
+    if action not in ("sit", "lie", "walk") or not instance.strip().isdigit():
+        raise ValueRangeError(f"--task: expected ACTION:ID with ACTION sit, lie or walk, e.g. lie:6; got {text!r}")
+    return action, int(instance)
+
+
+def _maps(text: str) -> tuple[str, ...]:
+    modes = tuple(m.strip() for m in text.split(",") if m.strip())
+    if len(modes) not in (0, 1, 6) or any(m not in ("rgb", "depth", "semantic") for m in modes):
+        raise ValueRangeError(f"--maps: expected one mode or six comma-separated modes of rgb, depth, semantic; got {text!r}")
+    return modes
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -46,9 +68,13 @@ def run(args: argparse.Namespace) -> int:
     for path, what in ((args.scene, "scene"), (args.motion, "motion"), (args.checkpoint, "checkpoint")):
         if path is not None and not path.exists():
             raise InputFileError(path, f"no such {what} file")
+    task, maps = _task(args.task), _maps(args.maps)
     try:
-        from viewer.app import run_view
+        from viewer.app import ViewOptions, run_view
     except ImportError as e:
         raise SSOMotionError(f"the viewer needs pyvistaqt and PySide6 ({e}); pip install -e '.[viewer]'") from None
-    start = tuple(args.start) if args.start else None
-    return run_view(args.scene, args.motion, args.checkpoint, args.screenshot, start, size)
+    return run_view(ViewOptions(
+        scene=args.scene, motion=args.motion, checkpoint=args.checkpoint, screenshot=args.screenshot,
+        start=tuple(args.start) if args.start else None, goal=tuple(args.goal) if args.goal else None,
+        task=task, instruction=args.instruction, maps=maps, size=size,
+    ))  # fmt: skip

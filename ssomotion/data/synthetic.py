@@ -428,6 +428,13 @@ class SitInfo:
     feet: np.ndarray
 
 
+def seat_front_for(seat_height: float) -> float:
+    """Distance (m) from the seated pelvis to the seat's front edge that leaves room for the
+    thighs: 0.25 m on seats up to 0.45 m; on higher seats the thighs slope down to the knees,
+    so the body perches nearer the front edge (0.1 m at 0.55 m, 0.06 m from 0.57 m up)."""
+    return float(np.clip(0.25 - 1.5 * (seat_height - 0.45), 0.06, 0.25))
+
+
 def _seated_feet(geom: BodyGeometry, seat_height: float, rng: np.random.Generator, style: Style) -> tuple[float, float]:
     """Forward distance of the ankles from the seated pelvis and their half spacing."""
     hip_z = seat_height + geom.sit_offset - 0.07
@@ -439,11 +446,12 @@ def _seated_feet(geom: BodyGeometry, seat_height: float, rng: np.random.Generato
 
 
 def sit_down(rng: np.random.Generator, geom: BodyGeometry, seat_height: float, style: Style | None = None,
-             seat_front: float = 0.25, speed: float | None = None) -> tuple[Motion, SitInfo]:  # fmt: skip
+             seat_front: float | None = None, speed: float | None = None) -> tuple[Motion, SitInfo]:  # fmt: skip
     """Stand in front of a seat of ``seat_height`` m and sit down (feet planted), hold; label
     ``sit``. ``seat_front``: the seat's front edge (y) in front of the pelvis target, which
-    the buttocks must pass above."""
+    the buttocks must pass above (default :func:`seat_front_for`)."""
     style = style or Style.sample(rng)
+    seat_front = seat_front_for(seat_height) if seat_front is None else seat_front
     fwd, half = _seated_feet(geom, seat_height, rng, style)
     target = np.array([0.0, 0.0, seat_height + geom.sit_offset])
     hold0, hold1 = _u(rng, 0.2, 0.7), _u(rng, 0.4, 1.2)

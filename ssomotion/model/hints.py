@@ -7,8 +7,10 @@
   -> ``num_tokens`` tokens of ``L / num_tokens``; frame-wise motion queries attend to them.
 - :class:`SceneHintBlock`: the scene tokens of :class:`~ssomotion.model.scene_encoder.SceneEncoder`;
   the goal-directed motion feature attends to them.
-- :class:`GoalSceneCorrelation`: ``dir = Attn(f_mot, dir_tokens)``,
-  ``scene = Attn(f_mot + dir, scene_tokens)``, returning ``dir * dir_valid + scene * scene_valid``.
+- :class:`GoalSceneCorrelation`: ``dir = Attn(f_mot, dir_tokens) * dir_valid``,
+  ``scene = Attn(f_mot + dir, scene_tokens) * scene_valid``, returning ``dir + scene``
+  (the official code queries the scene with the *unmasked* direction result; masking it
+  first means a missing direction hint contributes nothing at all).
 
 The stacks have no activation between their linears, as in the official code. Attention:
 4 heads, dropout 0.1, query width L, key/value width L / num_tokens (64 for L = 512).
@@ -130,7 +132,8 @@ class GoalSceneCorrelation(nn.Module):
         index = torch.nonzero(scene_valid != 0).reshape(-1)
         scene = None
         if len(index) and maps is not None:
-            scene = self.scene.tokens({k: v.index_select(0, index.to(v.device)) for k, v in maps.items()})
+            subset = maps if len(index) == len(scene_valid) else {k: v.index_select(0, index.to(v.device)) for k, v in maps.items()}
+            scene = self.scene.tokens(subset)
         return CorrelationTokens(
             direction=self.direction.tokens(direction_hint),
             direction_valid=(direction_hint.abs().sum(-1) != 0).to(direction_hint.dtype),

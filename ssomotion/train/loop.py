@@ -32,8 +32,9 @@ from ssomotion.train.masking import random_joint_hint
 
 log = logging.getLogger(__name__)
 
-#: Default learning rates of the two stages (official: base 1e-4, control 1e-5).
+#: Official learning rates and step counts of the two stages.
 STAGE_LR = {"base": 1e-4, "control": 1e-5}
+STAGE_STEPS = {"base": 600_000, "control": 400_000}
 LAST = "last.pt"
 
 
@@ -43,6 +44,7 @@ class TrainConfig:
     400k at 1e-5, no weight decay).
 
     Attributes:
+        steps, lr: None = the stage's official value (:data:`STAGE_STEPS`, :data:`STAGE_LR`).
         ema_decay: None = no EMA; else the decay of the weight average (e.g. 0.9999).
         grad_clip: max global gradient norm (None = no clipping).
         save_every: write ``last.pt`` every this many steps (and at the end).
@@ -50,9 +52,9 @@ class TrainConfig:
     """
 
     stage: str = "base"
-    steps: int = 600_000
+    steps: int | None = None
     batch_size: int = 64
-    lr: float = 1e-4
+    lr: float | None = None
     weight_decay: float = 0.0
     grad_clip: float | None = 1.0
     ema_decay: float | None = None
@@ -65,6 +67,10 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.stage not in STAGE_LR:
             raise ValueRangeError(f"training stage must be one of {', '.join(STAGE_LR)}, got {self.stage!r}")
+        if self.steps is None:
+            object.__setattr__(self, "steps", STAGE_STEPS[self.stage])
+        if self.lr is None:
+            object.__setattr__(self, "lr", STAGE_LR[self.stage])
         if self.steps < 1 or self.batch_size < 1 or self.save_every < 1 or not self.lr > 0:
             raise ValueRangeError("steps, batch size and save interval must be >= 1, lr > 0")
         if self.ema_decay is not None and not 0 < self.ema_decay < 1:
@@ -277,4 +283,4 @@ def _start_from_base(model: SSOMotionModel, base_checkpoint: str | Path) -> None
     log.info("control stage starts from base %s (step %d)", base_checkpoint, base.step)
 
 
-__all__ = ["TrainConfig", "TrainResult", "train", "train_step", "corpus_hash", "EMA", "STAGE_LR"]
+__all__ = ["TrainConfig", "TrainResult", "train", "train_step", "corpus_hash", "EMA", "STAGE_LR", "STAGE_STEPS"]
