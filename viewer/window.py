@@ -153,9 +153,9 @@ class MainWindow(QMainWindow):
             dragging = self.tracker.move(p.x(), p.y())
             if self._shift_drag:
                 if dragging:
-                    hit = self._hit_at(p.x(), p.y())
-                    if hit is not None:
-                        self.session.aim_start(hit.point)
+                    point = self._floor_point_at(p.x(), p.y())
+                    if point is not None:
+                        self.session.aim_start(point)
                 return True
             return False
         if t == QEvent.Type.MouseButtonRelease and ev.button() == Qt.MouseButton.LeftButton:
@@ -185,9 +185,12 @@ class MainWindow(QMainWindow):
     def _ray_at(self, x: float, y: float):
         return self.view.display_ray(*self.display_point(x, y))
 
-    def _hit_at(self, x: float, y: float):
+    def _floor_point_at(self, x: float, y: float) -> np.ndarray | None:
+        """Where the pointer's ray meets the start's floor plane (None: ray parallel / upward)."""
         o, d = self._ray_at(x, y)
-        return self.session.pick(o, d, self.view.hidden_faces())
+        if d[2] > -1e-6:
+            return None
+        return o + (self.session.start.floor_z - o[2]) / d[2] * d
 
     def _click_at(self, x: float, y: float, shift: bool):
         o, d = self._ray_at(x, y)

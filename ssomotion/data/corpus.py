@@ -275,6 +275,19 @@ def build_corpus(config: BuildConfig, body_model=None, log_fn: Callable[[str], N
     """Build the base and scene-paired corpora into ``config.out`` (see the module docstring)."""
     from ssomotion.body.model import default_body_model
 
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # many small forward passes: threads only contend (10x slower on a busy 2-core box)
+    try:
+        return _build(config, body_model, log_fn)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _build(config: BuildConfig, body_model, log_fn) -> BuildResult:
+    from ssomotion.body.model import default_body_model
+
     t0 = time.perf_counter()
     cfg = config.resolved()
     body_model = body_model or default_body_model()
@@ -302,7 +315,7 @@ def build_corpus(config: BuildConfig, body_model=None, log_fn: Callable[[str], N
     base = build_base(clips, out / "base", body_model, cfg, issues)
     paired = {"counts": {}, "shards": {}, "hashes": {}, "clips": [], "rooms": {}}
     if cfg.paired > 0:
-        from ssomotion.data.pairing_build import build_paired
+        from ssomotion.data.pairing import build_paired
 
         paired = build_paired(out / "paired", body_model, cfg, base["walk_windows"], issues)
     manifest = _manifest(cfg, body_model, clips, base, paired, issues, time.perf_counter() - t0)

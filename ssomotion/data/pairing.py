@@ -452,3 +452,86 @@ def _lie_placement(surf: dict, rng) -> tuple[np.ndarray, float, float, float] | 
     origin = centre + edge_point_offset * n_out + pelvis_along * head_dir
     depth = float(min(rng.uniform(0.3, 0.5), 0.5 * width))
     return origin, yaw, head, depth
+
+
+# ============================================================================ build
+def room_seeds(split: str):
+    """Room seeds of a split, in order: 0, 1, 2, ... (train); 10000, 10001, ... (test)."""
+    k = TEST_SEED_START if split == "test" else 0
+    while True:
+        yield k
+        k += 1
+
+
+def room_episodes(room: Room, rng: np.random.Generator, geom: BodyGeometry, body_model, walk_windows: list) -> list[PairedWindows]:
+    """Every episode of one room: two synthetic walks, capture walk windows along a route,
+    a sit or a stand-up on each seat, a lie or a get-up on each long lying surface."""
+    out = [pw for pw in (synthetic_walk_episode(room, rng, geom, body_model) for _ in range(2)) if pw is not None]
+    if walk_windows:
+        source, clip_id, windows = walk_windows[int(rng.integers(len(walk_windows)))]
+        out += capture_walk_windows(room, rng, windows, source, clip_id, body_model, count=6)
+    out += sit_episodes(room, rng, geom, body_model, stand_up=bool(rng.random() < 0.5))
+    out += lie_episodes(room, rng, geom, body_model, get_up=bool(rng.random() < 0.5))
+    return out
+
+
+def build_paired(folder: Path, body_model, cfg, walk_windows: list, issues) -> dict:
+    """Scene-paired shards into ``folder`` (``cfg.paired`` windows in all, about
+    ``cfg.test_fraction`` of them from held-out rooms); returns the manifest part."""
+    from ssomotion.body.motion import ACTIONS
+    from ssomotion.data.clips import SOURCES
+    from ssomotion.data.corpus import ShardWriter, _bar, _sha256
+
+    folder = Path(folder)
+    rooms_dir = folder / "rooms"
+    geom = BodyGeometry.of(body_model)
+    n_test = max(1, int(round(cfg.paired * cfg.test_fraction))) if cfg.paired > 1 else 0
+    targets = {"train": cfg.paired - n_test, "test": n_test}
+    counts = {s: {a: 0 for a in ACTIONS} for s in targets}
+    rooms: dict[str, list[int]] = {s: [] for s in targets}
+    shards, hashes, clips = {}, {}, []
+    for split, target in targets.items():
+        writer = ShardWriter(folder, split, cfg.shard_size)
+        seeds = room_seeds(split)
+        bar = _bar(None, cfg.progress, total=target, desc=f"paired {split}", unit="win")
+        failures = 0
+        while writer.count < target and failures < 20:
+            seed = next(seeds)
+            try:
+                room = load_room(seed, rooms_dir)
+            except Exception as e:  # a room that cannot be built is skipped, not fatal
+                issues.add(f"room {seed}: could not be built ({type(e).__name__}: {e})")
+                failures += 1
+                continue
+            rng = np.random.default_rng([cfg.seed, seed])
+            episodes = room_episodes(room, rng, geom, body_model, walk_windows)
+            failures = failures + 1 if not episodes else 0
+            rooms[split].append(seed)
+            name = room_path(rooms_dir, seed).name
+            hashes[f"paired/rooms/{name}"] = _sha256(room_path(rooms_dir, seed))
+            for pw in episodes:
+                w = pw.windows
+                n = min(len(w), target - writer.count)
+                if n <= 0:
+                    break
+                sl = slice(0, n)
+                writer.add(
+                    motion=w.motion[sl], joints=w.joints[sl], action=w.action[sl].astype(np.int8),
+                    source=np.full(n, SOURCES.index(pw.source), np.int8), clip=np.full(n, len(clips), np.int32),
+                    start=w.start[sl].astype(np.int32), room_seed=np.full(n, pw.room_seed, np.int32),
+                    anchor_pelvis=w.anchor_pelvis[sl].astype(np.float32), anchor_heading=w.anchor_heading[sl].astype(np.float32),
+                    goal=pw.goal[sl], goal_joints=pw.goal_joints[sl], dir_hint=pw.dir_hint[sl], target=np.full(n, pw.target, np.int16),
+                )  # fmt: skip
+                for a in w.action[sl]:
+                    counts[split][ACTIONS[a]] += 1
+                clips.append({"id": pw.clip_id, "source": pw.source, "split": split, "room": pw.room_seed,
+                              "target": pw.target, "windows": n})  # fmt: skip
+                bar.update(n)
+        bar.close()
+        if writer.count < target:
+            issues.add(f"paired {split}: only {writer.count} of {target} windows could be placed")
+        writer.close()
+        shards[split] = writer.files
+        hashes.update({f"paired/{k}": v for k, v in writer.hashes.items()})
+    return {"counts": counts, "shards": shards, "hashes": hashes, "clips": clips,
+            "rooms": {**rooms, "test_seed_start": TEST_SEED_START, "generator": "cluttered_room", "dir": "paired/rooms"}}  # fmt: skip
