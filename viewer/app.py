@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -51,7 +51,10 @@ class ViewOptions:
 
 def run_view(opts: ViewOptions) -> int:
     """Entry point of ``ssomotion view`` (returns the exit code; user errors raise
-    :class:`SSOMotionError`)."""
+    :class:`SSOMotionError`). Without a scene, a motion's own ``scene`` entry is opened
+    when that file exists, else the demo room."""
+    if opts.scene is None and opts.motion is not None:
+        opts = replace(opts, scene=scene_of_motion(opts.motion))
     if have_display():
         return run_window(opts)
     if opts.screenshot is not None and PrivateXvfb.available():
@@ -61,6 +64,17 @@ def run_view(opts: ViewOptions) -> int:
     why = "DISPLAY is not set" + ("" if PrivateXvfb.available() else " and Xvfb is not installed")
     print(f"ssomotion view: no display ({why}); rendering the 3D view and the maps off-screen to {out}", flush=True)
     return run_headless(opts, out)
+
+
+def scene_of_motion(path: Path) -> Path | None:
+    """The ``scene`` a motion file names, when it is an existing file (None otherwise)."""
+    from viewer.motion import load_motion
+
+    scene = load_motion(path).meta.get("scene")
+    if isinstance(scene, str) and scene and Path(scene).exists():
+        log.info("opening the motion's scene %s", scene)
+        return Path(scene)
+    return None
 
 
 def _session(checkpoint):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from torch.utils.data import Dataset
 
-from ssomotion.errors import InputFileError, SSOMotionError
+from ssomotion.errors import InputFileError
 
 SYNTHETIC = "synthetic"
 
@@ -28,11 +28,6 @@ def open_corpus(corpus: str | Path, stage: str, seed: int = 0, body=None) -> Dat
     path = Path(corpus)
     if not path.is_dir():
         raise InputFileError(path, "no such corpus folder (build one with `ssomotion data ...`, or use --corpus synthetic:N)")
-    try:
-        from ssomotion.data import dataset as data
-    except ModuleNotFoundError as e:
-        raise SSOMotionError(f"{path}: this ssomotion has no corpus reader yet ({e.name} is missing)") from None
-    opener = getattr(data, "open_corpus", None) or getattr(data, "open_dataset", None)
-    if opener is None:
-        raise SSOMotionError(f"{path}: ssomotion.data.dataset has no open_corpus(path, stage) function")
-    return opener(path, stage=stage)
+    from ssomotion.data.dataset import open_corpus as open_built_corpus
+
+    return open_built_corpus(path, stage=stage)

@@ -86,8 +86,12 @@ class TrainResult:
 
 
 def corpus_hash(dataset: Dataset, corpus_dir: str | Path | None = None) -> str | None:
-    """The corpus manifest hash: the dataset's ``manifest_hash`` when it has one, else the
-    SHA-256 (16 hex) of ``corpus_dir/manifest.json``, else None."""
+    """The corpus hash recorded in checkpoints: the manifest's ``hashes.corpus`` (the
+    :mod:`ssomotion.data.dataset` corpus), else a ``manifest_hash`` attribute, else the
+    SHA-256 (16 hex) of ``corpus_dir/manifest.json``, else None (synthetic data)."""
+    manifest = getattr(dataset, "manifest", None)
+    if isinstance(manifest, dict) and isinstance(manifest.get("hashes"), dict) and manifest["hashes"].get("corpus"):
+        return str(manifest["hashes"]["corpus"])
     h = getattr(dataset, "manifest_hash", None)
     if h:
         return str(h)
@@ -114,13 +118,16 @@ class EMA:
 
 def _batches(dataset: Dataset, cfg: TrainConfig, start_step: int) -> Iterator[dict]:
     """Endless shuffled batches (whole batches only); the order of epoch e is a permutation
-    seeded by (seed, e), so a resumed run continues the same order."""
+    seeded by (seed, e), so a resumed run continues the same order. A dataset with
+    ``set_epoch`` (the mixed corpus: which motion-only windows an epoch uses) is told the epoch."""
     n = len(dataset)
     per_epoch = n // cfg.batch_size
     if per_epoch == 0:
         raise ValueRangeError(f"the corpus has {n} clips, fewer than one batch of {cfg.batch_size}")
     epoch, skip = divmod(start_step, per_epoch)
     while True:
+        if hasattr(dataset, "set_epoch"):
+            dataset.set_epoch(epoch)
         order = torch.randperm(n, generator=torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch))
         order = order[skip * cfg.batch_size : per_epoch * cfg.batch_size].tolist()
         yield from DataLoader(dataset, batch_size=cfg.batch_size, sampler=order, drop_last=True, num_workers=cfg.num_workers)
