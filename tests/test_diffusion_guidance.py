@@ -140,6 +140,16 @@ def test_surface_points_equal_the_full_mesh(body, points):
     torch.testing.assert_close(posed_vertices(own, params, ids), own(params).vertices[:, ids], rtol=1e-5, atol=1e-6)
 
 
+def test_guidance_with_zero_weights_changes_nothing(points, standing, box_sdf):
+    from ssomotion.model.config import TermWeights
+
+    diffusion = GaussianDiffusion()
+    prior = GaussianPrior(standing, 0.05, diffusion)
+    off = SceneGuidance(GuidanceConfig(weights=(TermWeights(),) * 4), points, GuidanceTargets(action=torch.tensor([SIT]), sdf=box_sdf))
+    run = lambda g: diffusion.sample(prior, _cond(), SamplerConfig(steps=10), guidance=g, generator=torch.Generator().manual_seed(2))  # noqa: E731
+    assert torch.equal(run(None), run(off))
+
+
 def test_guidance_steps_only_for_t_at_least_10(points, standing, box_sdf):
     diffusion = GaussianDiffusion()
     prior = GaussianPrior(standing, 0.05, diffusion)

@@ -102,8 +102,8 @@ def face_instances(scene: Scene) -> np.ndarray:
 
 def display_mesh(scene: Scene, max_faces: int = MAX_DISPLAY_FACES, preview_faces: int = PREVIEW_FACES) -> DisplayMesh:
     """The :class:`DisplayMesh` of ``scene``: the scene itself, or for more than ``max_faces``
-    faces a quadric-decimated preview of about ``preview_faces`` faces whose colours, labels
-    and instance ids are taken from the nearest original vertex / face."""
+    faces a decimated preview of about ``preview_faces`` faces whose colours, labels and
+    instance ids are taken from the nearest original vertex / face."""
     n_faces = len(scene.faces)
     f_inst = face_instances(scene)
     if n_faces <= max_faces:
@@ -116,21 +116,38 @@ def display_mesh(scene: Scene, max_faces: int = MAX_DISPLAY_FACES, preview_faces
 
 
 def _decimated(scene: Scene, f_inst: np.ndarray, target: int) -> DisplayMesh:
+    """Vertex-clustering preview (``vtkQuadricClustering``: a few seconds for millions of
+    faces, where quadric edge collapse takes half a minute), attributes from the nearest
+    original vertex / face centre."""
     import pyvista as pv
     from scipy.spatial import cKDTree
+    from vtkmodules.vtkFiltersCore import vtkQuadricClustering
 
-    n_faces = len(scene.faces)
-    cells = np.hstack([np.full((n_faces, 1), 3, np.int64), scene.faces]).ravel()
-    mesh = pv.PolyData(np.asarray(scene.vertices, np.float64), cells)
-    reduced = mesh.decimate(1.0 - target / n_faces)
-    verts = np.asarray(reduced.points, np.float64)
-    faces = reduced.regular_faces.astype(np.int64)
-    _, nearest_v = cKDTree(scene.vertices).query(verts)
-    centers = verts[faces].mean(1)
-    _, nearest_f = cKDTree(np.asarray(scene.vertices)[scene.faces].mean(1)).query(centers)
-    log.info("scene %s: %d faces, drawn as a %d-face preview", scene.name, n_faces, len(faces))
+    verts = np.asarray(scene.vertices, np.float64)
+    faces = np.asarray(scene.faces, np.int64)
+    n_faces = len(faces)
+    tri = verts[faces]
+    area = 0.5 * float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+    mesh = pv.PolyData(verts, np.column_stack([np.full(n_faces, 3, np.int64), faces]).ravel())
+    spacing = math.sqrt(max(area, 1e-12) / (target / 2.0))  # about two triangles per cell face
+    for _ in range(3):
+        alg = vtkQuadricClustering()
+        alg.SetInputData(mesh)
+        alg.SetAutoAdjustNumberOfDivisions(False)
+        alg.SetDivisionOrigin(*verts.min(0))
+        alg.SetDivisionSpacing(spacing, spacing, spacing)
+        alg.Update()
+        reduced = pv.wrap(alg.GetOutput())
+        if 0.5 * target <= reduced.n_cells <= 1.25 * target:
+            break
+        spacing *= math.sqrt(max(reduced.n_cells, 1) / target)
+    out_v = np.asarray(reduced.points, np.float64)
+    out_f = reduced.regular_faces.astype(np.int64)
+    _, nearest_v = cKDTree(verts).query(out_v)
+    _, nearest_f = cKDTree(tri.mean(1)).query(out_v[out_f].mean(1))
+    log.info("scene %s: %d faces, drawn as a %d-face preview", scene.name, n_faces, len(out_f))
     return DisplayMesh(
-        vertices=verts, faces=faces, colors=np.asarray(scene.colors, np.uint8)[nearest_v],
+        vertices=out_v, faces=out_f, colors=np.asarray(scene.colors, np.uint8)[nearest_v],
         vertex_labels=scene.vertex_labels()[nearest_v], face_labels=scene.face_label_array()[nearest_f],
         face_instances=f_inst[nearest_f], decimated_from=n_faces,
     )  # fmt: skip

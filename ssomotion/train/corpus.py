@@ -12,7 +12,7 @@ from pathlib import Path
 
 from torch.utils.data import Dataset
 
-from ssomotion.errors import InputFileError
+from ssomotion.errors import InputFileError, ValueRangeError
 
 SYNTHETIC = "synthetic"
 
@@ -23,7 +23,10 @@ def open_corpus(corpus: str | Path, stage: str, seed: int = 0, body=None) -> Dat
     if text == SYNTHETIC or text.startswith(SYNTHETIC + ":"):
         from ssomotion.train.synthetic import SyntheticCorpus
 
-        n = int(text.split(":", 1)[1]) if ":" in text else 256
+        count = text.split(":", 1)[1] if ":" in text else "256"
+        if not count.isdigit() or int(count) < 1:
+            raise ValueRangeError(f"--corpus synthetic:N needs a positive number of clips, got {count!r}")
+        n = int(count)
         return SyntheticCorpus(n, seed=seed, body=body, motion_only_every=1 if stage == "base" else 8)
     path = Path(corpus)
     if not path.is_dir():

@@ -192,6 +192,10 @@ def train(
             torch.set_rng_state(ckpt.rng_state)
         step = ckpt.step
         log.info("resuming %s training at step %d from %s", cfg.stage, step, resume)
+        if ckpt.body_model != body.describe():
+            log.warning("resuming with another body model (%s) than the run used (%s)", body.describe(), ckpt.body_model)
+        if ckpt.corpus_hash != corpus_hash(dataset, corpus_dir):
+            log.warning("resuming on another corpus (hash %s) than the run used (%s)", corpus_hash(dataset, corpus_dir), ckpt.corpus_hash)
     elif base_checkpoint is not None:
         _start_from_base(model, base_checkpoint)
     elif cfg.stage == "control":
