@@ -213,13 +213,19 @@ def _retargeted_131_01():
 
 @pytest.mark.data
 def test_131_01_pelvis_follows_scaled_root():
+    """The pelvis follows the scaled CMU root, up to one vertical floor-alignment offset
+    (SMPL-X's ankles sit higher above the soles than CMU's), within 5 cm while walking."""
     bm, r, clip, m = _retargeted_131_01()
     root = r._to_world(clip, clip.positions[::4, 0])[: len(m)]  # 120 -> 30 fps keeps every 4th frame
     j = m.joints(bm)
     assert len(m) == (len(clip.positions) - 1) // 4 + 1
-    d = np.linalg.norm(j[:, 0] - root, axis=1)
-    assert np.percentile(d, 95) < 0.05, d.max()
-    assert d.mean() < 0.05
+    walk = np.array([a == "walk" for a in locomotion_labels(j)])
+    d = j[:, 0] - root
+    assert np.abs(d[:, :2]).max() < 0.02
+    offset = np.median(d[walk, 2])
+    assert abs(offset) < 0.06
+    err = np.linalg.norm(d - [0.0, 0.0, offset], axis=1)
+    assert err[walk].max() < 0.05, err[walk].max()
 
 
 @pytest.mark.data

@@ -121,7 +121,7 @@ def test_penetration_from_the_sso(session):
 
 
 def test_occupancy_probe_counts_contact_as_no_penetration(session):
-    from viewer.session import OccupancyProbe
+    from viewer.penetration import OccupancyProbe
 
     probe = OccupancyProbe(session.occupancy)
     pts = np.array([[0.0, 1.2, 0.0], [0.0, 1.2, -0.04], [-1.7, 0.88, 0.43], [0.0, 1.2, 1.0]])
@@ -429,3 +429,10 @@ def test_load_motion_reads_metadata(tmp_path):
     write_walk(tmp_path / "m.npz", body, n=5)
     m = load_motion(tmp_path / "m.npz")
     assert len(m) == 5 and m.fps == 30.0 and m.meta["instruction"] == "walk east" and m.joints.shape == (5, 22, 3)
+    assert m.frame_action(3) == "walk"
+    # the synthesis output: one action name per frame, task ids, integer fps
+    params = np.load(tmp_path / "m.npz")["params"]
+    np.savez(tmp_path / "synth.npz", params=params, fps=np.int64(30), action=np.array(["walk"] * 3 + ["sit"] * 2),
+             task=np.array([0, 0, 0, 1, 1]), scene=np.array("demo_room"), seed=np.int64(0), checkpoint=np.array(""))
+    m = load_motion(tmp_path / "synth.npz")
+    assert m.fps == 30.0 and m.frame_action(0) == "walk" and m.frame_action(4) == "sit" and m.meta["task"] == [0, 0, 0, 1, 1]

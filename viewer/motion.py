@@ -57,6 +57,14 @@ class MotionTrack:
     def name(self) -> str:
         return self.source.name if self.source else "rollout"
 
+    def frame_action(self, index: int) -> str:
+        """The action at frame ``index``: from a per-frame ``action`` array (synthesis writes
+        one name per frame), a single ``action`` string, or ``""``."""
+        a = self.meta.get("action")
+        if isinstance(a, list):
+            return str(a[index]) if len(a) == len(self) else ""
+        return str(a) if a else ""
+
     def with_joints(self, joints: np.ndarray) -> "MotionTrack":
         return replace(self, joints=np.asarray(joints, np.float32))
 

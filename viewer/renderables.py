@@ -506,6 +506,9 @@ class Overlay(Renderable):
         if session.showing == "motion" and session.motion is not None:
             m = session.motion
             where = f"frame {session.frame_index + 1}/{len(m)}  ({session.frame_index / m.fps:.2f} s)  {m.name}"
+            action = m.frame_action(session.frame_index)
+            if action:
+                where += f"  · {action}"
         else:
             s = session.start
             where = f"start pose ({s.x:.2f}, {s.y:.2f}) m, heading {s.heading_deg:.0f} deg"

@@ -46,6 +46,7 @@ from viewer.body import BodyPoser, load_body_poser
 from viewer.geometry import DisplayMesh, display_mesh, free_spot, heading_toward, wrap_degrees
 from viewer.maps import MAP_MODES
 from viewer.motion import MotionTrack, load_motion
+from viewer.penetration import OccupancyProbe, Probe, make_penetration_probe
 from viewer.picking import FLOOR, OBJECT, Hit, MeshPicker, OccupancyPicker, Picker, floor_height
 
 log = logging.getLogger(__name__)
@@ -301,7 +302,10 @@ NEEDS_CHECKPOINT = "needs a checkpoint (synthesis module)"
 
 def find_rollout_backend(checkpoint: str | Path | None) -> tuple[RolloutBackend | None, str]:
     """``(backend, "")`` from ``ssomotion.synthesis.rollout.viewer_backend(checkpoint)``, or
-    ``(None, reason)`` while synthesis or the checkpoint is missing."""
+    ``(None, reason)`` while synthesis or the checkpoint is missing. Without a checkpoint
+    nothing is imported (the synthesis stack takes seconds to import)."""
+    if checkpoint is None:
+        return None, NEEDS_CHECKPOINT
     try:
         module = importlib.import_module(SYNTHESIS_MODULE)
     except ModuleNotFoundError as e:
@@ -312,9 +316,7 @@ def find_rollout_backend(checkpoint: str | Path | None) -> tuple[RolloutBackend 
         return None, f"{NEEDS_CHECKPOINT}: {SYNTHESIS_MODULE} does not import ({type(e).__name__}: {e})"
     factory = getattr(module, "viewer_backend", None)
     if factory is None:
-        return None, NEEDS_CHECKPOINT
-    if checkpoint is None:
-        return None, NEEDS_CHECKPOINT
+        return None, f"{NEEDS_CHECKPOINT}: {SYNTHESIS_MODULE} has no viewer_backend(checkpoint) yet"
     try:
         return factory(Path(checkpoint)), ""
     except SSOMotionError as e:
@@ -358,7 +360,7 @@ class PreparedScene:
     mesh: DisplayMesh | None
     picker: Picker
     start: StartPose
-    probe: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray | None]] | None = None
+    probe: Probe | None = None
 
 
 class Cancelled(Exception):
@@ -481,60 +483,6 @@ class BodyState:
     standin: bool
 
 
-class OccupancyProbe:
-    """Penetration from the SSO: a vertex whose voxel is occupied is inside the scene.
-
-    Surfaces are voxels of 4 cm, so a sole resting on the floor would sit in the floor's
-    voxel; vertices are tested ``lift`` metres higher (default half a voxel) so that
-    contact within that band does not count as penetration.
-    """
-
-    kind = "SSO voxels"
-
-    def __init__(self, occ: SceneOccupancy, lift: float | None = None):
-        self.occ = occ
-        self.lift = occ.voxel_size / 2 if lift is None else float(lift)
-
-    def __call__(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        pts = np.asarray(vertices, np.float64) + (0.0, 0.0, self.lift)
-        return self.occ.lookup(self.occ.voxel_of(pts)) >= 0, None
-
-
-class SdfProbe:
-    """Penetration depth from the scene's signed distance field
-    (:class:`ssomotion.model.sdf.SceneSDF`, negative inside).
-
-    The SDF's zero level lies on voxel faces, up to a voxel from the true surface (a sole on
-    the demo floor reads -1 cm), so a band of ``tolerance`` metres (default 0.3 voxel)
-    counts as contact. It must stay well under half a voxel: thin parts (a 4 cm table top)
-    are never deeper than that inside.
-    """
-
-    kind = "scene SDF"
-
-    def __init__(self, sdf, tolerance: float | None = None):
-        self.sdf = sdf
-        self.tolerance = 0.3 * sdf.voxel_size if tolerance is None else float(tolerance)
-
-    def __call__(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        d = np.asarray(self.sdf.query_np(np.asarray(vertices, np.float64)), np.float32).reshape(-1)
-        inside = d < -self.tolerance
-        return inside, np.where(inside, -d, 0.0).astype(np.float32)
-
-
-def make_penetration_probe(occ: SceneOccupancy):
-    """A :class:`SdfProbe` when ``ssomotion.model.sdf.SceneSDF`` is available (built from
-    the SSO, about half a second for a room), else the :class:`OccupancyProbe`."""
-    try:
-        module = importlib.import_module("ssomotion.model.sdf")
-        return SdfProbe(module.SceneSDF.from_occupancy(occ))
-    except ModuleNotFoundError as e:
-        log.debug("no scene SDF module (%s); penetration from the SSO voxels", e)
-    except Exception as e:  # another API, a failed build: fall back, but say so
-        log.warning("viewer: scene SDF unavailable (%s: %s); penetration from the SSO voxels", type(e).__name__, e)
-    return OccupancyProbe(occ)
-
-
 # =========================================================================== the session
 LAYER_DEFAULTS: Mapping[str, bool] = MappingProxyType({
     "scene": True,  # scene mesh
@@ -631,14 +579,6 @@ class Session:
         self.status = Status(text, "error")
         log.debug("status (error): %s", text)
         self._emit(Change.STATUS)
-
-    def _guard(self, fn: Callable[[], Any], what: str) -> bool:
-        try:
-            fn()
-        except SSOMotionError as e:
-            self.error(f"{what}: {e}")
-            return False
-        return True
 
     # ------------------------------------------------------------------ resources
     @property

@@ -21,9 +21,10 @@ rotation (:data:`~ssomotion.body.rotations.Y_UP_TO_Z_UP_FACING_Y`), so the sourc
 becomes world +y at zero heading and its up world +z.
 
 Scale: source lengths are multiplied by SMPL-X leg length / source leg length (hip to knee
-to ankle), so strides match the body's legs. The pelvis is placed so that the SMPL-X hip
-centre follows the (scaled) source hip centre. A last vertical shift puts the body's soles
-on the floor z = 0 (:func:`floor_offset`).
+to ankle), so strides match the body's legs. The pelvis follows the (scaled) source root
+joint, or keeps the SMPL-X hip centre on the source's hip centre (``anchor``). A last
+vertical shift puts the body's soles on the floor z = 0 (:func:`floor_offset`,
+:func:`floor_drift`).
 """
 
 from __future__ import annotations
@@ -116,9 +117,17 @@ class Retargeter:
             :func:`estimate_hinge_axis`). The corrections of the hinge and of its parent
             then also carry this axis onto :data:`HINGE_AXES`, which fixes the twist of the
             limb about its bone (a shortest-arc correction leaves it arbitrary).
+        anchor: what the SMPL-X pelvis follows: ``hips`` (its hip centre on the source's
+            hip centre; for sources whose root sits between the hips, e.g. DeepMimic) or
+            ``root`` (the pelvis joint on the source's root joint; for sources whose root is
+            the pelvis, e.g. CMU ``Hips``).
     """
 
-    def __init__(self, names, rest, up, ends, mapping: JointMap, body_model, hinges: Mapping[str, np.ndarray] | None = None):
+    def __init__(self, names, rest, up, ends, mapping: JointMap, body_model, hinges: Mapping[str, np.ndarray] | None = None,
+                 anchor: str = "hips"):  # fmt: skip
+        if anchor not in ("hips", "root"):
+            raise ValueRangeError(f"retarget: anchor must be hips or root, got {anchor!r}")
+        self.anchor = anchor
         self.names = tuple(names)
         self.mapping = {n: mapping.get(n) for n in sk.BODY_JOINT_NAMES}
         missing = [n for n in _REQUIRED if self.mapping[n] is None]
@@ -241,8 +250,11 @@ class Retargeter:
         par = sk.BODY_PARENTS[1:]
         local[:, 1:] = np.swapaxes(g[:, par], -1, -2) @ g[:, 1:]
         j0 = self.J[0]
-        hip_rest = 0.5 * (self.J[1] + self.J[2]) - j0
-        pelvis = self.source_hip_centre(clip) - np.einsum("ij,fjk,k->fi", W, g[:, 0], hip_rest)
+        if self.anchor == "root":
+            pelvis = self._to_world(clip, self._world_of(clip, self.mapping["pelvis"]))
+        else:
+            hip_rest = 0.5 * (self.J[1] + self.J[2]) - j0
+            pelvis = self.source_hip_centre(clip) - np.einsum("ij,fjk,k->fi", W, g[:, 0], hip_rest)
         aa = rot.to_rotvec(local).reshape(len(g), -1)
         return np.concatenate([aa, pelvis - j0], axis=1)
 

@@ -117,7 +117,7 @@ def prepare_scene(source: str | Path | None, format: str, body) -> SceneContext:
         scene = load_scene(source, format=format)
         occ = voxelize(scene)
     sdf = SceneSDF.from_occupancy(occ)
-    planner = Planner(scene, occ, body, sdf=sdf)
+    planner = Planner(scene, occ, body, sdf=sdf.query)
     name = scene.name if scene is not None else (occ.name or Path(source).stem)
     return SceneContext(name, scene, occ, sdf, floor_height(occ), planner)
 

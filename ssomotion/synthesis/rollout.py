@@ -47,6 +47,9 @@ class RolloutConfig:
         guidance: scene guidance on (DIP) or off.
         num_samples: parallel samples (best-of-k evaluation).
         seed: seeds the sampler's noise.
+        use_control: run the control branch (off: the base model alone, no scene).
+        semantics: feed the semantic maps (off: label maps zeroed, the paper's appendix
+            ablation "without spatial semantic information").
     """
 
     round_frames: int = 30
@@ -60,6 +63,8 @@ class RolloutConfig:
     guidance: bool = True
     num_samples: int = 1
     seed: int = 0
+    use_control: bool = True
+    semantics: bool = True
 
     @property
     def blend_weights(self) -> np.ndarray:
@@ -275,7 +280,8 @@ class Rollout:
         for p in MODEL_PLANES:
             batch[f"{p}_depth"] = torch.as_tensor(np.stack([m[p].depth for m in maps]))
             batch[f"{p}_rgb"] = torch.as_tensor(np.stack([m[p].rgb for m in maps]))
-            batch[f"{p}_label"] = torch.as_tensor(np.stack([m[p].label for m in maps]).astype(np.int64))
+            labels = np.stack([m[p].label for m in maps]).astype(np.int64)
+            batch[f"{p}_label"] = torch.as_tensor(labels if cfg.semantics else np.zeros_like(labels))
         return batch
 
     def _goal_joints(self, task: PlannedTask, r: np.ndarray, t: np.ndarray, current: np.ndarray) -> np.ndarray:
@@ -309,7 +315,7 @@ class Rollout:
         sampler = SamplerConfig(steps=cfg.steps)
         last = None
         for st in self.diffusion.denoise(self.model, cond, sampler, known=known, known_mask=known_mask,
-                                         guidance=guidance, generator=self._gen):
+                                         guidance=guidance, generator=self._gen, use_control=cfg.use_control):
             last = st
             yield DenoiseStepEvent(rnd, st.index, cfg.steps, st.t, self._to_world(st.x_t, to_can), self._to_world(st.x0, to_can),
                                    None if st.guidance_loss is None else st.guidance_loss.numpy())

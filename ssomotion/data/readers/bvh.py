@@ -348,7 +348,7 @@ def bvh_retargeter(bvh: BVHMotion, body_model, clip: SkeletonClip | None = None)
         child = scheme.joints[hinge]
         parent = scheme.joints[_BODY_NAMES[_BODY_PARENTS[_BODY_NAMES.index(hinge)]]]
         hinges[hinge] = estimate_hinge_axis(clip.rotations[:, clip.index(parent)], clip.rotations[:, clip.index(child)])
-    return Retargeter(clip.names, clip.rest, clip.up, clip.ends, scheme.joints, body_model, hinges=hinges)
+    return Retargeter(clip.names, clip.rest, clip.up, clip.ends, scheme.joints, body_model, hinges=hinges, anchor="root")
 
 
 def read_bvh_motion(path: str | Path, body_model, actions=None, source: str = "") -> Motion:

@@ -219,7 +219,9 @@ def read_deepmimic_motions(path: str | Path, body_model, action: str = "", cycle
         clip = unroll(clip, cycles)
     out = []
     variants = [(clip, action, "")] + ([(reverse(clip), reversed_action, " reversed")] if reversed_action else [])
+    # get-ups lie on the floor: a slowly varying floor shift keeps the lying body on it too
+    floor = "constant" if action in ("", "walk") else "drift"
     for c, act, tag in variants:
-        m = retargeter(c, source=f"deepmimic:{path.name}{tag}")
+        m = retargeter(c, source=f"deepmimic:{path.name}{tag}", floor=floor)
         out.append(m.replace(actions=(act,) * len(m)) if act else m)
     return out

@@ -1,0 +1,105 @@
+"""The long-term rollout: rounds, history blending, events, task switching, outputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from synth_helpers import tiny_checkpoint
+from ssomotion.body.motion import Motion
+from ssomotion.errors import SSOMotionError
+from ssomotion.synthesis.api import Synthesizer, save_motion
+from ssomotion.synthesis.rollout import (
+    DenoiseStepEvent, Finished, RolloutConfig, RoundDone, RoundStarted, TaskSwitched, _point_along, clip_norm,
+)
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def synth(tmp_path_factory):
+    return Synthesizer(tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt"))
+
+
+@pytest.fixture(scope="module")
+def demo(synth):
+    return synth.prepare(None)
+
+
+def test_clip_norm_and_point_along():
+    d = np.array([[3.0, 4.0, 0.0], [0.1, 0.0, 0.0]])
+    out = clip_norm(d)
+    assert np.linalg.norm(out[0]) == pytest.approx(1.0, abs=1e-5) and np.allclose(out[1], d[1], atol=1e-5)
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
+    np.testing.assert_allclose(_point_along(path, np.array([0.2, 0.1]), 1.3), [1.0, 0.5])
+    np.testing.assert_allclose(_point_along(path, np.array([0.0, 0.0]), 10.0), [1.0, 2.0])
+
+
+def test_rollout_events_rounds_and_blending(synth, demo):
+    cfg = RolloutConfig(steps=3, extra_rounds=0, num_samples=2, seed=1, guidance=False)
+    ro, plan = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
+    assert [p.action for p in plan] == ["walk"]
+    events = list(ro)
+    kinds = [type(e).__name__ for e in events]
+    assert kinds[0] == "RoundStarted" and kinds[-1] == "Finished"
+    rounds = [e for e in events if isinstance(e, RoundDone)]
+    steps = [e for e in events if isinstance(e, DenoiseStepEvent)]
+    assert len(steps) == 3 * len(rounds) and all(e.x0.shape == (2, 30, 69) for e in steps)
+    started = [e for e in events if isinstance(e, RoundStarted)]
+    assert started[0].maps["down"].depth.shape == (101, 101)
+    res = events[-1].result
+    # H = 5 start frames + 25 new frames per round
+    assert res.params.shape == (2, 5 + 25 * len(rounds), 69) and len(res.actions) == res.params.shape[1]
+    assert np.isfinite(res.params).all()
+    # the motion starts where asked: frame 0 is the start pose blended 1/6 toward the
+    # (random, untrained) model's first frame
+    j = Motion(res.params[0, :1]).joints(synth.body)[0]
+    assert np.linalg.norm(j[0, :2] - [-0.3, -0.25]) < 0.5
+    # one TaskSwitched per task
+    assert sum(isinstance(e, TaskSwitched) for e in events) == 1
+
+
+def test_rollout_is_deterministic_given_a_seed(synth, demo):
+    cfg = RolloutConfig(steps=2, extra_rounds=0, seed=5, guidance=False)
+    a = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)[0].run()
+    b = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)[0].run()
+    c = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), RolloutConfig(steps=2, extra_rounds=0, seed=6, guidance=False))[0].run()
+    np.testing.assert_array_equal(a.params, b.params)
+    assert not np.array_equal(a.params, c.params)
+
+
+def test_blend_is_continuous(synth, demo):
+    """Blending leaves the old frames before the overlap and the new frames after it."""
+    ro, _ = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), RolloutConfig(steps=1, guidance=False))
+    rng = np.random.default_rng(0)
+    old = rng.normal(0, 0.1, (1, 12, 69))
+    new = rng.normal(0, 0.1, (1, 30, 69))
+    out = ro._blend(old, new)
+    assert out.shape == (1, 12 + 25, 69)
+    np.testing.assert_array_equal(out[:, :7], old[:, :7])
+    np.testing.assert_array_equal(out[:, 12:], new[:, 5:])
+    w = np.linspace(0, 1, 7)[1:-1]
+    np.testing.assert_allclose(out[0, 7:12, 66:], (1 - w)[:, None] * old[0, 7:, 66:] + w[:, None] * new[0, :5, 66:])
+
+
+def test_guided_sit_rollout_and_motion_file(synth, demo, tmp_path):
+    cfg = RolloutConfig(steps=2, extra_rounds=0, seed=0, guidance=True)
+    ro, plan = synth.rollout(demo, "sit on the sofa", (-0.3, -0.25, 0.0), cfg)
+    assert plan[-1].action == "sit"
+    result = ro.run()
+    out = save_motion(tmp_path / "m.npz", result, synth.body, instruction="sit on the sofa", scene=demo.name, seed=0,
+                      checkpoint=synth.checkpoint)
+    with np.load(out) as z:
+        t = z["params"].shape[0]
+        assert z["params"].shape == (t, 69) and z["joints"].shape == (t, 22, 3)
+        assert set(z["action"].tolist()) <= {"walk", "sit"} and z["task"].shape == (t,)
+        assert str(z["instruction"]) == "sit on the sofa" and str(z["scene"]) == "demo_room" and int(z["fps"]) == 30
+        assert "mannequin" in str(z["body_model"])
+
+
+def test_missing_checkpoint_and_bad_instruction(tmp_path, synth, demo):
+    with pytest.raises(SSOMotionError, match="no such checkpoint"):
+        Synthesizer(tmp_path / "nope.pt")
+    with pytest.raises(SSOMotionError, match="has"):
+        synth.rollout(demo, "sit on the piano", (-0.3, -0.25, 0.0))
