@@ -20,6 +20,7 @@ test: setup
 
 bench: setup
 	$(PY) -m ssomotion bench triplane
+	$(PY) -m ssomotion bench model
 
 clean:
 	rm -rf out .pytest_cache

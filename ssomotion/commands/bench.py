@@ -15,6 +15,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--mesh-faces", type=int, default=1_000_000, help="triangles of the voxelisation mesh")
     t.add_argument("--json", action="store_true", help="print only the JSON line")
     t.set_defaults(func=run_triplane)
+    m = bs.add_parser("model", help="scene-comprehension cost (GFLOPs, ours next to the paper's) and model speed")
+    m.add_argument("--batch-size", type=int, default=64)
+    m.add_argument("--steps", type=int, default=50, help="denoising steps for the sampling timing")
+    m.add_argument("--repeats", type=int, default=2)
+    m.add_argument("--cost-only", action="store_true", help="only the analytic cost table")
+    m.set_defaults(func=run_model)
 
 
 def run_triplane(args: argparse.Namespace) -> int:
@@ -29,4 +35,15 @@ def run_triplane(args: argparse.Namespace) -> int:
         print(f"  ratio {res['ratio']:8.1f} x                     target >= 100   identical: {res['identical']}")
         print(f"  voxelise {res['voxelize_faces']} triangles: {res['voxelize_s']:.2f} s   target <= 3")
     print(json.dumps(res))
+    return 0
+
+
+def run_model(args: argparse.Namespace) -> int:
+    from ssomotion.model.cost import cost_table
+
+    print(cost_table())
+    if not args.cost_only:
+        from ssomotion.train.speed import speed_report
+
+        print(speed_report(batch_size=args.batch_size, steps=args.steps, repeats=args.repeats))
     return 0

@@ -336,9 +336,9 @@ def astar(walkable: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -
     cost = np.full((gx, gy), np.inf)
     parent = np.full((gx, gy, 2), -1, np.int64)
     cost[start] = 0.0
-    heap = [(h(*start), 0.0, start)]
+    heap = [(h(*start), 0.0, 0.0, start)]  # (f, -g: ties toward the goal, g, cell)
     while heap:
-        f, g, (i, j) = heapq.heappop(heap)
+        _, _, g, (i, j) = heapq.heappop(heap)
         if (i, j) == goal:
             break
         if g > cost[i, j]:
@@ -353,7 +353,7 @@ def astar(walkable: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -
             if ng < cost[a, b] - 1e-12:
                 cost[a, b] = ng
                 parent[a, b] = (i, j)
-                heapq.heappush(heap, (ng + h(a, b), -ng, (a, b)))
+                heapq.heappush(heap, (ng + h(a, b), -ng, ng, (a, b)))
     if not np.isfinite(cost[goal]):
         return None
     out = [goal]

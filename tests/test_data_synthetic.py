@@ -1,0 +1,115 @@
+"""Synthetic motions: physical sanity (DIMOS contact, floor, seat targets, joint limits),
+variation and determinism."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from ssomotion.body.model import default_body_model
+from ssomotion.data import checks
+from ssomotion.data import synthetic as syn
+from ssomotion.data.posing import BodyGeometry
+
+SEEDS = range(6)
+
+
+@lru_cache(maxsize=1)
+def geom():
+    return BodyGeometry.of(default_body_model())
+
+
+@lru_cache(maxsize=None)
+def walk(seed: int):
+    return syn.walk(np.random.default_rng(seed), geom())
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_walks_are_physical(seed):
+    bm = default_body_model()
+    m = walk(seed)
+    j = m.joints(bm)
+    assert m.source.startswith("synthetic") and set(m.actions) == {"walk"}
+    assert checks.contact_score(j) >= 0.95
+    assert checks.floor_penetration(m.vertices(bm)) <= 0.01
+    assert checks.joint_limit_violations(m.body_pose) == {}
+    # stance feet do not slide: a foot flat on the floor keeps its toe-base joint in place
+    sole = checks.sole_heights(j, geom().rest_foot_heights())  # (T, 2)
+    slide = np.linalg.norm(np.diff(j[:, [10, 11], :2], axis=0), axis=-1) * 30  # (T-1, 2) m/s
+    flat = (np.abs(sole[1:]) < 0.005) & (np.abs(sole[:-1]) < 0.005)
+    assert flat.mean() > 0.3 and slide[flat].max() < 0.01
+    # start and stop standing, cruise at 0.7-1.1 m/s (with a little sway)
+    v = np.linalg.norm(np.diff(j[:, 0, :2], axis=0), axis=1) * 30
+    assert v[:3].max() < 0.2 and v[-3:].max() < 0.2
+    assert 0.55 < np.percentile(v, 75) < 1.25
+
+
+def test_walk_turns_follow_a_given_path():
+    bm = default_body_model()
+    theta = np.linspace(0, np.pi / 2, 80)
+    path = np.stack([2.0 * (1 - np.cos(theta)), 2.0 * np.sin(theta)], axis=1)  # quarter circle, radius 2 m
+    m = syn.walk(np.random.default_rng(3), geom(), path=path)
+    j = m.joints(bm)
+    d = np.linalg.norm(j[:, 0, :2][:, None] - path[None], axis=-1).min(axis=1)
+    assert d.max() < 0.12
+    x = j[-1, 2] - j[-1, 1]
+    heading = np.degrees(np.arctan2(x[1], x[0]))
+    assert abs(heading - (-90)) < 20  # ends facing +x
+    assert checks.contact_score(j) >= 0.95
+
+
+def test_walks_vary_and_repeat_with_their_seed():
+    a, b = walk(0), walk(1)
+    np.testing.assert_array_equal(walk(0).params, syn.walk(np.random.default_rng(0), geom()).params)
+    assert len(a) != len(b) or not np.allclose(a.params, b.params)
+
+
+@pytest.mark.parametrize("seed, height", [(0, 0.36), (1, 0.45), (2, 0.55), (3, 0.64)])
+def test_sitting_down_ends_on_the_seat(seed, height):
+    bm = default_body_model()
+    m, info = syn.sit_down(np.random.default_rng(seed), geom(), height)
+    j = m.joints(bm)
+    v = m.vertices(bm)
+    assert set(m.actions) == {"sit"}
+    assert np.linalg.norm(j[-1, 0] - info.target) < 0.05
+    assert info.target[2] == pytest.approx(height + geom().sit_offset)
+    assert np.linalg.norm(j[info.contact, 0] - info.target) < 0.01
+    # the feet stay planted while sitting down
+    assert np.abs(j[:, [7, 8, 10, 11]] - j[:1, [7, 8, 10, 11]]).max() < 0.005
+    assert checks.floor_penetration(v) <= 0.01
+    assert checks.joint_limit_violations(m.body_pose) == {}
+    # nothing sinks into the seat (front edge at seat_front_for), allowing a soft cushion
+    front = syn.seat_front_for(height)
+    over = (v[..., 1] < front - 0.03) & (np.abs(v[..., 0]) < 0.2) & (v[..., 2] > 0.1)
+    assert (np.maximum(height - v[..., 2], 0) * over).max() < 0.07
+
+
+def test_standing_up_is_a_sit_played_backwards():
+    bm = default_body_model()
+    m, info = syn.stand_up(np.random.default_rng(5), geom(), 0.47)
+    j = m.joints(bm)
+    assert set(m.actions) == {"stand_up"}
+    assert np.linalg.norm(j[0, 0] - info.target) < 0.01 and j[-1, 0, 2] > 0.85
+    assert np.linalg.norm(j[info.contact, 0] - info.target) < 0.01
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_lying_down_onto_a_bed(seed):
+    bm = default_body_model()
+    rng = np.random.default_rng(seed)
+    h = float(rng.uniform(0.4, 0.6))
+    m, info = syn.lie_down(rng, geom(), h)
+    j = m.joints(bm)
+    v = m.vertices(bm)
+    assert set(m.actions) == {"lie"}
+    assert np.linalg.norm(j[-1, 0] - info.target) < 0.05
+    # lying on the back along x, head towards info.head
+    assert abs(j[-1, 15, 2] - j[-1, 0, 2]) < 0.15 and np.sign(j[-1, 15, 0] - j[-1, 0, 0]) == info.head
+    assert checks.floor_penetration(v) <= 0.01
+    assert checks.joint_limit_violations(m.body_pose) == {}
+    over = (v[..., 1] < -0.06) & (v[..., 2] > 0.1)  # inside the surface's edge (y = 0)
+    assert (np.maximum(h - v[..., 2], 0) * over).max() < 0.07
+    up, _ = syn.get_up(np.random.default_rng(seed), geom(), h)
+    assert set(up.actions) == {"stand_up"}
