@@ -79,7 +79,7 @@ def test_find_describes_and_chooses():
     origin = np.array([-2.3, -0.5])
     closest = c.find("chair", origin_xy=origin)
     assert closest.bbox[0, 0] < -2.0  # the west armchair
-    with pytest.raises(SSOMotionError, match="has no 'piano'; it has"):
+    with pytest.raises(SSOMotionError, match="has no 'grand piano'; it has"):
         c.find("grand piano")
     with pytest.raises(SSOMotionError, match="reference"):
         c.find("chair", near="piano")

@@ -12,5 +12,6 @@ Layers, bottom up (each imports only the ones above it in this list):
   goes through the same code.
 * :mod:`viewer.window`, :mod:`viewer.widgets`, :mod:`viewer.worker` - the Qt main window;
   it only wires widgets to the session.
-* :mod:`viewer.app` - ``ssomotion view``: display detection, screenshot, off-screen fallback.
+* :mod:`viewer.app`, :mod:`viewer.display` - ``ssomotion view``: display detection (or a private
+  Xvfb), screenshot, off-screen fallback.
 """

@@ -72,6 +72,16 @@ def run_triplane_bench(cfg: TriplaneBenchConfig = TriplaneBenchConfig(), progres
             runs.append(time.perf_counter() - t0)
         fast_t.append(float(np.median(runs)))
         identical &= ref.equals(out)
+    from ssomotion.bench.official_style import dense_scene_tensor, triplane_official_style
+
+    scene_t = dense_scene_tensor(occ)
+    official_t, agree = [], []
+    for fr in frames:
+        t0 = time.perf_counter()
+        off = triplane_official_style(scene_t, occ, fr)
+        official_t.append(time.perf_counter() - t0)
+        ours = triplane_fast(occ, fr)
+        agree.append(np.mean([(off[p][4].numpy().astype(np.int64) == ours[p].label).mean() for p in off]))
     big = million_triangle_scene(room, cfg.mesh_faces)
     t0 = time.perf_counter()
     voxelize(big)
@@ -85,6 +95,9 @@ def run_triplane_bench(cfg: TriplaneBenchConfig = TriplaneBenchConfig(), progres
         "dense_ms": round(dense_ms, 2),
         "ratio": round(dense_ms / fast_ms, 1) if fast_ms > 0 else math.inf,
         "identical": bool(identical),
+        "official_style_ms": round(1e3 * float(np.median(official_t)), 2),
+        "ratio_official_style": round(1e3 * float(np.median(official_t)) / fast_ms, 1) if fast_ms > 0 else math.inf,
+        "official_style_label_agreement": round(float(np.mean(agree)), 5),
         "voxelize_faces": int(len(big.faces)),
         "voxelize_s": round(vox_s, 3),
     }

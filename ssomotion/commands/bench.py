@@ -33,6 +33,8 @@ def run_triplane(args: argparse.Namespace) -> int:
         print(f"  fast  {res['fast_ms']:8.3f} ms / frame (median)   target <= 5")
         print(f"  dense {res['dense_ms']:8.2f} ms / frame (median)")
         print(f"  ratio {res['ratio']:8.1f} x                     target >= 100   identical: {res['identical']}")
+        print(f"  official-style (torch grid_sample) {res['official_style_ms']:8.2f} ms / frame: "
+              f"{res['ratio_official_style']:.1f} x slower than fast; label agreement {res['official_style_label_agreement']:.4f}")
         print(f"  voxelise {res['voxelize_faces']} triangles: {res['voxelize_s']:.2f} s   target <= 3")
     print(json.dumps(res))
     return 0

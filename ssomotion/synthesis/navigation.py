@@ -99,6 +99,11 @@ class Path:
         return self.waypoints[-1]
 
     @property
+    def goal_snap(self) -> float:
+        """How far the reached goal lies from the requested one, metres."""
+        return 0.0 if self.goal_requested is None else float(np.linalg.norm(self.goal - self.goal_requested))
+
+    @property
     def final_heading_deg(self) -> float | None:
         """Heading of the last segment (0 = +y, counter-clockwise), or None for a point."""
         d = np.diff(self.waypoints, axis=0)
@@ -177,8 +182,7 @@ class WalkableMap:
         obstacle = np.zeros((gx, gy), bool)
         obstacle[ij[blocked, 0], ij[blocked, 1]] = True
         free = support & ~obstacle
-        dist = ndimage.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1]
-        clearance = np.where(free, (dist - 0.5) * vs, 0.0).astype(np.float32)
+        clearance = _clearance(free, vs)
         walkable = free & (clearance >= r - 1e-9)
         return cls(walkable, free, support, clearance, np.asarray(occ.min_bound[:2], float), vs, fz, r, name, config)
 
@@ -312,6 +316,18 @@ class WalkableMap:
         img[ij[:, 0], ij[:, 1]] = rgb
 
 
+def _clearance(free: np.ndarray, cell: float) -> np.ndarray:
+    """``(gx, gy) float32`` distance from each free cell centre to the nearest non-free
+    cell's square (off the grid counts as non-free), metres; 0 off the free area. The
+    nearest cell is the one whose centre is nearest (Euclidean distance transform)."""
+    padded = np.pad(free, 1)
+    _, (fi, fj) = ndimage.distance_transform_edt(padded, return_indices=True)
+    ii, jj = np.indices(padded.shape)
+    dx = np.maximum(np.abs(fi - ii) - 0.5, 0.0)
+    dy = np.maximum(np.abs(fj - jj) - 0.5, 0.0)
+    return np.where(padded, np.hypot(dx, dy) * cell, 0.0)[1:-1, 1:-1].astype(np.float32)
+
+
 def _dedupe(pts: np.ndarray) -> np.ndarray:
     keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
     return pts[keep]
@@ -363,8 +379,8 @@ def astar(walkable: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -
 
 
 class Navigator:
-    """Walkable maps of one scene for every agent radius, built on first use; plans try
-    them loose first, then tighter (the official fallback order).
+    """Walkable maps of one scene for every agent radius, built on first use; plans prefer
+    the loose map, then tighter ones (the official fallback order).
 
     Args:
         occ: the scene's occupancy.
@@ -383,16 +399,31 @@ class Navigator:
         return self._maps[radius]
 
     def plan(self, start_xy: Sequence[float], goal_xy: Sequence[float], speed: float | None = None) -> Path:
-        """:meth:`WalkableMap.plan` on the loosest map that has a path; the error of the
-        tightest map when none has."""
+        """:meth:`WalkableMap.plan` on the loosest map that reaches the goal about as close
+        as the tightest one does.
+
+        A map's goal may snap farther than a tighter map's only by the difference of their
+        radii (plus a cell diagonal): then it is the same spot seen by a wider agent. A
+        larger gap means the looser agent does not fit through to the goal's region, and a
+        tighter map is taken. Raises the tightest map's error when no map has a path.
+        """
+        plans: list[tuple[float, Path]] = []
         error: SSOMotionError | None = None
         for name in self.config.radii:
+            walk = self.map(name)
             try:
-                return self.map(name).plan(start_xy, goal_xy, speed)
+                plans.append((walk.radius, walk.plan(start_xy, goal_xy, speed)))
             except SSOMotionError as e:
                 error = e
-        assert error is not None
-        raise error
+        if not plans:
+            assert error is not None
+            raise error
+        r_min = min(r for r, _ in plans)
+        snap_min = min(p.goal_snap for _, p in plans)
+        for r, path in plans:
+            if path.goal_snap <= snap_min + (r - r_min) + math.sqrt(2) * self.occ.voxel_size + 1e-9:
+                return path
+        return plans[-1][1]  # not reached: the tightest plan passes its own test
 
     def is_walkable(self, xy: np.ndarray, radius: str = "loose") -> np.ndarray:
         return self.map(radius).is_walkable(xy)
