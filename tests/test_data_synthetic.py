@@ -36,9 +36,11 @@ def test_walks_are_physical(seed):
     assert checks.floor_penetration(m.vertices(bm)) <= 0.01
     assert checks.joint_limit_violations(m.body_pose) == {}
     # stance feet do not slide: a foot flat on the floor keeps its toe-base joint in place
-    sole = checks.sole_heights(j, geom().rest_foot_heights())  # (T, 2)
+    rest = geom().rest_foot_heights()
+    low = np.abs(j[:, [7, 8, 10, 11], 2] - rest) < 0.005  # (T, 4) each foot joint at its standing height
+    on_floor = low[:, :2] & low[:, 2:]  # (T, 2): ankle and toe base both down: the foot is flat
     slide = np.linalg.norm(np.diff(j[:, [10, 11], :2], axis=0), axis=-1) * 30  # (T-1, 2) m/s
-    flat = (np.abs(sole[1:]) < 0.005) & (np.abs(sole[:-1]) < 0.005)
+    flat = on_floor[1:] & on_floor[:-1]
     assert flat.mean() > 0.3 and slide[flat].max() < 0.01
     # start and stop standing, cruise at 0.7-1.1 m/s (with a little sway)
     v = np.linalg.norm(np.diff(j[:, 0, :2], axis=0), axis=1) * 30
