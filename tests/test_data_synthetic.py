@@ -11,6 +11,7 @@ import pytest
 from ssomotion.body.model import default_body_model
 from ssomotion.data import checks
 from ssomotion.data import synthetic as syn
+from ssomotion.data.labels import runs
 from ssomotion.data.posing import BodyGeometry
 
 SEEDS = range(6)
@@ -39,9 +40,11 @@ def test_walks_are_physical(seed):
     rest = geom().rest_foot_heights()
     low = np.abs(j[:, [7, 8, 10, 11], 2] - rest) < 0.005  # (T, 4) each foot joint at its standing height
     on_floor = low[:, :2] & low[:, 2:]  # (T, 2): ankle and toe base both down: the foot is flat
-    slide = np.linalg.norm(np.diff(j[:, [10, 11], :2], axis=0), axis=-1) * 30  # (T-1, 2) m/s
-    flat = on_floor[1:] & on_floor[:-1]
-    assert flat.mean() > 0.3 and slide[flat].max() < 0.01
+    assert on_floor.mean() > 0.3
+    for side in range(2):  # over every stretch of a flat foot, its toe base stays within 1 cm
+        for a, b in runs(tuple("x" if f else "" for f in on_floor[:, side])):
+            path = j[a:b, 10 + side, :2]
+            assert np.linalg.norm(path - path[0], axis=1).max() < 0.01
     # start and stop standing, cruise at 0.7-1.1 m/s (with a little sway)
     v = np.linalg.norm(np.diff(j[:, 0, :2], axis=0), axis=1) * 30
     assert v[:3].max() < 0.2 and v[-3:].max() < 0.2

@@ -359,11 +359,33 @@ def test_layers_and_display_options(session):
 
 
 # --------------------------------------------------------------------------- rollouts
-def test_no_synthesis_means_disabled_with_reason(session):
-    backend, reason = find_rollout_backend(None)
-    assert backend is None and reason.startswith(NEEDS_CHECKPOINT)
+def test_no_checkpoint_means_disabled_with_reason(demo_prepared, tmp_path):
+    missing = tmp_path / "missing.pt"
+    backend, reason = find_rollout_backend(missing)
+    assert backend is None and reason.startswith(NEEDS_CHECKPOINT) and "missing.pt" in reason
+    session = Session(body=CapsulePoser("tests"), checkpoint=missing)
+    session.apply_scene(demo_prepared)
     assert not session.can_synthesize and session.rollout_unavailable.startswith(NEEDS_CHECKPOINT)
     assert not session.start_rollout() and session.status.is_error
+
+
+def test_synthesis_backend_drives_the_session(demo_prepared, tmp_path):
+    """The real synthesis backend (a tiny random checkpoint) through the session protocol."""
+    from synth_helpers import tiny_checkpoint
+
+    ckpt = tiny_checkpoint(tmp_path / "tiny.pt")
+    backend, reason = find_rollout_backend(ckpt)
+    assert backend is not None and reason == ""
+    backend.steps = 2
+    session = Session(body=CapsulePoser("tests"), checkpoint=ckpt)
+    session.apply_scene(demo_prepared)
+    assert session.can_synthesize
+    session.set_instruction("walk to 0.5 0.4")
+    assert session.start_rollout()
+    events = session.step_rollout("all")
+    kinds = {type(e).__name__ for e in events}
+    assert {"RoundStarted", "DenoisingStep", "RoundDone", "Finished"} <= kinds
+    assert session.motion is not None and len(session.motion) > 30
 
 
 class FakeBackend:

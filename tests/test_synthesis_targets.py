@@ -92,7 +92,9 @@ def test_sitting_pose_on_the_seat(instance):
     # pelvis above the seat polygon, about a buttock's depth above the seat height
     assert inside_polygon(j[0, :2], np.asarray(seat["polygon"]))
     assert 0.05 <= j[0, 2] - seat["height"] <= 0.2
-    assert abs(j[0, 2] - (seat["height"] + 0.1)) <= 0.08
+    # the contact height is the SDF's seat top (up to a voxel above the mesh's seat)
+    assert 0.0 <= tp.diagnostics["surface_z"] - seat["height"] <= demo()[1].voxel_size + 1e-6
+    assert 0.08 <= j[0, 2] - tp.diagnostics["surface_z"] <= 0.17
     # facing the seat's front
     assert angle_between(tp.heading_deg, np.degrees(np.arctan2(-seat["front"][0], seat["front"][1]))) < 5.0
     assert angle_between(BodyFrame.from_joints(j).heading_deg, tp.heading_deg) < 5.0
@@ -128,11 +130,18 @@ def test_sofa_approach_goes_straight_out_where_it_is_free():
     assert angle_between(tp.approach_heading_deg, tp.heading_deg) <= 30.0
 
 
-def test_refinement_never_makes_things_worse():
+@pytest.mark.parametrize("dz", [-0.05, 0.06])
+def test_refinement_repairs_a_displaced_pose(dz):
     scene, occ, nav, sdf, body = demo()
     tp = target(ARMCHAIR, "sit")
-    again, diag = refine(body, tp.params, "sit", sdf.query, tp.diagnostics["surface_z"], nav.floor_z)
-    assert diag["penetration_after"] <= diag["penetration_before"] + 1e-6 or diag["contact_after"] < diag["contact_before"]
+    moved = tp.params.copy()
+    moved[68] += dz  # sunk into the seat / floating above it
+    fixed, diag = refine(body, moved, "sit", sdf.query, tp.diagnostics["surface_z"], nav.floor_z)
+    if dz < 0:
+        assert diag["penetration_after"] < 0.5 * diag["penetration_before"]
+    else:
+        assert diag["contact_after"] < 0.5 * diag["contact_before"]
+    assert abs(fixed[68] - tp.params[68]) < abs(dz)
 
 
 # --------------------------------------------------------------------------- lying

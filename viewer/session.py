@@ -18,14 +18,13 @@ commands (:meth:`Session.load_scene`, :meth:`Session.load_motion`) do both.
 Rollouts (synthesis) plug in through :class:`RolloutBackend`: a callable taking a
 :class:`RolloutRequest` and returning an iterator of the event dataclasses below
 (:class:`RoundStarted`, :class:`DenoisingStep`, :class:`RoundDone`, :class:`TaskSwitched`,
-:class:`PathPlanned`, :class:`Finished`). :func:`find_rollout_backend` looks for
-``ssomotion.synthesis.rollout.viewer_backend(checkpoint)``; until that exists the session
-can only play motion files.
+:class:`PathPlanned`, :class:`Finished`). :func:`find_rollout_backend` returns the
+synthesis backend (:mod:`viewer.backend`) for a checkpoint (default: the shipped one);
+without a checkpoint the session can only play motion files.
 """
 
 from __future__ import annotations
 
-import importlib
 import logging
 import math
 from dataclasses import dataclass
@@ -296,31 +295,21 @@ class RolloutBackend(Protocol):
     def __call__(self, request: RolloutRequest) -> Iterator[RolloutEvent]: ...
 
 
-SYNTHESIS_MODULE = "ssomotion.synthesis.rollout"
 NEEDS_CHECKPOINT = "needs a checkpoint (synthesis module)"
 
 
 def find_rollout_backend(checkpoint: str | Path | None) -> tuple[RolloutBackend | None, str]:
-    """``(backend, "")`` from ``ssomotion.synthesis.rollout.viewer_backend(checkpoint)``, or
-    ``(None, reason)`` while synthesis or the checkpoint is missing. Without a checkpoint
-    nothing is imported (the synthesis stack takes seconds to import)."""
-    if checkpoint is None:
-        return None, NEEDS_CHECKPOINT
+    """``(backend, "")`` for ``checkpoint`` (default: the shipped one, when it exists), or
+    ``(None, reason)`` while synthesis or the checkpoint is missing."""
     try:
-        module = importlib.import_module(SYNTHESIS_MODULE)
-    except ModuleNotFoundError as e:
-        if e.name and (SYNTHESIS_MODULE.startswith(e.name) or e.name.startswith("ssomotion.synthesis")):
-            return None, NEEDS_CHECKPOINT
-        return None, f"{NEEDS_CHECKPOINT}: {SYNTHESIS_MODULE} does not import ({e})"
-    except Exception as e:  # a half-written synthesis module must not break the viewer
-        return None, f"{NEEDS_CHECKPOINT}: {SYNTHESIS_MODULE} does not import ({type(e).__name__}: {e})"
-    factory = getattr(module, "viewer_backend", None)
-    if factory is None:
-        return None, f"{NEEDS_CHECKPOINT}: {SYNTHESIS_MODULE} has no viewer_backend(checkpoint) yet"
-    try:
-        return factory(Path(checkpoint)), ""
-    except SSOMotionError as e:
-        return None, f"{NEEDS_CHECKPOINT}: {e}"
+        from ssomotion.synthesis.api import DEFAULT_CHECKPOINT
+        from viewer.backend import SynthesisBackend
+    except Exception as e:  # a broken synthesis install must not break the viewer
+        return None, f"{NEEDS_CHECKPOINT}: synthesis does not import ({type(e).__name__}: {e})"
+    path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
+    if not path.is_file():
+        return None, f"{NEEDS_CHECKPOINT}: {path} not found"
+    return SynthesisBackend(path), ""
 
 
 @dataclass

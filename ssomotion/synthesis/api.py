@@ -100,13 +100,10 @@ def _parse(text: str, ctx: SceneContext, origin_xy):
 
 
 def prepare_scene(source: str | Path | None, format: str, body) -> SceneContext:
-    from ssomotion.model.sdf import SceneSDF
     from ssomotion.occupancy import voxelize
     from ssomotion.occupancy.sources import is_sso_path, occupancy_from_path
     from ssomotion.scene import load_scene
     from ssomotion.scene.rooms import demo_room
-    from ssomotion.synthesis.navigation import floor_height
-    from ssomotion.synthesis.plan import Planner
 
     if source is None:
         scene = demo_room()
@@ -116,9 +113,19 @@ def prepare_scene(source: str | Path | None, format: str, body) -> SceneContext:
     else:
         scene = load_scene(source, format=format)
         occ = voxelize(scene)
+    name = scene.name if scene is not None else (occ.name or Path(source).stem)
+    return scene_context(scene, occ, body, name)
+
+
+def scene_context(scene: Scene | None, occ: SceneOccupancy, body, name: str | None = None) -> SceneContext:
+    """A :class:`SceneContext` of an already loaded scene (or SSO alone) and its occupancy."""
+    from ssomotion.model.sdf import SceneSDF
+    from ssomotion.synthesis.navigation import floor_height
+    from ssomotion.synthesis.plan import Planner
+
     sdf = SceneSDF.from_occupancy(occ)
     planner = Planner(scene, occ, body, sdf=sdf.query)
-    name = scene.name if scene is not None else (occ.name or Path(source).stem)
+    name = name or (scene.name if scene is not None else occ.name)
     return SceneContext(name, scene, occ, sdf, floor_height(occ), planner)
 
 

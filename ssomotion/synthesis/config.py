@@ -152,15 +152,15 @@ class TargetConfig:
     lie_head_margin: float = 0.12
     bed_edge_depth: float = 0.5
     steps: int = 80
-    pose_steps: int = 8
+    pose_steps: int = 20
     rigid_vertices: int = 2000
     lr: float = 0.005
-    w_penetration: float = 10.0
+    w_penetration: float = 100.0
     w_contact: float = 3.0
     w_floor: float = 1.0
     w_pose: float = 2.0
     w_shift: float = 1.0
-    w_yaw: float = 0.1
+    w_yaw: float = 2.0
     contact_radius: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({"sit": 0.12, "lie": 0.3}))
     softmin: float = 0.01
     surfaces: SurfaceConfig = SurfaceConfig()

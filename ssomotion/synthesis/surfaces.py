@@ -236,7 +236,7 @@ def choose_surface(obj: SceneObject, action: str, occ: SceneOccupancy, floor_z: 
         if lies:
             surfaces = [seat_on_lie_surface(lies[0], occ, floor_z, bed_edge_depth, near_xy, config)]
     if not surfaces:
-        what = "a seat" if kind == "seat" else "a surface large enough to lie on"
+        what = "seat" if kind == "seat" else "surface large enough to lie on"
         raise SSOMotionError(f"{obj.category} #{obj.instance} has no {what} (looked for a flat top "
                              f"{config.seat_band[0]:.1f}-{config.seat_band[1]:.1f} m above the floor)")
     ref = np.asarray(obj.bbox, float)[:, :2].mean(0) if near_xy is None else np.asarray(near_xy, float)[:2]

@@ -243,7 +243,7 @@ def refine(body_model, params: np.ndarray, kind: str, sdf: SDFQuery, surface_z: 
 
     loss0, pene0, touch0 = measure()
     run(torch.optim.Adam([shift, yaw], lr=config.lr), config.steps, rigid=True)
-    run(torch.optim.Adam([shift, yaw, dpose], lr=config.lr / 2), config.pose_steps, rigid=False)
+    run(torch.optim.Adam([shift, yaw, dpose], lr=config.lr), config.pose_steps, rigid=False)
     loss1, pene1, touch1 = measure()
     diag = {"penetration_before": pene0, "contact_before": touch0, "penetration_after": pene1, "contact_after": touch1}
     if loss1 > loss0:  # never return something worse than the start

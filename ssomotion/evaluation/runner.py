@@ -1,0 +1,732 @@
+"""Benchmark runs: the model (its ablations and a straight-line baseline) on every episode of
+the requested benchmarks, scored with the official metrics and written as a report.
+
+One run (:func:`evaluate`) goes through the benchmarks of an :class:`EvalConfig`:
+
+* **locomotion** (:class:`~ssomotion.evaluation.episodes.LocomotionEpisode`): walk from the
+  episode's start pose (standing, facing its heading) to its goal point; scored by
+  :func:`~ssomotion.evaluation.metrics.locomotion_metrics` on the scene's tight walkable
+  map (navigation agent radius 0.06 m);
+* **sit / lie** (:class:`~ssomotion.evaluation.episodes.InteractionEpisode`): sit / lie on
+  the episode's object instance from its start pose (the planner adds the walk to the
+  approach pose); scored by :func:`~ssomotion.evaluation.metrics.interaction_metrics`
+  against the object's own SDF;
+* **prediction** (:class:`~ssomotion.evaluation.episodes.PredictionEpisode`): one round
+  (S = 30 frames) from the first ``history`` frame(s) of a held-out corpus window, with the
+  window's scene maps and goal direction (the ``dir_hint`` the model was trained with), and
+  nothing else of the future; the round's 30 frames are compared with the window's
+  (:func:`~ssomotion.evaluation.metrics.prediction_metrics`; the first ``history`` frames
+  are the given ones).
+
+Each scene is built once per :class:`~ssomotion.evaluation.episodes.SceneSpec` and prepared
+once (:func:`prepare_scene_object`); each episode is planned once, and every system rolls
+the same plan out with the same seeds: sample ``k`` of episode ``i`` uses
+:func:`sample_seed` ``(seed, i, k)``. Each sample is its own rollout (``num_samples = 1``), so
+each sample stops when it itself is done and its time is its own.
+
+Systems (:data:`FULL_MODEL`, :data:`ABLATIONS`): the full model, then with ``ablations``
+the base model alone, the control branch without semantic maps, no scene guidance and the
+straight-line baseline (:mod:`ssomotion.evaluation.baselines`, one deterministic sample per
+episode).
+
+Aggregation per episode over samples (:func:`aggregate_logs`): ``mean`` (every sample, as
+DIMOS), ``best`` (the sample chosen by the official SSOMotion rule of the task, as the
+SSOMotion scripts) or ``both`` (``best`` in the main table, ``mean`` as extra rows named
+``"<system> [mean]"``). Prediction is always ``mean`` (the official script averages every
+sample). :func:`write_outputs` writes ``results.json``, ``results.md``, ``samples.json``
+(every sample's metrics) and the plots, atomically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping, Protocol, Sequence
+
+import numpy as np
+import torch
+
+from ssomotion.errors import SSOMotionError, ValueRangeError
+from ssomotion.evaluation import baselines
+from ssomotion.evaluation.episodes import (
+    DEFAULT_LOCOMOTION,
+    LOCOMOTION_ROOM_SEEDS,
+    TASKS,
+    EpisodeSet,
+    InteractionEpisode,
+    LocomotionEpisode,
+    PredictionEpisode,
+    SceneSpec,
+    interaction_episodes,
+    load_benchmark,
+    locomotion_episodes,
+    prediction_episodes_from_indices,
+)
+from ssomotion.evaluation.metrics import (
+    DEFAULT_METRICS,
+    SELECTIONS,
+    MetricConfig,
+    aggregate,
+    interaction_metrics,
+    locomotion_metrics,
+    prediction_metrics,
+)
+from ssomotion.evaluation.object_sdf import ObjectSDFCache
+from ssomotion.io import save_json
+from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
+from ssomotion.occupancy import MODEL_PLANES
+from ssomotion.scene.scene import Scene
+from ssomotion.synthesis.api import SceneContext, Synthesizer
+from ssomotion.synthesis.instructions import ObjectRef, Task
+from ssomotion.synthesis.plan import PlannedTask
+from ssomotion.synthesis.rollout import Rollout, RolloutConfig
+
+#: Benchmark names of the command line and the tasks each runs.
+BENCHMARKS: Mapping[str, tuple[str, ...]] = {
+    "locomotion": ("locomotion",), "interaction": ("sit", "lie"), "prediction": ("prediction",), "all": TASKS,
+}
+REPORTS: tuple[str, ...] = ("mean", "best", "both")
+#: Agent radius name of the walkable map the locomotion penetration metric uses.
+METRIC_MAP = "tight"
+
+
+def tasks_of(benchmark: str) -> tuple[str, ...]:
+    """The tasks of a benchmark name (``locomotion``, ``interaction``, ``prediction``, ``all``)."""
+    if benchmark not in BENCHMARKS:
+        raise SSOMotionError(f"unknown benchmark {benchmark!r}; choose one of {', '.join(BENCHMARKS)}")
+    return BENCHMARKS[benchmark]
+
+
+# =========================================================================== systems
+@dataclass(frozen=True)
+class System:
+    """One row of the results: the model with some :class:`RolloutConfig` switches, or the
+    straight-line baseline (``overrides`` None)."""
+
+    name: str
+    description: str
+    overrides: Mapping[str, Any] | None = field(default_factory=dict)
+
+    @property
+    def is_baseline(self) -> bool:
+        return self.overrides is None
+
+    def rollout_config(self, base: RolloutConfig, seed: int) -> RolloutConfig:
+        """``base`` with this system's switches, one sample, seeded by ``seed``."""
+        return dataclasses.replace(base, **dict(self.overrides or {}), num_samples=1, seed=int(seed))
+
+
+FULL_MODEL = System("ours", "full model: control branch with the tri-plane semantic occupancy maps, scene guidance on")
+ABLATIONS: tuple[System, ...] = (
+    System("no_control", "base model alone (RolloutConfig(use_control=False)): no scene maps, no direction hint",
+           {"use_control": False}),
+    System("no_semantics", "control branch with the semantic label maps zeroed (semantics=False)", {"semantics": False}),
+    System("no_guidance", "full model without scene guidance (guidance=False)", {"guidance": False}),
+    System("straight_line", "baseline: the start pose slid straight to the goal at constant speed (locomotion, "
+           "prediction) / interpolated to the planner's target pose (sit, lie); one sample per episode", None),
+)
+
+
+def sample_seed(seed: int, episode: int, sample: int) -> int:
+    """The sampler seed of sample ``sample`` of episode ``episode`` (index in its set); the
+    same for every system, so ablations see the same noise."""
+    return int(np.random.SeedSequence([int(seed), int(episode), int(sample)]).generate_state(1)[0])
+
+
+# =========================================================================== configuration
+@dataclass(frozen=True)
+class EvalConfig:
+    """What one evaluation run does.
+
+    Attributes:
+        tasks: some of :data:`~ssomotion.evaluation.episodes.TASKS` (see :func:`tasks_of`).
+        samples: samples per episode per model system (official: 10).
+        report: ``mean``, ``best`` or ``both`` (see the module docstring).
+        episodes: evaluate only the first N episodes of each task (None: all).
+        ablations: also run :data:`ABLATIONS`.
+        seed: seeds the samples (:func:`sample_seed`); the episodes are the benchmark's own.
+        corpus: the corpus folder of the prediction benchmark (its ``test`` split).
+        benchmark_dir: read the episode lists from here (:func:`~ssomotion.evaluation.episodes.load_benchmark`)
+            instead of generating the procedural benchmark.
+        rollout: rollout settings (steps, rounds ...); seed and samples are set per sample.
+        metrics: metric thresholds.
+        progress: show tqdm bars.
+    """
+
+    tasks: tuple[str, ...]
+    samples: int = 10
+    report: str = "both"
+    episodes: int | None = None
+    ablations: bool = False
+    seed: int = 0
+    corpus: Path | None = None
+    benchmark_dir: Path | None = None
+    rollout: RolloutConfig = RolloutConfig()
+    metrics: MetricConfig = DEFAULT_METRICS
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        bad = [t for t in self.tasks if t not in TASKS]
+        if not self.tasks or bad:
+            raise ValueRangeError(f"evaluation tasks must be some of {', '.join(TASKS)}, got {list(self.tasks)}")
+        if self.samples < 1:
+            raise ValueRangeError(f"--samples must be >= 1, got {self.samples}")
+        if self.report not in REPORTS:
+            raise ValueRangeError(f"--report must be one of {', '.join(REPORTS)}, got {self.report!r}")
+        if self.episodes is not None and self.episodes < 1:
+            raise ValueRangeError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.rollout.steps < 1 or self.rollout.extra_rounds < 0:
+            raise ValueRangeError(f"--steps must be >= 1 and --extra-rounds >= 0, got {self.rollout.steps}, {self.rollout.extra_rounds}")
+        if "prediction" in self.tasks and self.corpus is None and self.benchmark_dir is None:
+            raise SSOMotionError("the prediction benchmark needs --corpus DIR (a corpus built by `ssomotion data build`)")
+
+    @property
+    def systems(self) -> tuple[System, ...]:
+        return (FULL_MODEL,) + (ABLATIONS if self.ablations else ())
+
+
+# =========================================================================== episodes
+def open_test_corpus(path: str | Path):
+    """The held-out windows of a corpus (``MotionCorpus(path, split="test")``, scene-paired);
+    a missing or bad folder is one :class:`~ssomotion.errors.InputFileError`."""
+    from ssomotion.data.dataset import MotionCorpus
+
+    return MotionCorpus(path, split="test")
+
+
+def first_episodes(episode_set: EpisodeSet, n: int | None) -> EpisodeSet:
+    """The first ``n`` episodes of a set (all when ``n`` is None or not smaller)."""
+    if n is None or n >= len(episode_set.episodes):
+        return episode_set
+    return EpisodeSet(episode_set.task, episode_set.episodes[:n], {**episode_set.params, "first": n}, episode_set.version)
+
+
+def generate_set(task: str, limit: int | None = None, corpus=None) -> EpisodeSet:
+    """The procedural benchmark's episodes of ``task`` (seed 0), the first ``limit`` if given.
+
+    Locomotion episodes are drawn room by room (each room from its own generator), so the
+    first ``limit`` come from the first ``ceil(limit / pairs_per_room)`` rooms alone.
+    Prediction: one episode per scene-paired window of ``corpus`` (its test split).
+    """
+    if task == "locomotion":
+        rooms = LOCOMOTION_ROOM_SEEDS if limit is None else LOCOMOTION_ROOM_SEEDS[: math.ceil(limit / DEFAULT_LOCOMOTION.pairs_per_room)]
+        return first_episodes(locomotion_episodes(rooms), limit)
+    if task in ("sit", "lie"):
+        return first_episodes(interaction_episodes(task), limit)
+    if corpus is None:
+        raise SSOMotionError("the prediction benchmark needs --corpus DIR")
+    n = len(corpus) if limit is None else min(limit, len(corpus))
+    return prediction_episodes_from_indices(corpus.root, range(n), "test")
+
+
+def benchmark_sets(config: EvalConfig, corpus=None) -> dict[str, EpisodeSet]:
+    """``{task: EpisodeSet}`` of the configured tasks (first ``config.episodes`` of each)."""
+    if config.benchmark_dir is None:
+        return {t: generate_set(t, config.episodes, corpus) for t in config.tasks}
+    saved = load_benchmark(config.benchmark_dir)
+    missing = [t for t in config.tasks if t not in saved]
+    if missing:
+        raise SSOMotionError(f"{config.benchmark_dir}: no episode list for {', '.join(missing)} ({', '.join(t + '.json' for t in missing)})")
+    return {t: first_episodes(saved[t], config.episodes) for t in config.tasks}
+
+
+# =========================================================================== scenes
+def prepare_scene_object(scene: Scene, body) -> SceneContext:
+    """A :class:`SceneContext` of an in-memory scene, built as
+    :func:`ssomotion.synthesis.api.prepare_scene` builds one from a file."""
+    from ssomotion.model.sdf import SceneSDF
+    from ssomotion.occupancy import voxelize
+    from ssomotion.synthesis.navigation import floor_height
+    from ssomotion.synthesis.plan import Planner
+
+    occ = voxelize(scene)
+    sdf = SceneSDF.from_occupancy(occ)
+    return SceneContext(scene.name, scene, occ, sdf, floor_height(occ), Planner(scene, occ, body, sdf=sdf))
+
+
+class SceneCache:
+    """Each :class:`SceneSpec` built and prepared once."""
+
+    def __init__(self, body):
+        self.body = body
+        self._contexts: dict[SceneSpec, SceneContext] = {}
+
+    def get(self, spec: SceneSpec) -> SceneContext:
+        if spec not in self._contexts:
+            self._contexts[spec] = prepare_scene_object(spec.build(), self.body)
+        return self._contexts[spec]
+
+    @property
+    def scenes(self) -> dict[SceneSpec, Scene]:
+        return {spec: ctx.scene for spec, ctx in self._contexts.items()}
+
+    def context_of(self, scene: Scene) -> SceneContext:
+        """The context prepared for ``scene`` (one of :attr:`scenes`)."""
+        for ctx in self._contexts.values():
+            if ctx.scene is scene:
+                return ctx
+        raise KeyError(scene.name)
+
+
+@dataclass(frozen=True)
+class Room:
+    """A corpus room prepared for a prediction round: its occupancy, SDF and floor."""
+
+    occ: Any
+    sdf: Any
+    floor_z: float
+
+
+# =========================================================================== scoring
+def posed(body, params: np.ndarray, chunk: int = 128) -> tuple[np.ndarray, np.ndarray]:
+    """``(T, 55, 3)`` joints and ``(T, V, 3)`` vertices of ``params (T, 69)``, float64."""
+    joints, verts = [], []
+    with torch.no_grad():
+        for s in range(0, len(params), chunk):
+            out = body(torch.as_tensor(np.asarray(params[s : s + chunk], np.float32)))
+            joints.append(out.joints.cpu().numpy())
+            verts.append(out.vertices.cpu().numpy())
+    return np.concatenate(joints).astype(np.float64), np.concatenate(verts).astype(np.float64)
+
+
+@dataclass(frozen=True)
+class Scored:
+    """One sample's metrics and its pelvis path ``(T, 2)`` (for the locomotion maps)."""
+
+    metrics: dict[str, float]
+    pelvis_xy: np.ndarray
+
+
+def score_locomotion(body, params, goal, walkable, config: MetricConfig) -> Scored:
+    j, v = posed(body, params)
+    return Scored(locomotion_metrics(j, v, goal, walkable, config), j[:, 0, :2])
+
+
+def score_interaction(body, params, sdf, goal, config: MetricConfig) -> Scored:
+    j, v = posed(body, params)
+    return Scored(interaction_metrics(j, v, sdf, goal, config), j[:, 0, :2])
+
+
+def score_prediction(body, params, gt: tuple[np.ndarray, np.ndarray]) -> Scored:
+    j, v = posed(body, params[: len(gt[0])])
+    return Scored(prediction_metrics(j, gt[0], v, gt[1]), j[:, 0, :2])
+
+
+# =========================================================================== jobs
+class Job(Protocol):
+    """One episode, ready for any system: ``synthesize(config) -> (T, 69)``, ``baseline() ->
+    (T, 69)`` and ``score(params) -> Scored``."""
+
+    def synthesize(self, config: RolloutConfig) -> np.ndarray: ...
+
+    def baseline(self) -> np.ndarray: ...
+
+    def score(self, params: np.ndarray) -> Scored: ...
+
+
+def new_rollout(synth: Synthesizer, ctx: SceneContext, plan: Sequence[PlannedTask], start_params: np.ndarray,
+                config: RolloutConfig) -> Rollout:
+    """The :class:`Rollout` of a plan from a start pose, as :meth:`Synthesizer.rollout` sets it up."""
+    return Rollout(synth.model, synth.diffusion, synth.body, ctx.occ, plan, start_params, config,
+                   sdf=ctx.sdf if config.guidance else None, floor_z=ctx.floor_z)
+
+
+@dataclass
+class RolloutJob:
+    """A locomotion / sit / lie episode: its plan, start pose, scorer and baseline."""
+
+    synth: Synthesizer
+    ctx: SceneContext
+    plan: list[PlannedTask]
+    start_params: np.ndarray
+    scorer: Callable[[np.ndarray], Scored]
+    straight: Callable[[], np.ndarray]
+
+    def synthesize(self, config: RolloutConfig) -> np.ndarray:
+        return new_rollout(self.synth, self.ctx, self.plan, self.start_params, config).run().params[0]
+
+    def baseline(self) -> np.ndarray:
+        return self.straight()
+
+    def score(self, params: np.ndarray) -> Scored:
+        return self.scorer(params)
+
+
+def _start(episode) -> tuple[float, float, float]:
+    """``(x, y, heading_deg)`` of an episode's start."""
+    return float(episode.start[0]), float(episode.start[1]), math.degrees(episode.heading)
+
+
+def locomotion_job(synth: Synthesizer, ctx: SceneContext, episode: LocomotionEpisode, config: MetricConfig) -> RolloutJob:
+    """Walk from the episode's start to its goal point."""
+    x, y, h = _start(episode)
+    goal = tuple(float(g) for g in episode.goal)
+    plan = ctx.planner.plan([Task("walk", goal, f"walk to {goal[0]:.3f} {goal[1]:.3f}")], (x, y, h))
+    walkable = ctx.planner.navigator.map(METRIC_MAP)
+    return RolloutJob(synth, ctx, plan, ctx.planner.standing((x, y), h),
+                      partial(score_locomotion, synth.body, goal=goal, walkable=walkable, config=config),
+                      partial(baselines.straight_walk, synth.body, (x, y), goal, ctx.floor_z, fps=config.fps))
+
+
+def interaction_job(synth: Synthesizer, ctx: SceneContext, episode: InteractionEpisode, sdfs: ObjectSDFCache,
+                    config: MetricConfig) -> RolloutJob:
+    """Sit / lie on the episode's object from its start (the planner walks there first)."""
+    if episode.instance < 0:
+        raise SSOMotionError(f"{episode.id}: the object has no instance id; its own SDF cannot be built")
+    x, y, h = _start(episode)
+    task = Task(episode.action, ObjectRef(int(episode.instance), episode.category), f"{episode.action} on #{episode.instance}")
+    plan = ctx.planner.plan([task], (x, y, h))
+    start = ctx.planner.standing((x, y), h)
+    sdf = sdfs.get(ctx.scene, episode.instance)
+    return RolloutJob(synth, ctx, plan, start,
+                      partial(score_interaction, synth.body, sdf=sdf, goal=episode.target, config=config),
+                      partial(baselines.straight_interaction, start, plan, fps=config.fps))
+
+
+@dataclass
+class PredictionJob:
+    """One held-out corpus window: predict its frames from the first ``history`` ones.
+
+    Everything is in the window's canonical frame (its first frame's body frame);
+    ``to_world`` ``(R (3, 3), t (3,))`` maps it to the room (for the scene guidance).
+    """
+
+    synth: Synthesizer
+    item: Mapping[str, np.ndarray]
+    room: Room
+    to_world: tuple[np.ndarray, np.ndarray]
+    history: int
+    horizon: int
+    points: Any
+    truth: tuple[np.ndarray, np.ndarray] = field(init=False)
+
+    def __post_init__(self) -> None:
+        frames = len(self.item["motion"])
+        if not 1 <= self.history < self.horizon <= min(frames, NUM_FRAMES):
+            raise ValueRangeError(f"prediction needs 1 <= history < horizon <= {min(frames, NUM_FRAMES)}, got {self.history}, {self.horizon}")
+        j, v = posed(self.synth.body, self.item["motion"][: self.horizon])
+        self.truth = (j, v)
+
+    def batch(self, semantics: bool) -> dict[str, torch.Tensor]:
+        """The model inputs of the round: the window's action, direction hint and maps; the
+        history frames as joint hints."""
+        h, s = self.history, NUM_FRAMES
+        hint = np.zeros((1, s, 22, 3), np.float32)
+        hint_mask = np.zeros((1, s, 22), bool)
+        hint[0, :h] = self.item["joints"][:h]
+        hint_mask[0, :h] = True
+        batch = {
+            "action": torch.tensor([int(self.item["action"])]),
+            "joint_hint": torch.as_tensor(hint), "joint_hint_mask": torch.as_tensor(hint_mask),
+            "dir_hint": torch.as_tensor(np.asarray(self.item["dir_hint"], np.float32)[None]),
+            "scene_valid": torch.ones(1),
+        }
+        for p in MODEL_PLANES:
+            batch[f"{p}_depth"] = torch.as_tensor(self.item[f"{p}_depth"][None])
+            batch[f"{p}_rgb"] = torch.as_tensor(self.item[f"{p}_rgb"][None])
+            label = torch.as_tensor(self.item[f"{p}_label"][None])
+            batch[f"{p}_label"] = label if semantics else torch.zeros_like(label)
+        return batch
+
+    def guidance(self, batch: Mapping[str, torch.Tensor]):
+        from ssomotion.model.guidance import GuidanceTargets, SceneGuidance
+
+        r, t = (torch.as_tensor(np.asarray(a, np.float32))[None] for a in self.to_world)
+        targets = GuidanceTargets(action=batch["action"], hint=batch["joint_hint"], hint_mask=batch["joint_hint_mask"],
+                                  xy_hint=torch.zeros_like(batch["joint_hint"]), xy_hint_mask=torch.zeros_like(batch["joint_hint_mask"]),
+                                  sdf=self.room.sdf, to_world=(r, t), floor_z=torch.full((1,), float(self.room.floor_z)))
+        return SceneGuidance(GuidanceConfig(), self.points, targets)
+
+    def synthesize(self, config: RolloutConfig) -> np.ndarray:
+        """``(30, 69)`` one sampled round (canonical frame)."""
+        batch = self.batch(config.semantics)
+        known = torch.zeros(1, NUM_FRAMES, self.item["motion"].shape[-1])
+        known[0, : self.history] = torch.as_tensor(self.item["motion"][: self.history])
+        known_mask = torch.zeros(1, NUM_FRAMES, dtype=torch.bool)
+        known_mask[0, : self.history] = True
+        model = self.synth.model
+        with torch.no_grad():
+            cond = model.encode_conditions(batch)
+        guidance = self.guidance(batch) if config.guidance else None
+        last = None
+        for last in self.synth.diffusion.denoise(model, cond, SamplerConfig(steps=config.steps), known=known, known_mask=known_mask,
+                                                 guidance=guidance, generator=torch.Generator().manual_seed(config.seed),
+                                                 use_control=config.use_control):
+            pass
+        return last.x_prev[0].detach().cpu().numpy()
+
+    def baseline(self) -> np.ndarray:
+        pelvis = self.truth[0][0, 0, :2]
+        return baselines.straight_prediction(self.item["motion"][0], pelvis, np.asarray(self.item["goal"])[:2], self.horizon)
+
+    def score(self, params: np.ndarray) -> Scored:
+        return score_prediction(self.synth.body, params, self.truth)
+
+
+# =========================================================================== the run
+@dataclass
+class SampleLog:
+    """Every sample of one system on one task: metrics, episode ids, pelvis paths."""
+
+    metrics: list[dict[str, float]] = field(default_factory=list)
+    episode_ids: list[str] = field(default_factory=list)
+    paths: dict[str, list[np.ndarray]] = field(default_factory=dict)
+
+    def add(self, episode_id: str, scored: Scored) -> None:
+        self.metrics.append(scored.metrics)
+        self.episode_ids.append(episode_id)
+        self.paths.setdefault(episode_id, []).append(scored.pelvis_xy)
+
+
+@dataclass
+class EvalRun:
+    """What :func:`evaluate` produced: ``results`` (the ``results.json`` object), the sample
+    logs ``{task: {system: SampleLog}}``, the episode sets and the prepared scenes."""
+
+    results: dict[str, Any]
+    logs: dict[str, dict[str, SampleLog]]
+    episode_sets: dict[str, EpisodeSet]
+    scenes: SceneCache
+
+
+class Evaluation:
+    """Runs the configured systems over episode sets (see the module docstring)."""
+
+    def __init__(self, synth: Synthesizer, config: EvalConfig, corpus=None):
+        self.synth, self.config = synth, config
+        self._corpora = {} if corpus is None else {(str(Path(corpus.root).resolve()), corpus.split): corpus}
+        self.scenes = SceneCache(synth.body)
+        self.object_sdfs = ObjectSDFCache()
+        self._rooms: dict[int, Room] = {}
+        self._points = None
+        self.skipped: list[str] = []
+        self.seconds: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ jobs
+    def job(self, episode) -> Job:
+        """The job of one episode (plans it; an unplannable episode raises SSOMotionError)."""
+        cfg = self.config.metrics
+        if isinstance(episode, LocomotionEpisode):
+            return locomotion_job(self.synth, self.scenes.get(episode.scene), episode, cfg)
+        if isinstance(episode, InteractionEpisode):
+            return interaction_job(self.synth, self.scenes.get(episode.scene), episode, self.object_sdfs, cfg)
+        if isinstance(episode, PredictionEpisode):
+            return self._prediction_job(episode)
+        raise ValueRangeError(f"unknown episode type {type(episode).__name__}")
+
+    def _prediction_job(self, episode: PredictionEpisode) -> PredictionJob:
+        corpus = self._corpus_for(episode)
+        part, row = corpus.locate(episode.index)
+        if part != "paired":
+            raise SSOMotionError(f"{episode.id}: window {episode.index} has no scene")
+        anchor = corpus.anchor(row)
+        rot = np.array([[math.cos(anchor.heading), -math.sin(anchor.heading), 0.0],
+                        [math.sin(anchor.heading), math.cos(anchor.heading), 0.0], [0.0, 0.0, 1.0]])
+        shift = np.array([anchor.pelvis[0], anchor.pelvis[1], 0.0])
+        return PredictionJob(self.synth, corpus[episode.index], self._room(corpus, row), (rot, shift), episode.history,
+                             episode.horizon, self._body_points())
+
+    def _corpus_for(self, episode: PredictionEpisode):
+        """The corpus split an episode names (the one given to the run when it matches)."""
+        key = (str(Path(episode.corpus_dir).resolve()), episode.split)
+        if key not in self._corpora:
+            from ssomotion.data.dataset import MotionCorpus
+
+            self._corpora[key] = MotionCorpus(episode.corpus_dir, split=episode.split)
+        return self._corpora[key]
+
+    def _room(self, corpus, row: int) -> Room:
+        from ssomotion.model.sdf import SceneSDF
+        from ssomotion.synthesis.navigation import floor_height
+
+        seed = int(corpus.paired["room_seed"][row])
+        if seed not in self._rooms:
+            occ = corpus.occupancy(row)
+            self._rooms[seed] = Room(occ, SceneSDF.from_occupancy(occ), floor_height(occ))
+        return self._rooms[seed]
+
+    def _body_points(self):
+        if self._points is None:
+            from ssomotion.model.guidance import BodyPoints
+
+            self._points = BodyPoints(self.synth.body)
+        return self._points
+
+    # ------------------------------------------------------------------ samples
+    def samples(self, job: Job, system: System, episode_index: int) -> Iterator[np.ndarray]:
+        """The motions of ``system`` on one episode: ``samples`` seeded rollouts, or the one
+        baseline motion."""
+        if system.is_baseline:
+            yield job.baseline()
+            return
+        for k in range(self.config.samples):
+            yield job.synthesize(system.rollout_config(self.config.rollout, sample_seed(self.config.seed, episode_index, k)))
+
+    def _per_episode(self) -> int:
+        return sum(1 if s.is_baseline else self.config.samples for s in self.config.systems)
+
+    def run_set(self, episode_set: EpisodeSet) -> dict[str, SampleLog]:
+        """Every system on every episode of a set: ``{system name: SampleLog}``."""
+        from tqdm.auto import tqdm
+
+        logs = {s.name: SampleLog() for s in self.config.systems}
+        total = len(episode_set.episodes) * self._per_episode()
+        t0 = time.perf_counter()
+        with tqdm(total=total, desc=episode_set.task, unit="sample", disable=not self.config.progress, dynamic_ncols=True) as bar:
+            for i, episode in enumerate(episode_set.episodes):
+                try:
+                    job = self.job(episode)
+                except SSOMotionError as e:
+                    self.skipped.append(f"{episode.id}: {e}")
+                    tqdm.write(f"skipped {episode.id}: {e}")
+                    bar.update(self._per_episode())
+                    continue
+                for system in self.config.systems:
+                    bar.set_postfix_str(f"{episode.id} {system.name}")
+                    for params in self.samples(job, system, i):
+                        logs[system.name].add(episode.id, job.score(params))
+                        bar.update(1)
+        self.seconds[episode_set.task] = round(time.perf_counter() - t0, 1)
+        if not logs[FULL_MODEL.name].metrics:
+            raise SSOMotionError(f"no {episode_set.task} episode could be run ({'; '.join(self.skipped[-3:])})")
+        return logs
+
+    def run(self, sets: Mapping[str, EpisodeSet]) -> EvalRun:
+        """Run every set and build the ``results.json`` object."""
+        logs = {task: self.run_set(s) for task, s in sets.items()}
+        main, ablations = aggregate_logs(logs, self.config.systems, self.config.report)
+        from ssomotion.evaluation.report import build_results
+
+        results = build_results(main, ablations, sets, self.meta(sets))
+        return EvalRun(results, logs, dict(sets), self.scenes)
+
+    def meta(self, sets: Mapping[str, EpisodeSet]) -> dict[str, Any]:
+        """The run's ``meta`` block (printed under "Run" in ``results.md``)."""
+        cfg = self.config
+        meta: dict[str, Any] = {
+            "checkpoint": str(self.synth.checkpoint), "model": self.synth.describe(),
+            "samples per episode": cfg.samples, "denoising steps": cfg.rollout.steps,
+            "extra rounds": cfg.rollout.extra_rounds, "seed": cfg.seed, "report": cfg.report,
+            "aggregation": aggregation_note(cfg.report),
+            "episodes": ", ".join(f"{t} {len(s.episodes)}" for t, s in sets.items())
+                        + ("" if cfg.episodes is None else f" (the first {cfg.episodes} of each)"),
+            "seeds": "sample k of episode i: SeedSequence([seed, i, k]), the same for every system",
+        }
+        for s in cfg.systems:
+            meta[f"system {s.name}"] = s.description
+        if "prediction" in sets:
+            meta["prediction frames"] = "one 30-frame round from the window's first frame(s), its maps and its goal direction; compared with the window's frames (the first given)"
+        meta["locomotion walkable map"] = f"navigation map {METRIC_MAP!r} (agent radius 0.06 m)"
+        meta["seconds"] = ", ".join(f"{t} {s}" for t, s in self.seconds.items())
+        if self.skipped:
+            meta["skipped"] = "; ".join(self.skipped)
+        return meta
+
+
+def evaluate(synth: Synthesizer, config: EvalConfig, sets: Mapping[str, EpisodeSet] | None = None, corpus=None) -> EvalRun:
+    """Run ``config`` (on ``sets``, default :func:`benchmark_sets`) with a loaded model."""
+    if corpus is None and "prediction" in config.tasks and config.corpus is not None:
+        corpus = open_test_corpus(config.corpus)
+    sets = benchmark_sets(config, corpus) if sets is None else sets
+    return Evaluation(synth, config, corpus).run(sets)
+
+
+# =========================================================================== aggregation
+def aggregation_note(report: str) -> str:
+    """What the tables' numbers are, in words."""
+    best = "best of the samples per episode by the official SSOMotion rule"
+    mean = "mean over all samples (DIMOS)"
+    return {"mean": mean, "best": best, "both": f"{best}; rows marked [mean]: {mean}"}[report] + "; prediction: always the mean"
+
+
+def modes_for(task: str, report: str) -> tuple[str, ...]:
+    """Aggregation modes of a task: the main one first (prediction: only ``mean``)."""
+    if task not in SELECTIONS:
+        return ("mean",)
+    return ("best", "mean") if report == "both" else (report,)
+
+
+def aggregate_log(task: str, log: SampleLog, mode: str) -> dict[str, Any]:
+    """:func:`~ssomotion.evaluation.metrics.aggregate` of one system's samples on a task."""
+    return aggregate(log.metrics, log.episode_ids, mode, SELECTIONS.get(task) if mode == "best" else None)
+
+
+def aggregate_logs(logs: Mapping[str, Mapping[str, SampleLog]], systems: Sequence[System], report: str
+                   ) -> tuple[dict[str, dict], dict[str, dict[str, dict]]]:
+    """``(main, ablations)`` blocks for :func:`~ssomotion.evaluation.report.build_results`:
+    the full model's main aggregation in ``main``; every other (system, mode) pair in
+    ``ablations`` under the system's name, or ``"<name> [mean]"`` for the second mode of
+    ``both``."""
+    main: dict[str, dict] = {}
+    ablations: dict[str, dict[str, dict]] = {}
+    for task, by_system in logs.items():
+        for system in systems:
+            log = by_system[system.name]
+            if not log.metrics:
+                continue
+            for k, mode in enumerate(modes_for(task, report)):
+                agg = aggregate_log(task, log, mode)
+                if system is FULL_MODEL and k == 0:
+                    main[task] = agg
+                else:
+                    ablations.setdefault(system.name if k == 0 else f"{system.name} [{mode}]", {})[task] = agg
+    return main, ablations
+
+
+# =========================================================================== writing
+def samples_json(run: EvalRun) -> dict[str, Any]:
+    """Every sample's metrics: ``{task: {system: [{"episode": id, **metrics}, ...]}}``."""
+    return {task: {name: [{"episode": e, **m} for e, m in zip(log.episode_ids, log.metrics)] for name, log in by.items()}
+            for task, by in run.logs.items()}
+
+
+def publish(staging: Path, out: Path) -> None:
+    """Move everything in ``staging`` into ``out`` (the whole folder at once when ``out``
+    does not exist yet; else entry by entry, replacing what is there)."""
+    if not out.exists():
+        os.replace(staging, out)
+        return
+    for entry in staging.iterdir():
+        dest = out / entry.name
+        if dest.is_dir() and not dest.is_symlink():
+            shutil.rmtree(dest)
+        os.replace(entry, dest)
+
+
+def check_out(out: str | Path) -> Path:
+    """``out`` as a Path; an existing non-folder is an error (checked before a run starts)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SSOMotionError(f"{out}: exists and is not a folder; give --out a folder")
+    return out
+
+
+def write_outputs(run: EvalRun, out: str | Path) -> dict[str, Any]:
+    """Write ``results.json``, ``results.md``, ``samples.json`` and the plots (bars per
+    metric, a top-down map per locomotion episode with the full model's paths) into
+    ``out``: everything is written to a hidden folder beside it first and moved in at the
+    end, so a failed run leaves nothing behind. Returns the paths (as in ``out``)."""
+    from ssomotion.evaluation.report import write_report
+
+    out = check_out(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        loco = run.episode_sets.get("locomotion")
+        paths = run.logs.get("locomotion", {}).get(FULL_MODEL.name, SampleLog()).paths
+        files = write_report(staging, run.results, loco.episodes if loco else (), paths, scenes=run.scenes.scenes,
+                             walkable_for=lambda scene: run.scenes.context_of(scene).planner.navigator.map(METRIC_MAP))
+        save_json(staging / "samples.json", samples_json(run))
+        publish(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    moved = lambda p: out / Path(p).relative_to(staging)  # noqa: E731
+    return {"json": moved(files["json"]), "md": moved(files["md"]), "samples": out / "samples.json",
+            "plots": [moved(p) for p in files["bars"] + files["maps"]]}
