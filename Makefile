@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml scripts/setup.sh
 	@touch $(STAMP)
 
 demo: setup
-	$(XVFB) $(PY) -m ssomotion demo --out out/demo
+	$(PY) -m ssomotion demo --out out/demo
 
 test: setup
 	$(XVFB) $(PY) -m pytest -q $(PYTEST_ARGS)

@@ -61,7 +61,7 @@ def test_triplane_on_a_scene_file_voxelises_on_the_fly(demo_files, tmp_path):
 
 
 def test_demo_command(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--out", str(tmp_path), "--no-synthesis", "--no-view"]) == 0
     out = capsys.readouterr().out
     assert "contact sheet" in out and (tmp_path / "triplane_sheet.png").is_file()
     assert (tmp_path / "demo_room_sso.npz").is_file() and (tmp_path / "triplane_maps.npz").is_file()

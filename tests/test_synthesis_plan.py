@@ -72,6 +72,8 @@ def test_walk_to_the_sofa_then_sit_on_it():
     assert walk.goal_params is not None and walk.goal_params.shape == (69,)
     np.testing.assert_allclose(sit.start_xy, walk.goal_xy)
     np.testing.assert_allclose(sit.goal_xy, target.pelvis[:2])
+    np.testing.assert_allclose(sit.goal_pelvis, target.pelvis)
+    np.testing.assert_allclose(walk.goal_pelvis[:2], walk.goal_xy, atol=1e-5)
     assert 5 <= sit.hold_frames <= 10 and sit.duration > 0 and sit.frames > sit.hold_frames
     assert sit.task.text == "sit on it" and walk.task.text == "walk to the sofa"
 
@@ -101,9 +103,12 @@ def test_sit_and_lie_on_the_same_object_need_no_standing_up():
 
 
 def test_sitting_elsewhere_stands_up_and_walks():
-    assert summary(plan("sit on the armchair, then sit on the sofa")) == [
-        ("walk", ARMCHAIR, True), ("sit", ARMCHAIR, False), ("stand_up", ARMCHAIR, True),
-        ("walk", SOFA, True), ("sit", SOFA, False)]
+    steps = plan("sit on the armchair, then sit on the chair near the dining table")
+    chair = steps[-1].object_instance
+    assert chair in (9, 10, 11, 12)
+    assert summary(steps) == [("walk", ARMCHAIR, True), ("sit", ARMCHAIR, False), ("stand_up", ARMCHAIR, True),
+                              ("walk", chair, True), ("sit", chair, False)]
+    assert_path_ok(steps[3])
 
 
 def test_explicit_stand_up_and_standing_already():

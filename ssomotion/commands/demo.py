@@ -1,22 +1,53 @@
-"""``ssomotion demo``: the main job on the built-in demo room, headless.
+"""``ssomotion demo``: the main job on the built-in demo room.
 
-Generates the demo room, voxelises it (4 cm SSO), and writes the six tri-plane maps for a
-standing pose next to a chair as a PNG contact sheet (plus the scene, SSO and maps files).
+1. Generates the demo room, voxelises it (4 cm SSO) and writes the six tri-plane maps of a
+   standing pose next to a chair as a PNG contact sheet.
+2. With the shipped checkpoint, synthesises "walk to the sofa, then sit on it" (motion
+   ``.npz`` and an off-screen mp4).
+3. Opens the viewer on the result when there is a display; without one it says so and
+   renders the viewer window off-screen to a PNG instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
+
+DEMO_INSTRUCTION = "walk to the sofa, then sit on it"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="run the pipeline on the built-in demo room and write its outputs")
+    p = sub.add_parser("demo", help="run the pipeline on the built-in demo room (and open the viewer)")
     p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR")
+    p.add_argument("--instruction", default=DEMO_INSTRUCTION)
+    p.add_argument("--steps", type=int, default=50, help="denoising steps per round")
+    p.add_argument("--no-synthesis", action="store_true", help="only the scene, SSO and maps")
+    p.add_argument("--no-view", action="store_true", help="do not open or render the viewer")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    out: Path = args.out
+    _maps(out)
+    motion = None if args.no_synthesis else _synthesis(args, out)
+    if args.no_view:
+        return 0
+    from ssomotion.synthesis.api import DEFAULT_CHECKPOINT
+    from viewer.app import ViewOptions, run_view
+
+    ckpt = DEFAULT_CHECKPOINT if DEFAULT_CHECKPOINT.is_file() else None
+    if os.environ.get("DISPLAY") and not os.environ.get("SSOMOTION_HEADLESS"):
+        print("opening the viewer (close the window to finish)")
+        return run_view(ViewOptions(motion=motion, checkpoint=ckpt, instruction=args.instruction))
+    shot = out / "viewer.png"
+    print("no display: rendering the viewer window off-screen instead")
+    rc = run_view(ViewOptions(motion=motion, checkpoint=ckpt, instruction=args.instruction, screenshot=shot))
+    print(f"viewer     {shot}")
+    return rc
+
+
+def _maps(out: Path) -> None:
     import time
 
     from ssomotion.occupancy import BodyFrame, compute_triplanes, voxelize
@@ -24,7 +55,6 @@ def run(args: argparse.Namespace) -> int:
     from ssomotion.scene import save_scene
     from ssomotion.scene.rooms import DEMO_STAND_POSE, demo_room
 
-    out: Path = args.out
     t0 = time.perf_counter()
     room = demo_room()
     ply = save_scene(room, out / f"{room.name}.ply")
@@ -34,12 +64,34 @@ def run(args: argparse.Namespace) -> int:
     sso = occ.save(out / f"{room.name}_sso.npz")
     print(f"SSO        {sso}  ({len(occ)} voxels of {occ.voxel_size * 100:.0f} cm)")
     x, y, heading = DEMO_STAND_POSE
-    frame = BodyFrame.from_heading_deg([x, y, 0.93], heading)
-    maps = compute_triplanes(occ, frame)
+    maps = compute_triplanes(occ, BodyFrame.from_heading_deg([x, y, 0.93], heading))
     sheet = contact_sheet(maps, out / "triplane_sheet.png",
                           title=f"demo room: standing next to a chair at ({x:.2f}, {y:.2f}), heading {heading:.0f} deg")
-    npz = save_maps_npz(maps, out / "triplane_maps.npz")
-    print(f"maps       {npz}")
-    print(f"contact sheet {sheet}")
-    print(f"done in {time.perf_counter() - t0:.1f} s")
-    return 0
+    print(f"maps       {save_maps_npz(maps, out / 'triplane_maps.npz')}")
+    print(f"contact sheet {sheet}  ({time.perf_counter() - t0:.1f} s)")
+
+
+def _synthesis(args: argparse.Namespace, out: Path) -> Path | None:
+    from ssomotion.synthesis.api import DEFAULT_CHECKPOINT, Synthesizer, save_motion
+    from ssomotion.synthesis.rollout import Finished, RolloutConfig, RoundDone
+    from ssomotion.synthesis.video import render_motion_video
+
+    if not DEFAULT_CHECKPOINT.is_file():
+        print(f"synthesis  skipped: no checkpoint at {DEFAULT_CHECKPOINT}")
+        return None
+    synth = Synthesizer()
+    print(f"model      {synth.describe()}")
+    ctx = synth.prepare(None)
+    rollout, plan = synth.rollout(ctx, args.instruction, None, RolloutConfig(steps=args.steps))
+    print(f"instruction \"{args.instruction}\": " + ", then ".join(t.action for t in plan))
+    result = None
+    for ev in rollout:
+        if isinstance(ev, RoundDone):
+            print(f"  round {ev.round}: {ev.params.shape[1]} frames", flush=True)
+        elif isinstance(ev, Finished):
+            result = ev.result
+    motion = save_motion(out / "demo_motion.npz", result, synth.body, instruction=args.instruction, scene=ctx.name,
+                         seed=0, checkpoint=synth.checkpoint)
+    print(f"motion     {motion}  ({result.params.shape[1] / result.fps:.1f} s)")
+    print(f"video      {render_motion_video(ctx, result.params[0], synth.body, out / 'demo_motion.mp4')}")
+    return motion

@@ -142,7 +142,7 @@ def read_deepmimic_clips(root: Path, body_model, issues: Issues, progress: bool 
 def read_amass_clips(root: Path, babel: list[Path], body_model, issues: Issues, progress: bool = False) -> list[Clip]:
     """AMASS SMPL-X sequences under ``root`` labelled by BABEL (sequences without BABEL
     labels of the four actions are skipped and counted)."""
-    from ssomotion.data.readers.amass import amass_key, read_amass
+    from ssomotion.data.readers.amass import amass_key, load_amass_arrays, read_amass
     from ssomotion.data.readers.babel import read_babel
 
     labels = {}
@@ -157,6 +157,8 @@ def read_amass_clips(root: Path, babel: list[Path], body_model, issues: Issues, 
         issues.add(f"{root}: no AMASS .npz files found")
     out, unlabelled = [], 0
     for f in _bar(files, progress, desc="amass", unit="file"):
+        if issues.guard(lambda: load_amass_arrays(f)) is None:  # checked even when unlabelled (SMPL-H, ...)
+            continue
         seq = labels.get(amass_key(f)) or (labels.get("*") if len(files) == 1 else None)
         if seq is None:
             unlabelled += 1

@@ -83,7 +83,7 @@ from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
 from ssomotion.occupancy import MODEL_PLANES
 from ssomotion.scene.scene import Scene
-from ssomotion.synthesis.api import SceneContext, Synthesizer
+from ssomotion.synthesis.api import SceneContext, Synthesizer, scene_context
 from ssomotion.synthesis.instructions import ObjectRef, Task
 from ssomotion.synthesis.plan import PlannedTask
 from ssomotion.synthesis.rollout import Rollout, RolloutConfig
@@ -239,16 +239,11 @@ def benchmark_sets(config: EvalConfig, corpus=None) -> dict[str, EpisodeSet]:
 
 # =========================================================================== scenes
 def prepare_scene_object(scene: Scene, body) -> SceneContext:
-    """A :class:`SceneContext` of an in-memory scene, built as
-    :func:`ssomotion.synthesis.api.prepare_scene` builds one from a file."""
-    from ssomotion.model.sdf import SceneSDF
+    """A :class:`SceneContext` of an in-memory scene: voxelised, then prepared by
+    :func:`ssomotion.synthesis.api.scene_context` (as a scene file is)."""
     from ssomotion.occupancy import voxelize
-    from ssomotion.synthesis.navigation import floor_height
-    from ssomotion.synthesis.plan import Planner
 
-    occ = voxelize(scene)
-    sdf = SceneSDF.from_occupancy(occ)
-    return SceneContext(scene.name, scene, occ, sdf, floor_height(occ), Planner(scene, occ, body, sdf=sdf))
+    return scene_context(scene, voxelize(scene), body)
 
 
 class SceneCache:

@@ -54,7 +54,9 @@ class PlannedTask:
             the pose it approaches).
         goal_params: ``(69,)`` body parameters at the end when known: the target pose of a
             sit / lie, the standing pose of a stand-up or of a walk ending at an approach
-            pose; None for other walks.
+            pose; None for other walks. ``goal_params[66:]`` is the SMPL-X translation, not
+            the pelvis (see ``goal_pelvis``).
+        goal_pelvis: ``(3,)`` world pelvis of ``goal_params`` (None with them).
         duration: seconds of motion (without the hold).
         hold_frames: frames the final pose is held (sit / lie).
         object_instance: the object involved, if any.
@@ -70,6 +72,7 @@ class PlannedTask:
     path: Path | None = None
     target: TargetPose | None = None
     goal_params: np.ndarray | None = None
+    goal_pelvis: np.ndarray | None = None
     duration: float = 0.0
     hold_frames: int = 0
     object_instance: int | None = None
@@ -236,8 +239,8 @@ class Planner:
         heading = target.approach_heading_deg if target is not None else path.final_heading_deg
         goal_params = self.standing(path.goal, heading) if target is not None else None
         out.append(PlannedTask("walk", task, inserted, state.xy.copy(), state.heading_deg, path.goal.copy(), heading,
-                               path=path, target=target, goal_params=goal_params, duration=path.duration,
-                               object_instance=instance))
+                               path=path, target=target, goal_params=goal_params, goal_pelvis=self.pelvis_of(goal_params),
+                               duration=path.duration, object_instance=instance))
         state.xy = path.goal.copy()
         state.heading_deg = heading if heading is not None else state.heading_deg
 
@@ -249,11 +252,11 @@ class Planner:
             self._stand_up(task, state, out, inserted=True)
         target = self.target(instance, task.action, state.xy)
         if state.posture == "stand" and np.linalg.norm(state.xy - target.approach_xy) > self.config.approach_tolerance:
-            self._walk(Task("walk", task.target, task.text), None, state, out, inserted=True, approach=target)
+            self._walk(task, None, state, out, inserted=True, approach=target)
         start_pelvis = np.array([*state.xy, self._pelvis_z(state)])
         speed = self.config.timing.speed(task.action, self.rng)
         out.append(PlannedTask(task.action, task, False, state.xy.copy(), state.heading_deg, target.pelvis[:2].copy(),
-                               target.heading_deg, target=target, goal_params=target.params,
+                               target.heading_deg, target=target, goal_params=target.params, goal_pelvis=target.pelvis.copy(),
                                duration=float(np.linalg.norm(target.pelvis - start_pelvis)) / speed,
                                hold_frames=self.config.timing.hold(task.action, self.rng), object_instance=instance))
         state.xy, state.heading_deg = target.pelvis[:2].copy(), target.heading_deg
@@ -264,19 +267,24 @@ class Planner:
         assert seat is not None
         heading = seat.approach_heading_deg
         params = self.standing(seat.leave_xy, heading)
-        pelvis = np.asarray(self.body_model.joints(params[None])[0, 0].detach().cpu().numpy(), float)
+        pelvis = self.pelvis_of(params)
         speed = self.config.timing.speed("stand_up", self.rng)
         out.append(PlannedTask("stand_up", task, inserted, state.xy.copy(), state.heading_deg, seat.leave_xy.copy(), heading,
-                               target=None, goal_params=params, duration=float(np.linalg.norm(pelvis - seat.pelvis)) / speed,
-                               object_instance=seat.object_instance))
+                               target=None, goal_params=params, goal_pelvis=pelvis,
+                               duration=float(np.linalg.norm(pelvis - seat.pelvis)) / speed, object_instance=seat.object_instance))
         state.xy, state.heading_deg = seat.leave_xy.copy(), heading
         state.posture, state.seat, state.pelvis_z = "stand", None, float(pelvis[2])
 
+    def pelvis_of(self, params: np.ndarray | None) -> np.ndarray | None:
+        """``(3,)`` world pelvis of body parameters ``(69,)`` (None for None)."""
+        if params is None:
+            return None
+        return np.asarray(self.body_model.joints(params[None])[0, 0].detach().cpu().numpy(), float)
+
     def _pelvis_z(self, state: _State) -> float:
-        if math.isfinite(state.pelvis_z) and state.pelvis_z > 0:
+        if math.isfinite(state.pelvis_z):
             return state.pelvis_z
-        params = self.standing(state.xy, state.heading_deg)
-        return float(self.body_model.joints(params[None])[0, 0, 2])
+        return float(self.pelvis_of(self.standing(state.xy, state.heading_deg))[2])
 
 
 def plan_tasks(scene: Scene | None, occ: SceneOccupancy, tasks: Sequence[Task], start_frame: BodyFrame | Sequence[float],
