@@ -14,6 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _register_build(actions)
     _register_info(actions)
     _register_inspect(actions)
+    _register_preview(actions)
     p.set_defaults(func=lambda args: _usage(p))
 
 
@@ -136,4 +137,34 @@ def run_inspect(args: argparse.Namespace) -> int:
         j = m.joints(model)
         travel = float(((j[-1, 0, :2] - j[0, 0, :2]) ** 2).sum() ** 0.5)
         print(f"{path}: {len(m)} frames at {m.fps:g} fps ({m.duration:.2f} s), pelvis travel {travel:.2f} m; {model.describe()}")
+    return 0
+
+
+# --------------------------------------------------------------------------- preview
+def _register_preview(actions: argparse._SubParsersAction) -> None:
+    v = actions.add_parser("preview", help="render a strip of retargeted or synthetic motion frames (PNG)",
+                           description="Off-screen pyvista render (needs an X display or Xvfb: scripts/with-display.sh).")
+    v.add_argument("which", choices=("retarget", "synthetic"))
+    v.add_argument("--out", type=Path, required=True, metavar="PNG")
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--model", type=Path, metavar="PATH", help="SMPL-X model folder/file")
+    v.set_defaults(func=run_preview)
+
+
+def run_preview(args: argparse.Namespace) -> int:
+    from ssomotion.body.model import BodyModel, default_body_model
+    from ssomotion.data.corpus import default_mocap
+    from ssomotion.data.preview import render_strip, retarget_rows, synthetic_rows
+    from ssomotion.errors import InputFileError
+
+    model = BodyModel(args.model) if args.model else default_body_model()
+    if args.which == "retarget":
+        mocap = default_mocap()
+        if not mocap.is_dir():
+            raise InputFileError(mocap, "no shipped capture data here (set $SSOMOTION_SHARED)")
+        rows = retarget_rows(model, mocap)
+    else:
+        rows = synthetic_rows(model, args.seed)
+    render_strip(rows, args.out, model, caption=model.describe())
+    print(f"wrote {args.out}")
     return 0

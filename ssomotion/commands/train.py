@@ -21,7 +21,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     ctrl.add_argument("--control-init", choices=("copy", "random"), default="copy",
                       help="copy: the control stack starts as a copy of the base (ControlNet); random: fresh (official)")
     _common(ctrl)
+    exp = stages.add_parser("export", help="inference-only copy of a checkpoint (EMA weights, no optimizer state)")
+    exp.add_argument("checkpoint", type=Path, metavar="CKPT")
+    exp.add_argument("-o", "--out", type=Path, required=True, metavar="OUT")
+    exp.set_defaults(func=run_export)
     p.set_defaults(func=run)
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from ssomotion.model.checkpoint import export_checkpoint, read_checkpoint
+
+    out = export_checkpoint(args.checkpoint, args.out)
+    ck = read_checkpoint(out)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB; {ck.stage} step {ck.step}, {ck.train.get('weights')} weights)")
+    return 0
 
 
 def _common(p: argparse.ArgumentParser) -> None:

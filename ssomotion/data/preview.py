@@ -91,3 +91,59 @@ def render_strip(rows: Sequence[StripRow], path: str | Path, body_model, width: 
         plotter.screenshot(str(tmp))
     plotter.close()
     return path
+
+
+# ---------------------------------------------------------------------------- the docs strips
+def _frames(start: int, stop: int, count: int) -> list[int]:
+    return [int(round(f)) for f in np.linspace(start, stop - 1, count)]
+
+
+def retarget_rows(body_model, mocap_dir: Path) -> list[StripRow]:
+    """Rows of the retargeting strip: a CMU walk, a DeepMimic walk and turn, and a DeepMimic
+    get-up played backwards (lying down)."""
+    from ssomotion.data.labels import locomotion_labels, runs
+    from ssomotion.data.readers.bvh import read_bvh_motion
+    from ssomotion.data.readers.deepmimic import deepmimic_retargeter, read_deepmimic_motions
+
+    mocap_dir = Path(mocap_dir)
+    rows = []
+    cmu = read_bvh_motion(mocap_dir / "cmu" / "131_02.bvh", body_model)
+    walk = max(runs(locomotion_labels(cmu.joints(body_model))), key=lambda r: r[1] - r[0])
+    a = walk[0] + (walk[1] - walk[0]) // 3
+    rows.append(StripRow(cmu, _frames(a, a + 45, 10), "CMU 131_02 (BVH, 120 fps) -> SMPL-X body, walking; every 5th frame at 30 fps", spacing=0.45))
+    r = deepmimic_retargeter(body_model)
+    dm = read_deepmimic_motions(mocap_dir / "deepmimic" / "humanoid3d_walk.txt", body_model, "walk", 3, None, r)[0]
+    rows.append(StripRow(dm, _frames(0, 40, 10), "DeepMimic humanoid3d_walk -> SMPL-X body; every 4th frame", spacing=0.35))
+    turn = read_deepmimic_motions(mocap_dir / "deepmimic" / "walker" / "turn_left0.txt", body_model, "walk", 3, None, r)[0]
+    rows.append(StripRow(turn, _frames(0, len(turn), 9), "DeepMimic turn_left0 (3 cycles), seen from above-behind", view=(0.0, -1.0)))
+    _, down = read_deepmimic_motions(mocap_dir / "deepmimic" / "humanoid3d_getup_faceup.txt", body_model, "stand_up", 1, "lie", r)
+    rows.append(StripRow(down, _frames(0, len(down), 9), "DeepMimic getup_faceup played backwards: lying down ('lie')", spacing=0.75))
+    return rows
+
+
+def synthetic_rows(body_model, seed: int = 0) -> list[StripRow]:
+    """Rows of the synthetic strip: a walk, sits on a low and a high seat, a lie on a bed."""
+    import trimesh
+
+    from ssomotion.data import synthetic as syn
+    from ssomotion.data.posing import BodyGeometry
+
+    geom = BodyGeometry.of(body_model)
+    rng = np.random.default_rng(seed)
+    rows = []
+    w = syn.walk(rng, geom, path=np.stack([np.zeros(60), np.linspace(0.0, 5.0, 60)], axis=1))
+    rows.append(StripRow(w, _frames(15, 60, 10), "synthetic walk: foot plants by IK, heel and toe roll; every 5th frame", spacing=0.4))
+    for h in (0.42, 0.62):
+        m, info = syn.sit_down(rng, geom, h)
+        front = syn.seat_front_for(h)
+        seat = trimesh.creation.box(extents=[0.46, 0.46, h])
+        seat.apply_translation([0.0, front - 0.23, h / 2])
+        rows.append(StripRow(m, _frames(0, len(m), 8), f"synthetic sit, seat {h:.2f} m (pelvis ends {np.linalg.norm(m.joints(body_model)[-1, 0] - info.target) * 100:.1f} cm from the target)",
+                             spacing=0.8, props=[(seat.vertices, seat.faces)]))  # fmt: skip
+    h = 0.52
+    m, info = syn.lie_down(rng, geom, h, head=1.0)
+    bed = trimesh.creation.box(extents=[2.0, 1.4, h])
+    bed.apply_translation([0.05, -0.7, h / 2])
+    rows.append(StripRow(m, _frames(0, len(m), 8), f"synthetic lie on a {h:.2f} m bed: sit on the edge, lift the legs, turn, lie back",
+                         spacing=1.7, props=[(bed.vertices, bed.faces)], view=(0.25, 1.0)))  # fmt: skip
+    return rows

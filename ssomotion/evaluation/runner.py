@@ -78,7 +78,7 @@ from ssomotion.evaluation.metrics import (
     locomotion_metrics,
     prediction_metrics,
 )
-from ssomotion.evaluation.object_sdf import ObjectSDFCache
+from ssomotion.evaluation.object_sdf import ObjectSDF, ObjectSDFCache
 from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
 from ssomotion.occupancy import MODEL_PLANES
@@ -304,6 +304,24 @@ def score_locomotion(body, params, goal, walkable, config: MetricConfig) -> Scor
     return Scored(locomotion_metrics(j, v, goal, walkable, config), j[:, 0, :2])
 
 
+@dataclass(frozen=True)
+class InsideBounds:
+    """An object SDF queried only inside the object's bounding box (``+inf`` elsewhere):
+    the same penetration, since a point outside the box cannot be inside the object, at a
+    fraction of the cost for a body that is mostly away from it."""
+
+    sdf: ObjectSDF
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, np.float64).reshape(-1, 3)
+        lo, hi = self.sdf.bounds
+        near = np.all((p >= lo) & (p <= hi), axis=1)
+        out = np.full(len(p), np.inf)
+        if near.any():
+            out[near] = self.sdf(p[near])
+        return out
+
+
 def score_interaction(body, params, sdf, goal, config: MetricConfig) -> Scored:
     j, v = posed(body, params)
     return Scored(interaction_metrics(j, v, sdf, goal, config), j[:, 0, :2])
@@ -379,7 +397,7 @@ def interaction_job(synth: Synthesizer, ctx: SceneContext, episode: InteractionE
     task = Task(episode.action, ObjectRef(int(episode.instance), episode.category), f"{episode.action} on #{episode.instance}")
     plan = ctx.planner.plan([task], (x, y, h))
     start = ctx.planner.standing((x, y), h)
-    sdf = sdfs.get(ctx.scene, episode.instance)
+    sdf = InsideBounds(sdfs.get(ctx.scene, episode.instance))
     return RolloutJob(synth, ctx, plan, start,
                       partial(score_interaction, synth.body, sdf=sdf, goal=episode.target, config=config),
                       partial(baselines.straight_interaction, start, plan, fps=config.fps))

@@ -98,6 +98,18 @@ def save_checkpoint(path: str | Path, ckpt: Checkpoint) -> Path:
     return path
 
 
+def export_checkpoint(src: str | Path, dst: str | Path) -> Path:
+    """Write an inference-only copy of ``src`` to ``dst``: the EMA weights (when kept) as the
+    model weights, without optimizer, EMA and RNG state (about a third of the size)."""
+    import dataclasses
+
+    ckpt = read_checkpoint(src)
+    slim = dataclasses.replace(ckpt, model_state=ckpt.ema_state or ckpt.model_state, ema_state=None,
+                               optimizer_state=None, rng_state=None,
+                               train={**ckpt.train, "exported_from": Path(src).name, "weights": "ema" if ckpt.ema_state else "raw"})
+    return save_checkpoint(dst, slim)
+
+
 def read_checkpoint(path: str | Path) -> Checkpoint:
     """Read a checkpoint written by :func:`save_checkpoint`.
 

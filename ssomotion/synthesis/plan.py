@@ -60,6 +60,7 @@ class PlannedTask:
         duration: seconds of motion (without the hold).
         hold_frames: frames the final pose is held (sit / lie).
         object_instance: the object involved, if any.
+        fps: frame rate of :attr:`frames`.
     """
 
     action: str
@@ -76,11 +77,12 @@ class PlannedTask:
     duration: float = 0.0
     hold_frames: int = 0
     object_instance: int | None = None
+    fps: float = DEFAULT_TIMING.fps
 
     @property
     def frames(self) -> int:
-        """Frames of motion plus hold at the timing's fps."""
-        return int(math.ceil(self.duration * DEFAULT_TIMING.fps)) + self.hold_frames
+        """Frames of motion plus hold."""
+        return int(math.ceil(self.duration * self.fps - 1e-9)) + self.hold_frames
 
 
 @dataclass
@@ -240,7 +242,7 @@ class Planner:
         goal_params = self.standing(path.goal, heading) if target is not None else None
         out.append(PlannedTask("walk", task, inserted, state.xy.copy(), state.heading_deg, path.goal.copy(), heading,
                                path=path, target=target, goal_params=goal_params, goal_pelvis=self.pelvis_of(goal_params),
-                               duration=path.duration, object_instance=instance))
+                               duration=path.duration, object_instance=instance, fps=self.config.timing.fps))
         state.xy = path.goal.copy()
         state.heading_deg = heading if heading is not None else state.heading_deg
 
@@ -258,7 +260,8 @@ class Planner:
         out.append(PlannedTask(task.action, task, False, state.xy.copy(), state.heading_deg, target.pelvis[:2].copy(),
                                target.heading_deg, target=target, goal_params=target.params, goal_pelvis=target.pelvis.copy(),
                                duration=float(np.linalg.norm(target.pelvis - start_pelvis)) / speed,
-                               hold_frames=self.config.timing.hold(task.action, self.rng), object_instance=instance))
+                               hold_frames=self.config.timing.hold(task.action, self.rng), object_instance=instance,
+                               fps=self.config.timing.fps))
         state.xy, state.heading_deg = target.pelvis[:2].copy(), target.heading_deg
         state.posture, state.seat, state.pelvis_z = task.action, target, float(target.pelvis[2])
 
@@ -271,7 +274,8 @@ class Planner:
         speed = self.config.timing.speed("stand_up", self.rng)
         out.append(PlannedTask("stand_up", task, inserted, state.xy.copy(), state.heading_deg, seat.leave_xy.copy(), heading,
                                target=None, goal_params=params, goal_pelvis=pelvis,
-                               duration=float(np.linalg.norm(pelvis - seat.pelvis)) / speed, object_instance=seat.object_instance))
+                               duration=float(np.linalg.norm(pelvis - seat.pelvis)) / speed, object_instance=seat.object_instance,
+                               fps=self.config.timing.fps))
         state.xy, state.heading_deg = seat.leave_xy.copy(), heading
         state.posture, state.seat, state.pelvis_z = "stand", None, float(pelvis[2])
 
