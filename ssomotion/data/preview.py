@@ -110,7 +110,7 @@ def retarget_rows(body_model, mocap_dir: Path) -> list[StripRow]:
     cmu = read_bvh_motion(mocap_dir / "cmu" / "131_02.bvh", body_model)
     walk = max(runs(locomotion_labels(cmu.joints(body_model))), key=lambda r: r[1] - r[0])
     a = walk[0] + (walk[1] - walk[0]) // 3
-    rows.append(StripRow(cmu, _frames(a, a + 45, 10), "CMU 131_02 (BVH, 120 fps) -> SMPL-X body, walking; every 5th frame at 30 fps", spacing=0.45))
+    rows.append(StripRow(cmu, _frames(a, a + 45, 10), "CMU 131_02 (BVH, 120 fps; a stylised, stooped walk) -> SMPL-X body; every 5th frame at 30 fps", spacing=0.45))
     r = deepmimic_retargeter(body_model)
     dm = read_deepmimic_motions(mocap_dir / "deepmimic" / "humanoid3d_walk.txt", body_model, "walk", 3, None, r)[0]
     rows.append(StripRow(dm, _frames(0, 40, 10), "DeepMimic humanoid3d_walk -> SMPL-X body; every 4th frame", spacing=0.35))
@@ -144,6 +144,6 @@ def synthetic_rows(body_model, seed: int = 0) -> list[StripRow]:
     m, info = syn.lie_down(rng, geom, h, head=1.0)
     bed = trimesh.creation.box(extents=[2.0, 1.4, h])
     bed.apply_translation([0.05, -0.7, h / 2])
-    rows.append(StripRow(m, _frames(0, len(m), 8), f"synthetic lie on a {h:.2f} m bed: sit on the edge, lift the legs, turn, lie back",
-                         spacing=1.7, props=[(bed.vertices, bed.faces)], view=(0.25, 1.0)))  # fmt: skip
+    rows.append(StripRow(m, _frames(info.contact // 3, info.contact + 10, 6), f"synthetic lie on a {h:.2f} m bed: sit on the edge, lift the legs, turn, lie back",
+                         spacing=2.3, props=[(bed.vertices, bed.faces)], view=(0.15, 1.0)))  # fmt: skip
     return rows

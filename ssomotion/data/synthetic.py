@@ -479,8 +479,8 @@ def sit_down(rng: np.random.Generator, geom: BodyGeometry, seat_height: float, s
     fixed = _planted_legs(geom, g0, pelvis, ankles, style)
     settle = ramp(u, 0.55, 1.0)
     reach = ramp(u, 0.0, 0.4) * (1 - settle)
-    swing = -(0.5 * lean_max * reach + _u(rng, 8.0, 22.0) * DEG * settle)
-    elbow = _u(rng, 40.0, 70.0) * DEG * settle
+    swing = -(0.5 * lean_max * reach + _u(rng, 5.0, 15.0) * DEG * settle)  # hands come to rest on the thighs
+    elbow = _u(rng, 55.0, 80.0) * DEG * settle
     arms = _arm_locals(style, swing, swing, elbow, elbow)
     breathe = style.breathe * np.sin(2 * np.pi * t / _u(rng, 3.0, 4.5)) * settle
     local = {**_spine_locals(style.lean * 0.3 + 0.25 * (lean - lean_sit) * (1 - settle) + breathe), **arms}
@@ -577,8 +577,9 @@ def lie_down(rng: np.random.Generator, geom: BodyGeometry, surface_height: float
     settle = ramp(u, 0.4, 1.0)
     for s in SIDES:
         sgn = 1.0 if s == "left" else -1.0
-        arm_end = rot.rot_axis("x", np.full(len(t), _u(rng, -10, 5) * DEG)) @ rot.rot_axis("z", np.full(len(t), -sgn * _u(rng, 68, 82) * DEG))
-        for part, end in ((f"{s}_shoulder", arm_end), (f"{s}_elbow", rot.rot_axis("y", np.full(len(t), -sgn * _u(rng, 5, 25) * DEG)))):
+        # arms along the body, resting on the surface (a little behind the trunk's plane)
+        arm_end = rot.rot_axis("x", np.full(len(t), _u(rng, 2, 10) * DEG)) @ rot.rot_axis("z", np.full(len(t), -sgn * _u(rng, 68, 80) * DEG))
+        for part, end in ((f"{s}_shoulder", arm_end), (f"{s}_elbow", rot.rot_axis("y", np.full(len(t), -sgn * _u(rng, 0, 12) * DEG)))):
             local[part] = rot.slerp(np.broadcast_to(local0[J[part]], end.shape), end, settle)
     for part in ("spine1", "spine2", "spine3"):
         local[part] = rot.slerp(np.broadcast_to(local0[J[part]], (len(t), 3, 3)), np.broadcast_to(np.eye(3), (len(t), 3, 3)), settle)
