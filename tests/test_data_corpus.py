@@ -8,7 +8,6 @@ import json
 import numpy as np
 import pytest
 
-from ssomotion.body.model import default_body_model
 from ssomotion.data.corpus import BuildConfig, build_corpus, summary_table
 from ssomotion.data.dataset import ITEM_KEYS, MotionCorpus, open_corpus, plane_shape
 from ssomotion.data.pairing import TEST_SEED_START, cached_room_occupancy
@@ -121,3 +120,29 @@ def test_stages_and_errors(corpus, tmp_path):
     assert MotionCorpus(root).manifest["format"].startswith("ssomotion.corpus")
     with pytest.raises(InputFileError, match="no corpus manifest"):
         MotionCorpus(tmp_path)
+
+
+def test_amass_with_babel_labels_and_humanise_enter_the_base_corpus(tmp_path):
+    from test_data_amass import write as write_amass
+    from test_data_babel import RECORD
+    from test_data_humanise import anno, motion_tuple, write_dataset
+
+    amass = tmp_path / "amass" / "CMU" / "07"
+    amass.mkdir(parents=True)
+    write_amass(amass / "07_01_stageii.npz", fps=60.0, **_long_amass(361))
+    (tmp_path / "babel.json").write_text(json.dumps({"7": RECORD}))
+    write_dataset(tmp_path / "humanise", [anno("sit", "000123")], {"000123": motion_tuple(60)})
+    cfg = BuildConfig(out=tmp_path / "c", amass=tmp_path / "amass", babel=[tmp_path / "babel.json"],
+                      humanise=tmp_path / "humanise", use_shipped=False, synthetic=0, paired=0, progress=False)  # fmt: skip
+    m = build_corpus(cfg).manifest
+    ids = [c["id"] for c in m["clips"]]
+    assert "amass/07/07_01#0" in ids and any(i.startswith("humanise/sit/000123") for i in ids)
+    assert m["clip_counts"]["amass"]["walk"] == 1 and m["clip_counts"]["amass"]["sit"] == 1
+    assert m["clip_counts"]["humanise"]["sit"] == 1
+    assert m["counts"]["base"]["walk"] > 0 and m["counts"]["base"]["sit"] > 0
+
+
+def _long_amass(n: int) -> dict:
+    from test_data_amass import smplx_arrays
+
+    return {k: v for k, v in smplx_arrays(n).items() if k in ("poses", "trans")}

@@ -8,7 +8,6 @@ import pytest
 import torch
 
 from ssomotion.body.model import default_body_model
-from ssomotion.body.motion import Motion
 from ssomotion.data import checks
 from ssomotion.data import synthetic as syn
 from ssomotion.data.posing import BodyGeometry

@@ -29,7 +29,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--benchmark-dir", type=Path, help="read the episode lists (<task>.json) from here instead of "
                                                        "generating the procedural benchmark")
     p.add_argument("--seed", type=int, default=0, help="seeds the samples (the episodes are the benchmark's own)")
-    p.add_argument("--device", default="cpu", help="torch device of the model (cpu, cuda)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
     p.set_defaults(func=run)
@@ -46,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
                         rollout=RolloutConfig(steps=args.steps, extra_rounds=args.extra_rounds), progress=not args.quiet)
     check_out(args.out)
     corpus = open_test_corpus(args.corpus) if "prediction" in config.tasks and args.corpus is not None else None
-    synth = Synthesizer(args.checkpoint, args.smplx_dir, device=args.device)
+    synth = Synthesizer(args.checkpoint, args.smplx_dir)
     print(f"model: {synth.describe()}")
     sets = benchmark_sets(config, corpus)
     print("episodes: " + ", ".join(f"{t} {len(s.episodes)}" for t, s in sets.items())

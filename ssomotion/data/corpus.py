@@ -32,7 +32,7 @@ import zlib
 from collections import Counter, defaultdict
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Iterable
 
 import numpy as np
 
@@ -273,7 +273,7 @@ class BuildResult:
     seconds: float
 
 
-def build_corpus(config: BuildConfig, body_model=None, log_fn: Callable[[str], None] = log.info) -> BuildResult:
+def build_corpus(config: BuildConfig, body_model=None) -> BuildResult:
     """Build the base and scene-paired corpora into ``config.out`` (see the module docstring)."""
     from ssomotion.body.model import default_body_model
 
@@ -282,12 +282,12 @@ def build_corpus(config: BuildConfig, body_model=None, log_fn: Callable[[str], N
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # many small forward passes: threads only contend (10x slower on a busy 2-core box)
     try:
-        return _build(config, body_model, log_fn)
+        return _build(config, body_model)
     finally:
         torch.set_num_threads(threads)
 
 
-def _build(config: BuildConfig, body_model, log_fn) -> BuildResult:
+def _build(config: BuildConfig, body_model) -> BuildResult:
     from ssomotion.body.model import default_body_model
 
     t0 = time.perf_counter()
@@ -311,7 +311,10 @@ def _build(config: BuildConfig, body_model, log_fn) -> BuildResult:
         clips += read_humanise_clips(cfg.humanise, body_model, issues)
     if cfg.synthetic > 0:
         clips += synthetic_clips(cfg.synthetic, cfg.seed, body_model, cfg.progress)
-    clips = [c for c in clips if len(c.motion) >= WINDOW] or []
+    for c in clips:
+        if len(c.motion) < WINDOW and c.source != "synthetic":
+            issues.add(f"clip {c.id}: {len(c.motion)} frames, shorter than one {WINDOW}-frame window (skipped)")
+    clips = [c for c in clips if len(c.motion) >= WINDOW]
     if not clips:
         raise SSOMotionError("no usable motion clips: every source was empty or unreadable" + (f" ({len(issues)} problem(s): {issues.lines[0]} ...)" if issues.lines else ""))
     base = build_base(clips, out / "base", body_model, cfg, issues)

@@ -39,7 +39,6 @@ from scipy import ndimage
 
 from ssomotion.body.motion import Motion
 from ssomotion.data import synthetic as syn
-from ssomotion.data.labels import ACTION_ID
 from ssomotion.data.posing import BodyGeometry, forward_xy
 from ssomotion.data.rotations import rot_z
 from ssomotion.data.windows import PAIRED_STRIDE, WINDOW, Windows, cut_windows, direction_hint, to_canonical

@@ -62,6 +62,9 @@ def render_strip(rows: Sequence[StripRow], path: str | Path, body_model, width: 
             side = -np.array([x[0], x[1], 0.0])
         side /= np.linalg.norm(side)
         along = np.cross([0.0, 0.0, 1.0], side)  # screen right, for a camera looking along -side
+        travel = (verts[-1].mean(0) - verts[0].mean(0)) @ along
+        if travel < 0:  # spread the copies the way the body moves, not against it
+            along = -along
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         for k, v in enumerate(verts):
             v = v + k * row.spacing * along

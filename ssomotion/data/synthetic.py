@@ -164,7 +164,7 @@ class Plant:
     up: float
 
 
-def _flat_ankle(geom: BodyGeometry, xy: np.ndarray, yaw: float) -> np.ndarray:
+def _flat_ankle(geom: BodyGeometry, xy: np.ndarray) -> np.ndarray:
     return np.array([xy[0], xy[1], geom.ankle_height])
 
 
@@ -173,7 +173,7 @@ def _rocked(geom: BodyGeometry, xy, yaw, pitch: np.ndarray) -> tuple[np.ndarray,
     by ``pitch (T,)``: negative (toes up) rolls about the heel, positive (heel up) about the
     toe-base joint."""
     base = upright(yaw)
-    a0 = _flat_ankle(geom, xy, yaw)
+    a0 = _flat_ankle(geom, xy)
     pitch = np.asarray(pitch, dtype=np.float64)
     r = rot.rot_axis("x", pitch)  # (T, 3, 3)
     pivot = np.where(pitch[:, None] < 0, geom.heel, geom.ball)  # (T, 3) rest offsets from the ankle
@@ -197,8 +197,7 @@ def foot_track(geom: BodyGeometry, plants: list[Plant], t: np.ndarray, heel_roll
     n = len(t)
     ankle, foot, toe = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
     done = np.zeros(n, dtype=bool)
-    ends = {}
-    for k, p in enumerate(plants):
+    for p in plants:
         m = (t >= p.down) & (t <= p.up)
         pitch = np.zeros(n)
         if np.isfinite(p.down):
@@ -208,7 +207,6 @@ def foot_track(geom: BodyGeometry, plants: list[Plant], t: np.ndarray, heel_roll
         a, f = _rocked(geom, p.xy, p.yaw, pitch)
         ankle[m], foot[m], toe[m] = a[m], f[m], np.maximum(pitch[m], 0.0)
         done |= m
-        ends[k] = (a, f, pitch)
     for k in range(len(plants) - 1):
         p, q = plants[k], plants[k + 1]
         m = (t > p.up) & (t < q.down)
@@ -479,8 +477,9 @@ def sit_down(rng: np.random.Generator, geom: BodyGeometry, seat_height: float, s
     fixed = _planted_legs(geom, g0, pelvis, ankles, style)
     settle = ramp(u, 0.55, 1.0)
     reach = ramp(u, 0.0, 0.4) * (1 - settle)
-    swing = -(0.5 * lean_max * reach + _u(rng, 5.0, 15.0) * DEG * settle)  # hands come to rest on the thighs
-    elbow = _u(rng, 55.0, 80.0) * DEG * settle
+    # hands come to rest on the thighs: upper arms ~20 degrees forward, forearms a little more
+    swing = -(0.5 * lean_max * reach + _u(rng, 14.0, 26.0) * DEG * settle)
+    elbow = _u(rng, 8.0, 30.0) * DEG * settle
     arms = _arm_locals(style, swing, swing, elbow, elbow)
     breathe = style.breathe * np.sin(2 * np.pi * t / _u(rng, 3.0, 4.5)) * settle
     local = {**_spine_locals(style.lean * 0.3 + 0.25 * (lean - lean_sit) * (1 - settle) + breathe), **arms}

@@ -32,9 +32,9 @@ episode).
 Aggregation per episode over samples (:func:`aggregate_logs`): ``mean`` (every sample, as
 DIMOS), ``best`` (the sample chosen by the official SSOMotion rule of the task, as the
 SSOMotion scripts) or ``both`` (``best`` in the main table, ``mean`` as extra rows named
-``"<system> [mean]"``). Prediction is always ``mean`` (the official script averages every
-sample). :func:`write_outputs` writes ``results.json``, ``results.md``, ``samples.json``
-(every sample's metrics) and the plots, atomically.
+``"<system> [mean]"``, the baseline excepted). Prediction is always ``mean`` (the official
+script averages every sample). :func:`write_outputs` writes ``results.json``,
+``results.md``, ``samples.json`` (every sample's metrics) and the plots, atomically.
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ from typing import Any, Callable, Iterator, Mapping, Protocol, Sequence
 import numpy as np
 import torch
 
+from ssomotion.data.rotations import rot_z
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.evaluation import baselines
 from ssomotion.evaluation.episodes import (
@@ -84,6 +85,7 @@ from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
 from ssomotion.occupancy import MODEL_PLANES
 from ssomotion.scene.scene import Scene
 from ssomotion.synthesis.api import SceneContext, Synthesizer, scene_context
+from ssomotion.synthesis.config import DEFAULT_NAVIGATION
 from ssomotion.synthesis.instructions import ObjectRef, Task
 from ssomotion.synthesis.plan import PlannedTask
 from ssomotion.synthesis.rollout import Rollout, RolloutConfig
@@ -183,7 +185,8 @@ class EvalConfig:
         if self.episodes is not None and self.episodes < 1:
             raise ValueRangeError(f"--episodes must be >= 1, got {self.episodes}")
         if self.rollout.steps < 1 or self.rollout.extra_rounds < 0:
-            raise ValueRangeError(f"--steps must be >= 1 and --extra-rounds >= 0, got {self.rollout.steps}, {self.rollout.extra_rounds}")
+            raise ValueRangeError(f"--steps must be >= 1 and --extra-rounds >= 0, "
+                                  f"got {self.rollout.steps}, {self.rollout.extra_rounds}")
         if "prediction" in self.tasks and self.corpus is None and self.benchmark_dir is None:
             raise SSOMotionError("the prediction benchmark needs --corpus DIR (a corpus built by `ssomotion data build`)")
 
@@ -216,7 +219,9 @@ def generate_set(task: str, limit: int | None = None, corpus=None) -> EpisodeSet
     Prediction: one episode per scene-paired window of ``corpus`` (its test split).
     """
     if task == "locomotion":
-        rooms = LOCOMOTION_ROOM_SEEDS if limit is None else LOCOMOTION_ROOM_SEEDS[: math.ceil(limit / DEFAULT_LOCOMOTION.pairs_per_room)]
+        rooms = LOCOMOTION_ROOM_SEEDS
+        if limit is not None:
+            rooms = rooms[: math.ceil(limit / DEFAULT_LOCOMOTION.pairs_per_room)]
         return first_episodes(locomotion_episodes(rooms), limit)
     if task in ("sit", "lie"):
         return first_episodes(interaction_episodes(task), limit)
@@ -233,7 +238,8 @@ def benchmark_sets(config: EvalConfig, corpus=None) -> dict[str, EpisodeSet]:
     saved = load_benchmark(config.benchmark_dir)
     missing = [t for t in config.tasks if t not in saved]
     if missing:
-        raise SSOMotionError(f"{config.benchmark_dir}: no episode list for {', '.join(missing)} ({', '.join(t + '.json' for t in missing)})")
+        files = ", ".join(f"{t}.json" for t in missing)
+        raise SSOMotionError(f"{config.benchmark_dir}: no episode list for {', '.join(missing)} (expected {files})")
     return {t: first_episodes(saved[t], config.episodes) for t in config.tasks}
 
 
@@ -423,7 +429,8 @@ class PredictionJob:
     def __post_init__(self) -> None:
         frames = len(self.item["motion"])
         if not 1 <= self.history < self.horizon <= min(frames, NUM_FRAMES):
-            raise ValueRangeError(f"prediction needs 1 <= history < horizon <= {min(frames, NUM_FRAMES)}, got {self.history}, {self.horizon}")
+            raise ValueRangeError(f"prediction needs 1 <= history < horizon <= {min(frames, NUM_FRAMES)}, "
+                                  f"got {self.history}, {self.horizon}")
         j, v = posed(self.synth.body, self.item["motion"][: self.horizon])
         self.truth = (j, v)
 
@@ -452,9 +459,10 @@ class PredictionJob:
         from ssomotion.model.guidance import GuidanceTargets, SceneGuidance
 
         r, t = (torch.as_tensor(np.asarray(a, np.float32))[None] for a in self.to_world)
-        targets = GuidanceTargets(action=batch["action"], hint=batch["joint_hint"], hint_mask=batch["joint_hint_mask"],
-                                  xy_hint=torch.zeros_like(batch["joint_hint"]), xy_hint_mask=torch.zeros_like(batch["joint_hint_mask"]),
-                                  sdf=self.room.sdf, to_world=(r, t), floor_z=torch.full((1,), float(self.room.floor_z)))
+        hint, mask = batch["joint_hint"], batch["joint_hint_mask"]
+        targets = GuidanceTargets(action=batch["action"], hint=hint, hint_mask=mask, xy_hint=torch.zeros_like(hint),
+                                  xy_hint_mask=torch.zeros_like(mask), sdf=self.room.sdf, to_world=(r, t),
+                                  floor_z=torch.full((1,), float(self.room.floor_z)))
         return SceneGuidance(GuidanceConfig(), self.points, targets)
 
     def synthesize(self, config: RolloutConfig) -> np.ndarray:
@@ -468,10 +476,11 @@ class PredictionJob:
         with torch.no_grad():
             cond = model.encode_conditions(batch)
         guidance = self.guidance(batch) if config.guidance else None
+        steps = self.synth.diffusion.denoise(model, cond, SamplerConfig(steps=config.steps), known=known, known_mask=known_mask,
+                                             guidance=guidance, generator=torch.Generator().manual_seed(config.seed),
+                                             use_control=config.use_control)
         last = None
-        for last in self.synth.diffusion.denoise(model, cond, SamplerConfig(steps=config.steps), known=known, known_mask=known_mask,
-                                                 guidance=guidance, generator=torch.Generator().manual_seed(config.seed),
-                                                 use_control=config.use_control):
+        for last in steps:
             pass
         return last.x_prev[0].detach().cpu().numpy()
 
@@ -539,11 +548,9 @@ class Evaluation:
         part, row = corpus.locate(episode.index)
         if part != "paired":
             raise SSOMotionError(f"{episode.id}: window {episode.index} has no scene")
-        anchor = corpus.anchor(row)
-        rot = np.array([[math.cos(anchor.heading), -math.sin(anchor.heading), 0.0],
-                        [math.sin(anchor.heading), math.cos(anchor.heading), 0.0], [0.0, 0.0, 1.0]])
-        shift = np.array([anchor.pelvis[0], anchor.pelvis[1], 0.0])
-        return PredictionJob(self.synth, corpus[episode.index], self._room(corpus, row), (rot, shift), episode.history,
+        anchor = corpus.anchor(row)  # canonical -> world: turn by the heading, move under the pelvis
+        to_world = (rot_z(anchor.heading), np.array([anchor.pelvis[0], anchor.pelvis[1], 0.0]))
+        return PredictionJob(self.synth, corpus[episode.index], self._room(corpus, row), to_world, episode.history,
                              episode.horizon, self._body_points())
 
     def _corpus_for(self, episode: PredictionEpisode):
@@ -613,10 +620,10 @@ class Evaluation:
 
     def run(self, sets: Mapping[str, EpisodeSet]) -> EvalRun:
         """Run every set and build the ``results.json`` object."""
+        from ssomotion.evaluation.report import build_results  # imports matplotlib: only when needed
+
         logs = {task: self.run_set(s) for task, s in sets.items()}
         main, ablations = aggregate_logs(logs, self.config.systems, self.config.report)
-        from ssomotion.evaluation.report import build_results
-
         results = build_results(main, ablations, sets, self.meta(sets))
         return EvalRun(results, logs, dict(sets), self.scenes)
 
@@ -634,9 +641,12 @@ class Evaluation:
         }
         for s in cfg.systems:
             meta[f"system {s.name}"] = s.description
+        if "locomotion" in sets:
+            radius = DEFAULT_NAVIGATION.radii[METRIC_MAP]
+            meta["locomotion walkable map"] = f"navigation map {METRIC_MAP!r} of the scene's SSO (agent radius {radius} m)"
         if "prediction" in sets:
-            meta["prediction frames"] = "one 30-frame round from the window's first frame(s), its maps and its goal direction; compared with the window's frames (the first given)"
-        meta["locomotion walkable map"] = f"navigation map {METRIC_MAP!r} (agent radius 0.06 m)"
+            meta["prediction frames"] = ("one 30-frame round from the window's first frame(s), its maps and its goal "
+                                         "direction; compared with the window's frames (the first ones given)")
         meta["seconds"] = ", ".join(f"{t} {s}" for t, s in self.seconds.items())
         if self.skipped:
             meta["skipped"] = "; ".join(self.skipped)
@@ -676,7 +686,7 @@ def aggregate_logs(logs: Mapping[str, Mapping[str, SampleLog]], systems: Sequenc
     """``(main, ablations)`` blocks for :func:`~ssomotion.evaluation.report.build_results`:
     the full model's main aggregation in ``main``; every other (system, mode) pair in
     ``ablations`` under the system's name, or ``"<name> [mean]"`` for the second mode of
-    ``both``."""
+    ``both`` (not for the baseline: its one sample per episode makes both the same)."""
     main: dict[str, dict] = {}
     ablations: dict[str, dict[str, dict]] = {}
     for task, by_system in logs.items():
@@ -684,9 +694,10 @@ def aggregate_logs(logs: Mapping[str, Mapping[str, SampleLog]], systems: Sequenc
             log = by_system[system.name]
             if not log.metrics:
                 continue
-            for k, mode in enumerate(modes_for(task, report)):
+            modes = modes_for(task, report)
+            for k, mode in enumerate(modes[:1] if system.is_baseline else modes):
                 agg = aggregate_log(task, log, mode)
-                if system is FULL_MODEL and k == 0:
+                if system.name == FULL_MODEL.name and k == 0:
                     main[task] = agg
                 else:
                     ablations.setdefault(system.name if k == 0 else f"{system.name} [{mode}]", {})[task] = agg

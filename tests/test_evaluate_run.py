@@ -1,0 +1,227 @@
+"""``ssomotion evaluate``: benchmark runs with a tiny random checkpoint, the straight-line
+baseline's metrics on hand-built episodes, aggregation and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ssomotion.cli import main
+from ssomotion.evaluation import baselines
+from ssomotion.evaluation.episodes import LocomotionEpisode, SceneSpec
+from ssomotion.evaluation.metrics import DEFAULT_METRICS
+from ssomotion.evaluation.reference import TASK_METRICS
+from ssomotion.evaluation.runner import (
+    ABLATIONS,
+    FULL_MODEL,
+    EvalConfig,
+    SampleLog,
+    Scored,
+    aggregate_logs,
+    locomotion_job,
+    prepare_scene_object,
+    sample_seed,
+)
+from ssomotion.model.checkpoint import Checkpoint, save_checkpoint, table_info
+from ssomotion.model.config import PRESETS, DiffusionConfig, ModelConfig, replace
+from ssomotion.model.denoiser import SSOMotionModel
+from ssomotion.semantics.table import default_table
+from ssomotion.synthesis.api import Synthesizer
+from ssomotion.synthesis.config import DEFAULT_TIMING
+from ssomotion.synthesis.rollout import RolloutConfig
+
+SMOKE = ["--episodes", "1", "--samples", "2", "--steps", "2", "--extra-rounds", "0", "--quiet"]
+ABLATION_NAMES = [s.name for s in ABLATIONS]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    """One intra-op thread: the test machine's cores are shared."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def write_tiny_checkpoint(path: Path, control_weights: bool = False) -> Path:
+    """A random control-stage checkpoint of a 2-layer, 64-wide model. With
+    ``control_weights`` the zero-initialised layers (the control branch's outputs, the
+    scene encoder's per-plane linears) get random weights, so switching the branch (or its
+    semantic input) off changes the samples."""
+    table = default_table()
+    cfg = ModelConfig(denoiser=replace(PRESETS["small"], latent=64, ff=128, layers=2), preset="tiny", control=True)
+    torch.manual_seed(0)
+    model = SSOMotionModel(cfg, torch.tensor(np.array(table.embeddings)))
+    if control_weights:
+        with torch.no_grad():
+            for p in model.parameters():
+                if p.dim() > 1 and not p.any():
+                    p.normal_(0, 0.05)
+    save_checkpoint(path, Checkpoint(stage="control", step=1, model_cfg=cfg, diffusion_cfg=DiffusionConfig(), table=table_info(table),
+                                     body_model="built-in mannequin (not SMPL-X)", model_state=model.state_dict()))
+    return path
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    return write_tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt")
+
+
+@pytest.fixture(scope="module")
+def synth(checkpoint) -> Synthesizer:
+    return Synthesizer(checkpoint)
+
+
+def _is_png(path: Path) -> bool:
+    return path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# --------------------------------------------------------------------------- full runs
+def test_locomotion_with_ablations_writes_the_report(checkpoint, tmp_path, capsys):
+    out = tmp_path / "loco"
+    assert main(["evaluate", "locomotion", "--checkpoint", str(checkpoint), "--ablations", *SMOKE, "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert res["format"] == "ssomotion-results-1" and set(res["benchmark"]["digests"]) == {"locomotion"}
+    assert set(TASK_METRICS["locomotion"]) <= set(res["locomotion"]) and "sit" not in res
+    assert res["aggregation"] == {"locomotion": "best"}  # --report both: best in the main table, [mean] rows besides
+    assert res["samples"]["locomotion"]["episodes"] == 1 and res["samples"]["locomotion"]["samples"] == 2
+    assert "contact + pene" in res["samples"]["locomotion"]["selection"]
+    expected = ABLATION_NAMES + [f"{n} [mean]" for n in [FULL_MODEL.name] + ABLATION_NAMES[:-1]]  # baseline: no twin
+    assert sorted(res["ablations"]) == sorted(expected)
+    for name, block in res["ablations"].items():
+        assert block["aggregation"]["locomotion"] == ("mean" if name.endswith("[mean]") else "best")
+        assert all(block["locomotion"][k] is not None for k in TASK_METRICS["locomotion"])
+    assert res["ablations"]["straight_line"]["samples"]["locomotion"]["samples"] == 1  # deterministic: one per episode
+    assert res["ablations"]["straight_line"]["locomotion"]["min_dist"] < 1e-6
+    assert "best of the samples" in res["meta"]["aggregation"] and res["meta"]["report"] == "both"
+
+    md = (out / "results.md").read_text()
+    assert "| SSOMotion | paper" in md and "| DIMOS | paper" in md and "| ours | this run (best" in md
+    assert "ours: no_control [mean]" in md and "quoted from the paper" in md
+    plots = sorted((out / "plots").glob("*.png"))
+    assert {p.name for p in plots} >= {"bars_locomotion_min_dist.png", "bars_locomotion_time.png",
+                                       "loco_locomotion_cluttered_90000_00.png"}
+    assert all(_is_png(p) for p in plots)
+
+    samples = json.loads((out / "samples.json").read_text())["locomotion"]
+    # same seeds for every system: a random checkpoint's control branch is a no-op (zero
+    # outputs), so the base model and the zeroed semantics give exactly the full model's samples
+    assert samples["no_control"] == samples["ours"] and samples["no_semantics"] == samples["ours"]
+    assert samples["no_guidance"] != samples["ours"]
+    assert not list(tmp_path.glob(".loco.*"))  # the staging folder is gone
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_interaction_one_episode_each(checkpoint, tmp_path):
+    out = tmp_path / "inter"
+    assert main(["evaluate", "interaction", "--checkpoint", str(checkpoint), "--report", "mean", *SMOKE, "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert res["aggregation"] == {"sit": "mean", "lie": "mean"} and res["ablations"] == {}
+    for task in ("sit", "lie"):
+        m = res[task]
+        assert set(TASK_METRICS[task]) <= set(m) and m["time"] > 0 and 0 <= m["pene_mean"] <= m["pene_max"]
+        assert res["samples"][task] == {"episodes": 1, "samples": 2}
+    md = (out / "results.md").read_text()
+    assert "## Interaction: sit" in md and "## Interaction: lie" in md and "| SSOMotion | paper" in md
+    assert all(_is_png(p) for p in (out / "plots").glob("bars_sit_*.png"))
+
+
+def test_prediction_on_a_small_corpus(tmp_path):
+    from ssomotion.data.corpus import BuildConfig, build_corpus
+
+    corpus = tmp_path / "corpus"
+    build_corpus(BuildConfig(out=corpus, synthetic=6, paired=12, use_shipped=False, bvh=[], test_fraction=0.5, progress=False))
+    ckpt = write_tiny_checkpoint(tmp_path / "ctrl.pt", control_weights=True)
+    out = tmp_path / "pred"
+    assert main(["evaluate", "prediction", "--checkpoint", str(ckpt), "--corpus", str(corpus), "--ablations", *SMOKE,
+                 "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert res["aggregation"] == {"prediction": "mean"}  # no best-of-k rule for prediction
+    assert set(TASK_METRICS["prediction"]) <= set(res["prediction"]) and res["prediction"]["mpjpe"] > 0
+    assert sorted(res["ablations"]) == sorted(ABLATION_NAMES)  # prediction has no [mean] twin
+    samples = json.loads((out / "samples.json").read_text())["prediction"]
+    assert samples["no_control"] != samples["ours"] and samples["no_semantics"] != samples["ours"]
+    assert (out / "plots" / "bars_prediction_mpjpe.png").is_file()
+
+
+# --------------------------------------------------------------------------- baselines
+def test_straight_line_locomotion_metrics(synth):
+    """A hand-built episode on open floor: the baseline reaches the goal (min_dist 0), takes
+    length / speed seconds, stays on walkable floor and slides its feet at the walk speed."""
+    spec = SceneSpec("single_object", seed=1, category="stool", yaw=0.0)
+    ctx = prepare_scene_object(spec.build(), synth.body)
+    start, goal = (-2.0, -2.0), (-2.0, 1.5)
+    episode = LocomotionEpisode("hand/00", spec, start, 0.3, goal)
+    job = locomotion_job(synth, ctx, episode, DEFAULT_METRICS)
+    params = job.baseline()
+    m = job.score(params).metrics
+    length, speed = 3.5, DEFAULT_TIMING.speed("walk")
+    assert m["min_dist"] < 1e-6 and m["last_dist"] < 1e-6 and m["success"] == 1.0
+    assert m["time"] == pytest.approx(length / speed, abs=0.5 / 30)
+    assert m["pene"] == 1.0 and m["pene_all"] == 1.0
+    foot_speed = length / ((len(params) - 1) / 30)  # a rigid slide: every foot moves at the body's speed
+    assert m["contact"] == pytest.approx(math.exp(-(foot_speed - 0.075)), rel=1e-4)
+
+
+def test_straight_interaction_interpolates_to_the_target():
+    a = np.zeros(69, np.float32)
+    b = np.zeros(69, np.float32)
+    b[0], b[66:] = 1.0, (1.0, 2.0, -0.5)
+    p = baselines.interpolate_poses(a, b, 11, hold=4)
+    assert p.shape == (15, 69)
+    np.testing.assert_allclose(p[0], a, atol=1e-6)
+    np.testing.assert_allclose(p[10:], np.repeat(b[None], 5, 0), atol=1e-6)
+    np.testing.assert_allclose(p[5, 66:], b[66:] / 2, atol=1e-6)
+    np.testing.assert_allclose(p[5, 0], 0.5, atol=1e-6)  # slerp about one axis: half the angle
+
+
+# --------------------------------------------------------------------------- pieces
+def test_aggregation_modes_and_names():
+    def log(values: list[float]) -> SampleLog:
+        out = SampleLog()
+        for v in values:
+            out.add("e0", Scored({"contact": v, "pene": 0.5, "min_dist": v, "success": 1.0, "time": 1.0}, np.zeros((2, 2))))
+        return out
+
+    systems = (FULL_MODEL, ABLATIONS[0], ABLATIONS[-1])
+    logs = {"locomotion": {"ours": log([0.2, 0.8]), "no_control": log([0.4, 0.6]), "straight_line": log([0.3])}}
+    main_, abl = aggregate_logs(logs, systems, "both")
+    assert main_["locomotion"]["aggregation"] == "best" and main_["locomotion"]["metrics"]["contact"] == 0.8
+    assert abl["ours [mean]"]["locomotion"]["metrics"]["contact"] == pytest.approx(0.5)
+    assert set(abl) == {"ours [mean]", "no_control", "no_control [mean]", "straight_line"}
+    main_, abl = aggregate_logs(logs, systems, "mean")
+    assert main_["locomotion"]["aggregation"] == "mean" and set(abl) == {"no_control", "straight_line"}
+
+
+def test_ablation_switches_and_seeds():
+    base = RolloutConfig(steps=7, extra_rounds=1)
+    configs = {s.name: s.rollout_config(base, 5) for s in ABLATIONS if not s.is_baseline}
+    assert not configs["no_control"].use_control and configs["no_control"].semantics and configs["no_control"].guidance
+    assert not configs["no_semantics"].semantics and configs["no_semantics"].use_control
+    assert not configs["no_guidance"].guidance
+    assert all(c.steps == 7 and c.extra_rounds == 1 and c.seed == 5 and c.num_samples == 1 for c in configs.values())
+    assert ABLATIONS[-1].is_baseline
+    assert sample_seed(0, 3, 1) == sample_seed(0, 3, 1) != sample_seed(0, 3, 2)
+    with pytest.raises(Exception, match="--corpus"):
+        EvalConfig(tasks=("prediction",))
+
+
+# --------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("case", ["missing checkpoint", "bad corpus", "unknown benchmark", "bad report"])
+def test_bad_input_is_one_line_exit_2_and_no_output(case, checkpoint, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = {
+        "missing checkpoint": ["locomotion", "--checkpoint", str(tmp_path / "nope.pt")],
+        "bad corpus": ["prediction", "--checkpoint", str(checkpoint), "--corpus", str(tmp_path / "no_corpus")],
+        "unknown benchmark": ["dancing", "--checkpoint", str(checkpoint)],
+        "bad report": ["locomotion", "--checkpoint", str(checkpoint), "--report", "median"],
+    }[case]
+    assert main(["evaluate", *args, *SMOKE, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ssomotion evaluate: error:")
+    assert not out.exists() and list(tmp_path.iterdir()) == []
