@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ssomotion.synthesis.rollout import RolloutConfig
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="run the benchmarks and write results.json / results.md / plots",
@@ -22,8 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, metavar="N", help="only the first N episodes of each benchmark (smoke runs)")
     p.add_argument("--ablations", action="store_true",
                    help="also: base model alone, no semantic maps, no guidance, straight-line baseline")
-    p.add_argument("--steps", type=int, default=RolloutConfig.steps, help="denoising steps per round")
-    p.add_argument("--extra-rounds", type=int, default=RolloutConfig.extra_rounds,
+    p.add_argument("--steps", type=int, default=None, help="denoising steps per round (default 50)")
+    p.add_argument("--extra-rounds", type=int, default=None,
                    help="rounds a task may run beyond its planned duration before it times out")
     p.add_argument("--corpus", type=Path, help="corpus folder for the prediction benchmark (its test split)")
     p.add_argument("--benchmark-dir", type=Path, help="read the episode lists (<task>.json) from here instead of "
@@ -42,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = EvalConfig(tasks=tasks_of(args.benchmark), samples=args.samples, report=args.report, episodes=args.episodes,
                         ablations=args.ablations, seed=args.seed, corpus=args.corpus, benchmark_dir=args.benchmark_dir,
-                        rollout=RolloutConfig(steps=args.steps, extra_rounds=args.extra_rounds), progress=not args.quiet)
+                        rollout=_rollout_config(args), progress=not args.quiet)
     check_out(args.out)
     corpus = open_test_corpus(args.corpus) if "prediction" in config.tasks and args.corpus is not None else None
     synth = Synthesizer(args.checkpoint, args.smplx_dir)
@@ -59,3 +57,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {files['json']}, {files['md']}, {files['samples'].name} and {len(files['plots'])} plot(s)")
     return 0
 
+
+
+def _rollout_config(args: argparse.Namespace):
+    from ssomotion.synthesis.rollout import RolloutConfig
+
+    given = {k: v for k, v in (("steps", args.steps), ("extra_rounds", args.extra_rounds)) if v is not None}
+    return RolloutConfig(**given)

@@ -48,8 +48,7 @@ def run_generate(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------- voxelize
 def _register_voxelize(actions: argparse._SubParsersAction) -> None:
-    from ssomotion.occupancy.config import DEFAULT_VOXEL
-    from ssomotion.occupancy.sources import SCENE_FORMATS
+    from ssomotion.formats import SCENE_FORMATS
 
     v = actions.add_parser("voxelize", help="scene semantic occupancy (SSO) of a scene file",
                            description="Voxelise SCENE (PROX, PROX-E, Replica, any mesh, or an SSO to convert) "
@@ -58,7 +57,7 @@ def _register_voxelize(actions: argparse._SubParsersAction) -> None:
     v.add_argument("scene", type=Path, metavar="SCENE")
     v.add_argument("--format", choices=SCENE_FORMATS, default="auto")
     v.add_argument("--labels", type=Path, help="labels JSON for a generic mesh")
-    v.add_argument("--voxel", type=float, default=DEFAULT_VOXEL.voxel, help="voxel edge in metres (default 0.04)")
+    v.add_argument("--voxel", type=float, default=None, help="voxel edge in metres (default: the paper's 0.04)")
     v.add_argument("--vocab", default="mpcat40",
                    help="label set of official compact_occ.npy files, read or written (mpcat40, nyu40, replica, global)")
     v.add_argument("-o", "--out", type=Path, required=True, metavar="OUT", help="OUT.npz or OUT/compact_occ.npy")
@@ -72,6 +71,10 @@ def run_voxelize(args: argparse.Namespace) -> int:
     from ssomotion.scene import load_scene
     from ssomotion.semantics.vocab import get_vocabulary
 
+    from ssomotion.occupancy.config import DEFAULT_VOXEL
+
+    if args.voxel is None:
+        args.voxel = DEFAULT_VOXEL.voxel
     if not args.voxel > 0:
         raise ValueRangeError(f"--voxel must be > 0 metres, got {args.voxel}")
     if args.out.suffix not in (".npz", ".npy"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ssomotion.occupancy.sources import SCENE_FORMATS
+from ssomotion.formats import SCENE_FORMATS
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -1,22 +1,34 @@
-"""Scene semantic occupancy (SSO), the body frame, the sensor grid and tri-plane maps."""
+"""Scene semantic occupancy (SSO), the body frame, the sensor grid and tri-plane maps.
 
-from ssomotion.occupancy.config import DEFAULT_GRID, DEFAULT_VOXEL, SensorGridConfig, VoxelConfig
-from ssomotion.occupancy.frame import BodyFrame, sensor_points
-from ssomotion.occupancy.official import read_compact_occ, write_compact_occ
-from ssomotion.occupancy.sso import SceneOccupancy, load_occupancy
-from ssomotion.occupancy.triplane import (
-    MODEL_PLANES,
-    PLANES,
-    PlaneMap,
-    TriPlaneMaps,
-    compute_triplanes,
-    triplane_dense,
-    triplane_fast,
-)
-from ssomotion.occupancy.voxelize import voxelize
+Names are imported lazily (PEP 562), so importing a light submodule such as
+:mod:`ssomotion.occupancy.config` does not load the compiled tri-plane kernel.
+"""
 
-__all__ = [
-    "DEFAULT_GRID", "DEFAULT_VOXEL", "SensorGridConfig", "VoxelConfig", "BodyFrame", "sensor_points",
-    "read_compact_occ", "write_compact_occ", "SceneOccupancy", "load_occupancy", "MODEL_PLANES", "PLANES",
-    "PlaneMap", "TriPlaneMaps", "compute_triplanes", "triplane_dense", "triplane_fast", "voxelize",
-]
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "DEFAULT_GRID": "config", "DEFAULT_VOXEL": "config", "SensorGridConfig": "config", "VoxelConfig": "config",
+    "BodyFrame": "frame", "sensor_points": "frame",
+    "read_compact_occ": "official", "write_compact_occ": "official",
+    "SceneOccupancy": "sso", "load_occupancy": "sso",
+    "MODEL_PLANES": "triplane", "PLANES": "triplane", "PlaneMap": "triplane", "TriPlaneMaps": "triplane",
+    "compute_triplanes": "triplane", "triplane_dense": "triplane", "triplane_fast": "triplane",
+    "voxelize": "voxelize",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ssomotion.occupancy' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"ssomotion.occupancy.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from ssomotion.errors import InputFileError
+from ssomotion.formats import SCENE_FORMATS
 from ssomotion.occupancy.config import DEFAULT_VOXEL
 from ssomotion.occupancy.sso import SceneOccupancy, load_occupancy
 from ssomotion.occupancy.voxelize import voxelize
 
-SCENE_FORMATS = ("auto", "prox", "prox-e", "replica", "mesh", "sso")
 
 
 def is_sso_path(path: Path) -> bool:
