@@ -18,6 +18,7 @@ from viewer.body import CapsulePoser, preload
 preload()  # torch before any OpenGL context (see viewer.body.preload); collection time is early enough
 
 REPO = Path(__file__).resolve().parents[1]
+MISSING_CHECKPOINT = REPO / "tests" / "no-such-checkpoint.pt"
 
 
 def _require_display() -> None:
@@ -45,7 +46,8 @@ def window(qapp):
     from viewer.session import Session
     from viewer.window import MainWindow
 
-    win = MainWindow(Session(body=CapsulePoser("viewer tests")), size=(1400, 900))
+    # no checkpoint: the synthesis buttons must be disabled (checked below)
+    win = MainWindow(Session(body=CapsulePoser("viewer tests"), checkpoint=MISSING_CHECKPOINT), size=(1400, 900))
     win.show()
     QTest.qWaitForWindowExposed(win)
     win.activateWindow()
@@ -86,9 +88,9 @@ def test_window_opens_with_panels(window):
         assert pm is not None and not pm.isNull()
         assert (pm.width(), pm.height()) == ((202, 202) if plane in ("down", "up") else (202, 162))
     assert "not fed to the model" in panels["up"].title.text()
-    # no synthesis module: the buttons are disabled and say why
+    # no checkpoint: the buttons are disabled and say why
     c = window.controls
-    assert not c.synth_btn.isEnabled() and c.synth_btn.toolTip() == "needs a checkpoint (synthesis module)"
+    assert not c.synth_btn.isEnabled() and c.synth_btn.toolTip().startswith("needs a checkpoint (synthesis module)")
     assert not c.denoise_btn.isEnabled()
     # the 3D view is not blank
     shot = window.plotter.screenshot(return_img=True)
