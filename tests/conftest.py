@@ -22,6 +22,15 @@ def require_shared(path: Path) -> Path:
     return path
 
 
+def pytest_configure(config) -> None:
+    """One torch intra-op thread for the whole run: the test machine's two cores are
+    shared (and CI runs on the same kind), and contended OpenMP threads make the many
+    small tensor ops of these tests several times slower."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 @pytest.fixture
 def mocap_dir() -> Path:
     return require_shared(MOCAP)

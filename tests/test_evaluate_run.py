@@ -39,14 +39,6 @@ SMOKE = ["--episodes", "1", "--samples", "2", "--steps", "2", "--extra-rounds", 
 ABLATION_NAMES = [s.name for s in ABLATIONS]
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """One intra-op thread: the test machine's cores are shared."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
 
 def write_tiny_checkpoint(path: Path, control_weights: bool = False) -> Path:
     """A random control-stage checkpoint of a 2-layer, 64-wide model. With

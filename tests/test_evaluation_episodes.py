@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from ssomotion.errors import InputFileError, SSOMotionError, ValueRangeError
+from ssomotion.errors import InputFileError, ValueRangeError
 from ssomotion.evaluation.episodes import (
     BENCHMARK_VERSION,
     LIE_OBJECTS,
@@ -28,7 +28,6 @@ from ssomotion.evaluation.episodes import (
     load_benchmark,
     locomotion_episodes,
     polygon_signed_distance,
-    prediction_episodes,
     prediction_episodes_from_indices,
     save_benchmark,
     scene_episodes,
@@ -176,11 +175,6 @@ def test_prediction_episodes(tmp_path):
     assert EpisodeSet.load(s.save(tmp_path / "prediction.json")) == s
     with pytest.raises(ValueRangeError):
         prediction_episodes_from_indices(tmp_path, [0], horizon=0)
-    try:
-        import ssomotion.data.dataset  # noqa: F401
-    except ImportError:
-        with pytest.raises(SSOMotionError, match="MotionCorpus"):
-            prediction_episodes(tmp_path)
 
 
 def test_custom_generators_take_their_arguments():

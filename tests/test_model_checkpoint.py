@@ -16,15 +16,6 @@ from ssomotion.semantics.table import LabelTable, default_table
 from ssomotion.train.synthetic import random_batch
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """One intra-op thread: the test machine's cores are shared, and contended OpenMP
-    threads make small ops many times slower."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
 
 def tiny(control: bool = True) -> ModelConfig:
     return ModelConfig(denoiser=replace(PRESETS["small"], latent=64, ff=128, layers=2), preset="tiny", control=control)

@@ -14,15 +14,6 @@ from ssomotion.semantics.table import default_table
 from ssomotion.train.synthetic import random_batch
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """One intra-op thread: the test machine's cores are shared, and contended OpenMP
-    threads make small ops many times slower."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
 
 @pytest.fixture(scope="module")
 def table() -> torch.Tensor:

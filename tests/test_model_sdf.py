@@ -11,15 +11,6 @@ from ssomotion.occupancy import SceneOccupancy
 from ssomotion.semantics.vocab import GLOBAL
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """One intra-op thread: the test machine's cores are shared, and contended OpenMP
-    threads make small ops many times slower."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
 VOXEL = 0.04
 
 

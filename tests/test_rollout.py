@@ -4,17 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 
 from synth_helpers import tiny_checkpoint
 from ssomotion.body.motion import Motion
 from ssomotion.errors import SSOMotionError
 from ssomotion.synthesis.api import Synthesizer, save_motion
 from ssomotion.synthesis.rollout import (
-    DenoiseStepEvent, Finished, RolloutConfig, RoundDone, RoundStarted, TaskSwitched, _point_along, clip_norm,
+    DenoiseStepEvent, RolloutConfig, RoundDone, RoundStarted, TaskSwitched, _point_along, clip_norm,
 )
 
-torch.set_num_threads(1)
 
 
 @pytest.fixture(scope="module")

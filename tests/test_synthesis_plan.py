@@ -6,7 +6,6 @@ from functools import lru_cache
 
 import numpy as np
 import pytest
-import torch
 
 from ssomotion.body import default_body_model
 from ssomotion.errors import SSOMotionError
@@ -19,13 +18,6 @@ from ssomotion.synthesis.navigation import Navigator
 
 SOFA, ARMCHAIR, BED = 1, 4, 6
 
-
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 @lru_cache(maxsize=1)

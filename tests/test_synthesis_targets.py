@@ -22,14 +22,6 @@ from ssomotion.synthesis.targets import pose_at, refine, standing_params, target
 SOFA, ARMCHAIR, BED, CHAIR = 1, 4, 6, 9
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_thread():
-    """Small per-step tensors: one thread is many times faster than contended ones."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
 
 @lru_cache(maxsize=1)
 def demo():

@@ -34,21 +34,20 @@ def bench_poses(scene: Scene, n: int, seed: int) -> list[BodyFrame]:
 
 def million_triangle_scene(scene: Scene, faces: int) -> Scene:
     """``scene`` with triangles split into four until it has about ``faces`` triangles (the
-    last round splits only as many as needed); colours and labels follow the vertices
-    (a midpoint between two labels takes the smaller id)."""
+    last round splits only as many as needed). Each new triangle keeps its parent's label
+    (per-face labels); colours are interpolated at the new vertices."""
     v, f = np.asarray(scene.vertices), np.asarray(scene.faces)
-    colors, labels = scene.colors.astype(np.float64), scene.vertex_labels().astype(np.float64)
+    colors, labels = scene.colors.astype(np.float64), scene.face_label_array()
     while len(f) < faces:
         need = (faces - len(f) + 2) // 3  # each split adds 3 faces
-        index = None if need >= len(f) else np.arange(need)
-        old_labels = labels
-        v, f, attrs = trimesh.remesh.subdivide(v, f, face_index=index, vertex_attributes={"c": colors, "l": labels})
-        colors, labels = attrs["c"], attrs["l"]
-        mixed = labels != np.round(labels)
-        labels[mixed] = np.floor(labels[mixed])  # never invents a third label: floor of a mean of two
-        del old_labels
+        split = np.zeros(len(f), bool)
+        split[: min(need, len(f))] = True
+        # trimesh keeps the unsplit faces first, then four children per split face in order
+        parent = np.concatenate([np.flatnonzero(~split), np.repeat(np.flatnonzero(split), 4)])
+        v, f, attrs = trimesh.remesh.subdivide(v, f, face_index=np.flatnonzero(split), vertex_attributes={"c": colors})
+        colors, labels = attrs["c"], labels[parent]
     return Scene(f"{scene.name}_{len(f)}tri", v, f, np.clip(colors, 0, 255).astype(np.uint8),
-                 labels=labels.astype(np.int32))
+                 face_labels=labels.astype(np.int32))
 
 
 def run_triplane_bench(cfg: TriplaneBenchConfig = TriplaneBenchConfig(), progress: bool = True) -> dict:

@@ -275,8 +275,6 @@ class BuildResult:
 
 def build_corpus(config: BuildConfig, body_model=None) -> BuildResult:
     """Build the base and scene-paired corpora into ``config.out`` (see the module docstring)."""
-    from ssomotion.body.model import default_body_model
-
     import torch
 
     threads = torch.get_num_threads()

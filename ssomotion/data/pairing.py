@@ -345,7 +345,6 @@ def capture_walk_windows(room: Room, rng, windows: Windows, source: str, clip_id
         return out
     seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    j0 = None
     for i in rng.permutation(len(windows))[: 3 * count]:
         travel = windows.joints[i, -1, 0, :2] - windows.joints[i, 0, 0, :2]
         dist = float(np.linalg.norm(travel))

@@ -220,8 +220,7 @@ class Rollout:
     def _round(self, rnd: int, ti: int, task: PlannedTask, motion: np.ndarray, rounds_left: int):
         """Prepare and (lazily) sample one round. Returns ``(holder, started, steps)``: the
         steps generator fills ``holder`` with the world motion when it finishes."""
-        cfg = self.config
-        s, h = cfg.round_frames, cfg.history
+        h = self.config.history
         b = motion.shape[0]
         history = motion[:, -h:]  # (B, H, 69) world
         anchors, hist_c, to_can = [], [], []
