@@ -21,6 +21,7 @@ test: setup
 bench: setup
 	$(PY) -m ssomotion bench triplane
 	$(PY) -m ssomotion bench model
+	$(PY) -m ssomotion bench synthesis
 
 clean:
 	rm -rf out .pytest_cache

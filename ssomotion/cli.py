@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "synthesize",
     "evaluate",
     "view",
+    "cost",
     "bench",
 )
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,6 +22,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--repeats", type=int, default=2)
     m.add_argument("--cost-only", action="store_true", help="only the analytic cost table")
     m.set_defaults(func=run_model)
+    y = bs.add_parser("synthesis", help="one 30-frame round at 1000 / 50 / 20 steps; real-time factor of a rollout")
+    y.add_argument("--checkpoint", type=Path, help="control checkpoint (default: the shipped one)")
+    y.add_argument("--repeats", type=int, default=3)
+    y.add_argument("--long-steps", type=int, default=1000, help="the long run's steps (official sampler: 1000)")
+    y.add_argument("--json", action="store_true", help="print only the JSON line")
+    y.set_defaults(func=run_synthesis)
 
 
 def run_triplane(args: argparse.Namespace) -> int:
@@ -48,4 +55,17 @@ def run_model(args: argparse.Namespace) -> int:
         from ssomotion.train.speed import speed_report
 
         print(speed_report(batch_size=args.batch_size, steps=args.steps, repeats=args.repeats))
+    return 0
+
+
+def run_synthesis(args: argparse.Namespace) -> int:
+    from ssomotion.bench.synthesis import run_synthesis_bench
+
+    res = run_synthesis_bench(args.checkpoint, args.repeats, args.long_steps)
+    if not args.json:
+        for k in (f"round_ms_{args.long_steps}", "round_ms_50", "round_ms_20"):
+            print(f"  {k:16s} {res[k]:10.1f} ms  (guided, one 30-frame round incl. maps and planning)")
+        print(f"  rollout \"walk to the sofa, then sit on it\": {res['rollout_motion_s']} s of motion in "
+              f"{res['rollout_wall_s']} s -> rtf_50 = {res['rtf_50']}  (target >= 1.0)")
+    print(json.dumps(res))
     return 0

@@ -14,6 +14,7 @@ everything live and cancel between steps by simply no longer iterating.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Iterator, Sequence
@@ -82,17 +83,27 @@ class RoundStarted:
     maps: TriPlaneMaps  # sample 0's maps at the anchor
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DenoiseStepEvent:
-    """One denoising step; ``x_t`` / ``x0`` are ``(B, S, 69)`` in the world frame."""
+    """One denoising step. ``x_t`` / ``x0`` are ``(B, S, 69)`` in the world frame, converted
+    from the model's canonical frame only when read (most consumers never look)."""
 
     round: int
     step: int
     num_steps: int
     t: int
-    x_t: np.ndarray
-    x0: np.ndarray
+    x_t_canonical: torch.Tensor
+    x0_canonical: torch.Tensor
     guidance_loss: np.ndarray | None
+    to_world: object = field(repr=False, default=None)
+
+    @property
+    def x_t(self) -> np.ndarray:
+        return self.to_world(self.x_t_canonical)
+
+    @property
+    def x0(self) -> np.ndarray:
+        return self.to_world(self.x0_canonical)
 
 
 @dataclass(frozen=True)
@@ -312,12 +323,18 @@ class Rollout:
             cond = self.model.encode_conditions(batch)
         guidance = self._guidance(batch, to_can) if cfg.guidance else None
         sampler = SamplerConfig(steps=cfg.steps)
+        steps = self.diffusion.denoise(self.model, cond, sampler, known=known, known_mask=known_mask,
+                                       guidance=guidance, generator=self._gen, use_control=cfg.use_control)
+        to_world = functools.partial(self._to_world, to_can=to_can)
         last = None
-        for st in self.diffusion.denoise(self.model, cond, sampler, known=known, known_mask=known_mask,
-                                         guidance=guidance, generator=self._gen, use_control=cfg.use_control):
+        while True:
+            with torch.no_grad():  # per step, so the consumer never runs with grad mode changed
+                st = next(steps, None)
+            if st is None:
+                break
             last = st
-            yield DenoiseStepEvent(rnd, st.index, cfg.steps, st.t, self._to_world(st.x_t, to_can), self._to_world(st.x0, to_can),
-                                   None if st.guidance_loss is None else st.guidance_loss.numpy())
+            yield DenoiseStepEvent(rnd, st.index, cfg.steps, st.t, st.x_t, st.x0,
+                                   None if st.guidance_loss is None else st.guidance_loss.numpy(), to_world)
         holder.append(self._to_world(last.x_prev, to_can))
 
     def _guidance(self, batch: dict, to_can):

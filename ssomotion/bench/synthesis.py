@@ -1,0 +1,50 @@
+"""Synthesis speed: one 30-frame round end to end (maps, scene encoder, sampling, guidance)
+at 1000 / 50 / 20 steps, and the real-time factor of a whole rollout on the demo room."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+from ssomotion.synthesis.rollout import Finished, RolloutConfig, RoundDone
+
+BENCH_INSTRUCTION = "walk to the sofa, then sit on it"
+
+
+def time_round(synth, ctx, steps: int, guidance: bool = True, seed: int = 0) -> float:
+    """Seconds from planning to the first finished round."""
+    t0 = time.perf_counter()
+    rollout, _ = synth.rollout(ctx, BENCH_INSTRUCTION, None, RolloutConfig(steps=steps, guidance=guidance, seed=seed))
+    events = iter(rollout)
+    for ev in events:
+        if isinstance(ev, RoundDone):
+            break
+    events.close()
+    return time.perf_counter() - t0
+
+
+def time_rollout(synth, ctx, steps: int = 50) -> tuple[float, float]:
+    """(seconds of motion, seconds of wall time) for the whole bench instruction."""
+    t0 = time.perf_counter()
+    rollout, _ = synth.rollout(ctx, BENCH_INSTRUCTION, None, RolloutConfig(steps=steps))
+    for ev in rollout:
+        if isinstance(ev, Finished):
+            motion_s = ev.result.params.shape[1] / ev.result.fps
+    return motion_s, time.perf_counter() - t0
+
+
+def run_synthesis_bench(checkpoint: Path | None = None, repeats: int = 3, long_steps: int = 1000) -> dict:
+    from ssomotion.synthesis.api import Synthesizer
+
+    synth = Synthesizer(checkpoint)
+    ctx = synth.prepare(None)
+    time_round(synth, ctx, 2)  # warm-up: kernels, caches
+    out = {"checkpoint": synth.checkpoint.name}
+    for steps, n in ((long_steps, 1), (50, repeats), (20, repeats)):
+        out[f"round_ms_{steps}"] = round(1e3 * statistics.median(time_round(synth, ctx, steps, seed=i) for i in range(n)), 1)
+    motion_s, wall_s = time_rollout(synth, ctx, 50)
+    out["rollout_motion_s"] = round(motion_s, 2)
+    out["rollout_wall_s"] = round(wall_s, 2)
+    out["rtf_50"] = round(motion_s / wall_s, 3)
+    return out
