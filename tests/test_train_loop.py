@@ -93,6 +93,8 @@ def test_resume_continues_the_step_count(corpus, body, tmp_path):
     ckpt = read_checkpoint(more.checkpoint)
     assert more.step == 7 and ckpt.step == 7
     assert ckpt.optimizer_state["state"][0]["step"].item() == 7  # the optimizer continued too
+    rows = (tmp_path / "losses.csv").read_text().splitlines()
+    assert rows[0] == "step,loss,running" and [int(r.split(",")[0]) for r in rows[1:]] == list(range(1, 8))
 
 
 def test_ctrl_c_saves_and_returns(corpus, body, tmp_path, monkeypatch):

@@ -220,6 +220,9 @@ def train(
     from tqdm.auto import tqdm
 
     bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.stage}", unit="step", disable=not progress, dynamic_ncols=True)
+    loss_log = (out_dir / "losses.csv").open("a")  # step, loss, running mean (for the loss curves)
+    if loss_log.tell() == 0:
+        loss_log.write("step,loss,running\n")
     running = math.nan
     model.train()
     batches = _batches(dataset, cfg, step)
@@ -234,6 +237,7 @@ def train(
             running = loss if math.isnan(running) else 0.98 * running + 0.02 * loss
             bar.update(1)
             bar.set_postfix(loss=f"{running:.4f}")
+            loss_log.write(f"{step},{loss:.6f},{running:.6f}\n")
             if step % cfg.save_every == 0 or step == cfg.steps:
                 save(step)
     except KeyboardInterrupt:
@@ -242,6 +246,7 @@ def train(
         log.warning("interrupted at step %d; saved %s", step, path)
     finally:
         bar.close()
+        loss_log.close()
     if not path.exists():
         save(step)
     return TrainResult(step=step, loss=running, checkpoint=path, interrupted=interrupted)
