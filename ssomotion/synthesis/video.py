@@ -19,7 +19,7 @@ def render_motion_video(ctx, params: np.ndarray, body, path: str | Path, fps: in
     pv.OFF_SCREEN = True
     with torch.no_grad():
         out = body(torch.as_tensor(np.asarray(params, np.float32)))
-    verts, faces = out.vertices.numpy(), out.faces.numpy()
+    verts, faces = out.vertices.numpy(), np.asarray(out.faces)
     pl = pv.Plotter(off_screen=True, window_size=size)
     if ctx.scene is not None:
         sc = ctx.scene
@@ -43,7 +43,7 @@ def render_motion_video(ctx, params: np.ndarray, body, path: str | Path, fps: in
                 body_mesh.points = verts[t]
                 pelvis = out.joints[t, 0].numpy()
                 pl.camera.focal_point = pelvis
-                pl.camera.position = pelvis + np.array([2.5, -3.0, 2.2])
+                pl.camera.position = pelvis + np.array([1.2, -1.8, 2.4])  # above and behind, inside most rooms
                 pl.camera.up = (0, 0, 1)
                 pl.render()
                 writer.append_data(pl.screenshot(return_img=True))
