@@ -257,9 +257,10 @@ class Motion:
         wt = torch.as_tensor(w)
         rot = slerp_axis_angle(aa[i0], aa[i1], wt[:, None].expand(-1, sk.NUM_BODY_JOINTS))
         transl = p[i0, 66:] * (1 - wt[:, None]) + p[i1, 66:] * wt[:, None]
-        if n_new > 1:  # endpoints exactly as given
-            rot[0], rot[-1] = aa[0], aa[-1]
-            transl[0], transl[-1] = p[0, 66:], p[-1, 66:]
+        # endpoints exactly as given (slerp may return another axis-angle of the same rotation)
+        rot[0], transl[0] = aa[0], p[0, 66:]
+        if n_new > 1:
+            rot[-1], transl[-1] = aa[-1], p[-1, 66:]
         actions = tuple(self.actions[int(round(s))] for s in src)
         return self.replace(params=torch.cat([rot.reshape(n_new, -1), transl], dim=1).numpy(), fps=fps, actions=actions)
 
