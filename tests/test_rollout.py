@@ -101,3 +101,13 @@ def test_missing_checkpoint_and_bad_instruction(tmp_path, synth, demo):
         Synthesizer(tmp_path / "nope.pt")
     with pytest.raises(SSOMotionError, match="has"):
         synth.rollout(demo, "sit on the piano", (-0.3, -0.25, 0.0))
+
+
+def test_start_inside_furniture_moves_to_the_nearest_free_spot(synth, demo, caplog):
+    sofa = next(o for o in demo.scene.objects if o.category == "sofa")
+    cx, cy = sofa.bbox.mean(0)[:2]
+    ro, plan = synth.rollout(demo, "walk to 0.5 0.4", (float(cx), float(cy), 0.0), RolloutConfig(steps=1, guidance=False))
+    assert "moved" in caplog.text and "nearest free spot" in caplog.text
+    start = plan[0].start_xy
+    assert demo.planner.navigator.map("loose").is_walkable(np.asarray(start)[None])[0]
+    assert np.linalg.norm(start - [cx, cy]) > 0.2

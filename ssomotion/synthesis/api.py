@@ -9,6 +9,7 @@ start)`` plans the instruction and returns the :class:`~ssomotion.synthesis.roll
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -20,6 +21,8 @@ from ssomotion.io import save_npz
 from ssomotion.occupancy import BodyFrame, SceneOccupancy
 from ssomotion.scene import Scene
 from ssomotion.synthesis.rollout import Rollout, RolloutConfig, RolloutResult
+
+log = logging.getLogger(__name__)
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets"
 #: The checkpoint shipped with the project (see assets/checkpoints/MODEL_CARD.md).
@@ -85,6 +88,7 @@ class Synthesizer:
         from ssomotion.synthesis.targets import standing_params
 
         x, y, h = start if start is not None else default_start(ctx)
+        x, y = free_start(ctx, x, y)
         frame = BodyFrame.from_heading_deg([x, y, ctx.floor_z + 0.93], h)
         plan = ctx.planner.plan(_parse(instruction, ctx, (x, y)), frame)
         start_params = standing_params(self.body, (x, y), h, ctx.floor_z)
@@ -127,6 +131,15 @@ def scene_context(scene: Scene | None, occ: SceneOccupancy, body, name: str | No
     planner = Planner(scene, occ, body, sdf=sdf.query)
     name = name or (scene.name if scene is not None else occ.name)
     return SceneContext(name, scene, occ, sdf, floor_height(occ), planner)
+
+
+def free_start(ctx: SceneContext, x: float, y: float) -> tuple[float, float]:
+    """``(x, y)`` if a body can stand there, else the nearest walkable spot (with a warning)."""
+    spot, dist = ctx.planner.navigator.map("loose").nearest((x, y))
+    if dist > 0:
+        log.warning("start (%.2f, %.2f) is inside furniture or off the floor; moved %.2f m to the nearest free spot "
+                    "(%.2f, %.2f)", x, y, dist, spot[0], spot[1])
+    return float(spot[0]), float(spot[1])
 
 
 def default_start(ctx: SceneContext) -> tuple[float, float, float]:
