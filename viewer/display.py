@@ -31,22 +31,23 @@ class PrivateXvfb:
         return shutil.which("Xvfb") is not None
 
     def __enter__(self) -> "PrivateXvfb":
-        for n in range(90, 141):
-            if not Path(f"/tmp/.X{n}-lock").exists() and not Path(f"/tmp/.X11-unix/X{n}").exists():
-                break
-        else:
-            raise RuntimeError("no free X display number in :90-:140")
         w, h = self.size
-        self.proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", f"{w}x{h}x24", "-nolisten", "tcp"],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        sock = Path(f"/tmp/.X11-unix/X{n}")
-        for _ in range(100):
-            if sock.exists() or self.proc.poll() is not None:
-                break
-            time.sleep(0.05)
-        if not sock.exists():
+        for n in range(90, 141):
+            if Path(f"/tmp/.X{n}-lock").exists() or Path(f"/tmp/.X11-unix/X{n}").exists():
+                continue
+            self.proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", f"{w}x{h}x24", "-nolisten", "tcp"],
+                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            sock = Path(f"/tmp/.X11-unix/X{n}")
+            for _ in range(100):
+                if sock.exists() or self.proc.poll() is not None:
+                    break
+                time.sleep(0.05)
+            time.sleep(0.1)
+            if sock.exists() and self.proc.poll() is None:
+                break  # ours is running (a concurrent Xvfb that took the number would have made ours exit)
             self.__exit__()
-            raise RuntimeError("Xvfb did not start")
+        else:
+            raise RuntimeError("no free X display number in :90-:140 (or Xvfb did not start)")
         self.display = f":{n}"
         self._old = os.environ.get("DISPLAY")
         os.environ["DISPLAY"] = self.display
