@@ -111,3 +111,18 @@ def test_start_inside_furniture_moves_to_the_nearest_free_spot(synth, demo, capl
     start = plan[0].start_xy
     assert demo.planner.navigator.map("loose").is_walkable(np.asarray(start)[None])[0]
     assert np.linalg.norm(start - [cx, cy]) > 0.2
+
+
+def test_video_renders_and_leaves_pyvista_on_screen(synth, demo, tmp_path):
+    import imageio.v2 as imageio
+    import pyvista as pv
+
+    from ssomotion.synthesis.targets import standing_params
+    from ssomotion.synthesis.video import render_motion_video
+
+    before = pv.OFF_SCREEN
+    params = np.repeat(standing_params(synth.body, (-0.3, -0.25), 0.0, demo.floor_z)[None], 3, 0)
+    out = render_motion_video(demo, params, synth.body, tmp_path / "m.mp4", size=(320, 240))
+    frames = list(imageio.get_reader(str(out)))
+    assert len(frames) == 3 and frames[0].std() > 5
+    assert pv.OFF_SCREEN == before  # the viewer opened after a video must still get a window

@@ -16,7 +16,6 @@ def render_motion_video(ctx, params: np.ndarray, body, path: str | Path, fps: in
     import pyvista as pv
     import torch
 
-    pv.OFF_SCREEN = True
     with torch.no_grad():
         out = body(torch.as_tensor(np.asarray(params, np.float32)))
     verts, faces = out.vertices.numpy(), np.asarray(out.faces)
