@@ -123,6 +123,6 @@ def test_video_renders_and_leaves_pyvista_on_screen(synth, demo, tmp_path):
     before = pv.OFF_SCREEN
     params = np.repeat(standing_params(synth.body, (-0.3, -0.25), 0.0, demo.floor_z)[None], 3, 0)
     out = render_motion_video(demo, params, synth.body, tmp_path / "m.mp4", size=(320, 240))
-    frames = list(imageio.get_reader(str(out)))
-    assert len(frames) == 3 and frames[0].std() > 5
+    reader = imageio.get_reader(str(out))
+    assert reader.count_frames() == 3 and reader.get_data(0).std() > 5
     assert pv.OFF_SCREEN == before  # the viewer opened after a video must still get a window
