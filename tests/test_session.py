@@ -209,12 +209,11 @@ def test_motion_of_zero_params_and_translation_path(tmp_path, session):
 
 
 def test_motion_with_the_body_model(tmp_path, demo_prepared):
-    """The real BodyModel (mannequin) path, when ssomotion.body provides it."""
+    """The real BodyModel (mannequin) path."""
     from viewer.body import ModelPoser, load_body_poser
 
     body = load_body_poser()
-    if not isinstance(body, ModelPoser):
-        pytest.skip(f"no body model yet: {body.describe()}")
+    assert isinstance(body, ModelPoser), f"the viewer fell back to the stand-in: {body.describe()}"
     s = Session(body=body)
     s.apply_scene(demo_prepared)
     st = s.body_state
