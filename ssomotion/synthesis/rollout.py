@@ -234,7 +234,7 @@ class Rollout:
         h = self.config.history
         b = motion.shape[0]
         history = motion[:, -h:]  # (B, H, 69) world
-        anchors, hist_c, to_can = [], [], []
+        anchors, hist_c, hist_j, to_can = [], [], [], []
         for i in range(b):
             clip = Motion(history[i].astype(np.float32))
             joints = clip.joints(self.body).astype(np.float64)  # (H, 22, 3)
@@ -242,13 +242,14 @@ class Rollout:
             to_can.append((r, t))
             anchors.append(BodyFrame.from_joints(joints[0]))
             hist_c.append(clip.transformed(r, t, self.body).params)
+            hist_j.append(joints @ r.T + t)  # the same rigid move as the params: (H, 22, 3) canonical
         maps = [triplane_fast(self.occ, f) for f in anchors]
-        batch = self._batch(task, anchors, to_can, hist_c, maps, rounds_left, motion)
+        batch = self._batch(task, anchors, to_can, hist_c, hist_j, maps, rounds_left, motion)
         started = RoundStarted(rnd, ti, task.action, anchors[0], maps[0])
         holder: list[np.ndarray] = []
         return holder, started, self._steps(rnd, batch, to_can, holder)
 
-    def _batch(self, task, anchors, to_can, hist_c, maps, rounds_left, motion) -> dict:
+    def _batch(self, task, anchors, to_can, hist_c, hist_j, maps, rounds_left, motion) -> dict:
         cfg = self.config
         s, h = cfg.round_frames, cfg.history
         b = len(anchors)
@@ -262,7 +263,7 @@ class Rollout:
             r, t = to_can[i]
             known[i, :h] = hist_c[i]
             known_mask[i, :h] = True
-            hist_joints = Motion(hist_c[i].astype(np.float32)).joints(self.body)  # (H, 22, 3) canonical
+            hist_joints = hist_j[i]  # (H, 22, 3) canonical
             hint[i, :h] = hist_joints
             hint_mask[i, :h] = True
             goal_c = self._goal_joints(task, r, t, hist_joints[0])  # (22, 3) canonical
