@@ -103,7 +103,7 @@ def test_hint_term_and_scale(points, standing):
     assert g.scale("cpu").item() == pytest.approx(20 / 3)
 
 
-@pytest.mark.parametrize("via", ["model", "x"])
+@pytest.mark.parametrize("via", ["x0", "model", "x"])
 def test_guided_sampling_reduces_penetration(points, standing, box_sdf, via):
     diffusion = GaussianDiffusion()
     prior = GaussianPrior(standing, 0.05, diffusion)
@@ -160,3 +160,29 @@ def test_guidance_runs_with_both_presets(body, points, box_sdf, preset):
     steps = list(diffusion.denoise(model, cond, SamplerConfig(steps=3), guidance=guidance, generator=torch.Generator().manual_seed(0)))
     assert len(steps) == 3 and steps[0].guidance_loss is not None and torch.isfinite(steps[-1].x_prev).all()
     assert all(p.grad is None for p in model.parameters())  # guidance differentiates x only
+
+
+def test_point_skinner_gives_the_models_joints_and_vertices(body, points):
+    """One 22-joint pass (tail joints folded into their body ancestors) equals the full
+    55-joint forward: joints and the picked vertices, with and without pose blend shapes."""
+    from ssomotion.body.model import BodyModel, PointSkinner
+
+    params = 0.4 * torch.randn(5, 69, generator=torch.Generator().manual_seed(3))
+    ids = torch.cat([points.surface_ids, points.foot_ids, torch.arange(0, body.num_vertices, 997)])
+    joints, verts = PointSkinner(body, ids)(params)
+    full = body(params)
+    torch.testing.assert_close(joints, full.joints[:, :22], rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(verts, full.vertices[:, ids], rtol=1e-5, atol=1e-6)
+    own = BodyModel()
+    own.smplx.posedirs = 1e-3 * torch.randn(own.smplx.posedirs.shape, generator=torch.Generator().manual_seed(1))
+    own.has_posedirs = True
+    _, verts = PointSkinner(own, ids)(params)
+    torch.testing.assert_close(verts, own(params).vertices[:, ids], rtol=1e-5, atol=1e-6)
+
+
+def test_body_state_joints_equal_forward_kinematics(points, standing):
+    from ssomotion.model.guidance import BodyState
+
+    moved = standing + 0.2 * torch.randn(standing.shape, generator=torch.Generator().manual_seed(4))
+    state = BodyState(moved, points)
+    torch.testing.assert_close(state.joints, points.joints(moved.reshape(-1, 69)).reshape(state.joints.shape), rtol=1e-5, atol=1e-6)

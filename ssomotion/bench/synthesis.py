@@ -12,10 +12,11 @@ from ssomotion.synthesis.rollout import Finished, RolloutConfig, RoundDone
 BENCH_INSTRUCTION = "walk to the sofa, then sit on it"
 
 
-def time_round(synth, ctx, steps: int, guidance: bool = True, seed: int = 0) -> float:
+def time_round(synth, ctx, steps: int, guidance: bool = True, seed: int = 0, via: str = RolloutConfig.guidance_via) -> float:
     """Seconds from planning to the first finished round."""
     t0 = time.perf_counter()
-    rollout, _ = synth.rollout(ctx, BENCH_INSTRUCTION, None, RolloutConfig(steps=steps, guidance=guidance, seed=seed))
+    cfg = RolloutConfig(steps=steps, guidance=guidance, seed=seed, guidance_via=via)
+    rollout, _ = synth.rollout(ctx, BENCH_INSTRUCTION, None, cfg)
     events = iter(rollout)
     for ev in events:
         if isinstance(ev, RoundDone):
@@ -43,6 +44,10 @@ def run_synthesis_bench(checkpoint: Path | None = None, repeats: int = 3, long_s
     out = {"checkpoint": synth.checkpoint.name}
     for steps, n in ((long_steps, 1), (50, repeats), (20, repeats)):
         out[f"round_ms_{steps}"] = round(1e3 * statistics.median(time_round(synth, ctx, steps, seed=i) for i in range(n)), 1)
+    # side by side at 50 steps: the official guidance (extra denoiser pass) and none
+    out["round_ms_50_via_model"] = round(1e3 * statistics.median(time_round(synth, ctx, 50, seed=i, via="model") for i in range(repeats)), 1)
+    out["round_ms_50_unguided"] = round(1e3 * statistics.median(time_round(synth, ctx, 50, guidance=False, seed=i) for i in range(repeats)), 1)
+    out["guidance_via"] = RolloutConfig.guidance_via
     motion_s, wall_s = time_rollout(synth, ctx, 50)
     out["rollout_motion_s"] = round(motion_s, 2)
     out["rollout_wall_s"] = round(wall_s, 2)

@@ -417,6 +417,70 @@ def skin(weights: Tensor, world_rot: Tensor, world_pos: Tensor, rest_joints: Ten
     return (blended @ homo[..., None])[..., 0].transpose(0, 1)
 
 
+class PointSkinner:
+    """Posed body joints and a few mesh vertices from one 22-joint forward-kinematics pass.
+
+    SMPL-X's 33 joints beyond the body (jaw, eyes, fingers) stay at their mean pose, so
+    each is rigidly attached to its nearest body ancestor ``b``: its skinning transform is
+    ``A_b @ A0_j``, with ``A0_j`` its transform when the body joints are at rest. Folding
+    ``w_vj * A0_j`` into ``b``'s column gives, per vertex, one homogeneous rest point per
+    body joint, ``P_vb``, and the posed vertex ``v = sum_b A_b P_vb`` -- exactly the model's
+    linear blend skinning of those vertices (tested against :meth:`BodyModel.forward`),
+    without the 55-joint chain or the full mesh. Mean shape; pose blend shapes are applied
+    when the model has them.
+
+    Args:
+        body: a :class:`BodyModel`.
+        ids: ``(K,)`` vertex indices.
+    """
+
+    def __init__(self, body: BodyModel, ids: Tensor):
+        m = body.smplx
+        nb = sk.NUM_BODY_JOINTS
+        self.body = body
+        self.ids = torch.as_tensor(ids, dtype=torch.int64, device=body.device)
+        zeros = torch.zeros(1, 3, dtype=body.dtype, device=body.device)
+        rot0, pos0 = forward_kinematics(body._rotmats(zeros, zeros.new_zeros(1, 63)), body.joint_template[None], body.parents, body._levels)
+        a0 = torch.zeros(len(body.parents), 4, 4, dtype=body.dtype, device=body.device)
+        a0[:, :3, :3] = rot0[0]
+        a0[:, :3, 3] = pos0[0] - (rot0[0] @ body.joint_template[..., None])[..., 0]
+        a0[:, 3, 3] = 1.0
+        ancestor = np.arange(len(body.parents))
+        for j in range(nb, len(body.parents)):
+            ancestor[j] = ancestor[body.parents[j]]
+        weights = m.lbs_weights[self.ids]  # (K, 55)
+        fold = torch.zeros(len(self.ids), nb, 4, 4, dtype=body.dtype, device=body.device)
+        fold.index_add_(1, torch.as_tensor(ancestor, device=body.device), weights[..., None, None] * a0)
+        self.fold = fold  # (K, 22, 4, 4)
+        self.rest = body.joint_template[:nb]
+        rest_h = torch.cat([m.v_template[self.ids], torch.ones_like(m.v_template[self.ids, :1])], dim=-1)
+        self.rest_h = rest_h  # (K, 4)
+        self.points_rest = fold @ rest_h[:, None, :, None]  # (K, 22, 4, 1)
+        if body.has_posedirs:
+            ident = torch.eye(3, dtype=body.dtype, device=body.device)
+            self.tail_feature = (body.tail_rotmats - ident).reshape(-1)
+            self.posedirs = m.posedirs.reshape(m.posedirs.shape[0], -1, 3)[:, self.ids]  # (F, K, 3)
+
+    def __call__(self, params: Tensor) -> tuple[Tensor, Tensor]:
+        """``params (N, 69)`` -> joints ``(N, 22, 3)`` and vertices ``(N, K, 3)``, world."""
+        nb = sk.NUM_BODY_JOINTS
+        go, bp, tr = split_params(params)
+        n = params.shape[0]
+        rotmats = axis_angle_to_matrix(torch.cat([go, bp], dim=1).reshape(n, nb, 3))
+        rot, pos = forward_kinematics(rotmats, self.rest, self.body.parents[:nb], self.body._body_levels)
+        a = torch.cat([rot, (pos - (rot @ self.rest[..., None])[..., 0])[..., None]], dim=-1)  # (N, 22, 3, 4)
+        if self.body.has_posedirs:
+            ident = torch.eye(3, dtype=params.dtype, device=params.device)
+            feature = torch.cat([(rotmats[:, 1:] - ident).reshape(n, -1), self.tail_feature.expand(n, -1)], dim=1)
+            offset = torch.einsum("nf,fkc->nkc", feature, self.posedirs)
+            x = self.rest_h + torch.nn.functional.pad(offset, (0, 1))  # (N, K, 4)
+            points = torch.einsum("kbij,nkj->nkbi", self.fold, x)
+        else:
+            points = self.points_rest[..., 0].expand(n, -1, -1, -1)  # (N, K, 22, 4)
+        verts = torch.einsum("nbij,nkbj->nki", a, points)
+        return pos + tr[:, None], verts + tr[:, None]
+
+
 @lru_cache(maxsize=4)
 def default_body_model(model_path: str | None = None, gender: str = "neutral") -> BodyModel:
     """A shared :class:`BodyModel` (loading costs a fraction of a second)."""

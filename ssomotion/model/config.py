@@ -185,6 +185,10 @@ class TermWeights:
     foot_contact: float = 0.0
 
 
+#: Where the guidance gradient is taken (:attr:`GuidanceConfig.via`).
+GUIDANCE_VIA = ("x0", "model", "x")
+
+
 @dataclass(frozen=True)
 class GuidanceConfig:
     """DIP scene guidance during denoising (official ``SceneDiffusion``).
@@ -196,7 +200,10 @@ class GuidanceConfig:
     Attributes:
         weights: per action (``ACTIONS`` order) term weights.
         via: ``model`` differentiates the terms on the model's x0 prediction from the mean at
-            the next timestep (official); ``x`` applies them to the mean itself (cheaper).
+            the next timestep (official DIP; an extra denoiser forward + backward per step);
+            ``x0`` differentiates them on this step's x0 prediction and steps the mean by
+            that gradient (default: no extra model pass, ~3x faster rounds on the CPU);
+            ``x`` applies them to the (noisy) mean itself.
     """
 
     weights: tuple[TermWeights, ...] = (
@@ -212,14 +219,14 @@ class GuidanceConfig:
     min_t: int = 10
     min_variance: float = 0.01
     scale_numerator: float = 20.0
-    via: str = "model"
+    via: str = "x0"
     fps: int = FPS
 
     def __post_init__(self) -> None:
         if len(self.weights) != len(ACTIONS):
             raise ValueRangeError(f"guidance needs one weight set per action ({len(ACTIONS)}), got {len(self.weights)}")
-        if self.via not in ("model", "x"):
-            raise ValueRangeError(f"guidance via must be 'model' or 'x', got {self.via!r}")
+        if self.via not in GUIDANCE_VIA:
+            raise ValueRangeError(f"guidance via must be one of {', '.join(GUIDANCE_VIA)}, got {self.via!r}")
 
     def for_action(self, action: int | str) -> TermWeights:
         return self.weights[ACTIONS.index(action) if isinstance(action, str) else int(action)]

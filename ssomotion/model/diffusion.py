@@ -261,7 +261,7 @@ class GaussianDiffusion:
             g_loss = None
             if guidance is not None and t_orig >= guidance.cfg.min_t:
                 t_next = int(chain.timesteps[k - 1]) if k > 0 else None
-                mean, g_loss = guidance.apply(mean, logvar.exp(), t_next, model, cond, use_control=use_control)
+                mean, g_loss = guidance.apply(mean, logvar.exp(), t_next, model, cond, use_control=use_control, x0=x0)
             sigma = self._step_sigma(chain, sampler, kk, x, logvar)
             if k > 0:
                 z = torch.randn(shape, generator=generator, device="cpu").to(dev)

@@ -4,8 +4,10 @@ At every reverse step with ``t >= min_t`` the posterior mean takes one gradient 
 ``mean -= scale * var * grad``, where ``var`` is the posterior variance floored at
 ``min_variance``, ``scale = scale_numerator / (most hinted frames of any joint)`` and
 ``grad`` the gradient of the guidance loss. The loss is evaluated on the body posed from
-the model's x0 prediction at the next timestep (``via = "model"``, official) or from the
-mean itself (``via = "x"``).
+the model's x0 prediction from the mean at the next timestep (``via = "model"``, the
+official DIP: one extra forward and backward pass of the denoiser per step), on this
+step's x0 prediction (``via = "x0"``, the default: no extra model pass, the gradient of the
+clean-motion loss is applied to the mean) or on the mean itself (``via = "x"``).
 
 The loss is a weighted sum of pluggable terms (:data:`DEFAULT_TERMS`), each a function
 ``(BodyState, GuidanceTargets, GuidanceConfig) -> (B,)`` or None when its inputs are
@@ -26,6 +28,7 @@ over the batch too; the two agree for one sample).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import functools
 from functools import cached_property
 from typing import Callable, Mapping
 
@@ -43,7 +46,8 @@ FOOT_KEYPOINTS = ("left_big_toe", "left_small_toe", "left_heel", "right_big_toe"
 
 class BodyPoints:
     """The body model as the guidance sees it: joints by forward kinematics, and a few
-    surface points (spread over the body, plus toes and heels) from the posed mesh.
+    surface points (spread over the body, plus toes and heels) of the posed mesh, both
+    from one 22-joint pass (:class:`~ssomotion.body.model.PointSkinner`).
 
     Args:
         body: a :class:`~ssomotion.body.model.BodyModel` (``joints(params)``, ``forward(params)``,
@@ -60,6 +64,7 @@ class BodyPoints:
         self.surface_ids = torch.as_tensor(farthest_points(rest, num_surface))
         extra = body.extra_vertex_ids.cpu()
         self.foot_ids = extra[[EXTRA_JOINT_NAMES.index(n) for n in FOOT_KEYPOINTS]].clone()
+        self._skinner = point_skinner(body, torch.cat([self.surface_ids, self.foot_ids]))
 
     def joints(self, params: Tensor) -> Tensor:
         """``(N, 69) -> (N, 22, 3)``."""
@@ -67,33 +72,44 @@ class BodyPoints:
 
     def points(self, params: Tensor, ids: Tensor) -> Tensor:
         """``(N, 69) -> (N, len(ids), 3)`` posed mesh vertices ``ids`` (mean shape)."""
-        return posed_vertices(self.body, params, ids.to(params.device))
+        return posed_vertices(self.body, params, ids)
+
+    def pose(self, params: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``(N, 69)`` -> joints ``(N, 22, 3)``, surface points ``(N, P, 3)`` and foot points
+        ``(N, 6, 3)`` in one forward-kinematics pass."""
+        if self._skinner is None:
+            ids = torch.cat([self.surface_ids, self.foot_ids])
+            joints, pts = self.joints(params), self.points(params, ids)
+        else:
+            joints, pts = self._skinner(params)
+        k = len(self.surface_ids)
+        return joints, pts[:, :k], pts[:, k:]
+
+
+@functools.lru_cache(maxsize=4)
+def body_points(body, num_surface: int = 96) -> BodyPoints:
+    """A shared :class:`BodyPoints` of ``body`` (farthest-point sampling of the rest mesh
+    and the skinner's set-up cost ~30 ms; rollouts and evaluations reuse it)."""
+    return BodyPoints(body, num_surface)
+
+
+def point_skinner(body, ids: Tensor):
+    """A :class:`~ssomotion.body.model.PointSkinner` for ``body``, or None when ``body`` is
+    not a :class:`~ssomotion.body.model.BodyModel` (then full forward passes are used)."""
+    from ssomotion.body.model import BodyModel, PointSkinner
+
+    return PointSkinner(body, ids) if isinstance(body, BodyModel) else None
 
 
 def posed_vertices(body, params: Tensor, ids: Tensor) -> Tensor:
     """Mesh vertices ``ids`` of ``body`` posed by ``params (N, 69)`` -> ``(N, K, 3)``: the
-    body model's forward (pose blend shapes, forward kinematics, linear blend skinning) on
-    those vertices only, ~50x cheaper than skinning the whole mesh. Equal to
-    ``body(params).vertices[:, ids]`` (tested); falls back to that when the body model does
-    not expose its skinning buffers."""
-    from ssomotion.body import model as bm
-
-    m = getattr(body, "smplx", None)
-    needed = ("_rotmats", "joint_template", "parents", "_levels", "has_posedirs")
-    if m is None or not all(hasattr(body, a) for a in needed) or not hasattr(bm, "skin"):
+    body model's skinning of those vertices only (:class:`~ssomotion.body.model.PointSkinner`),
+    ~50x cheaper than skinning the whole mesh. Equal to ``body(params).vertices[:, ids]``
+    (tested); other body objects are posed whole."""
+    skinner = point_skinner(body, ids)
+    if skinner is None:
         return body(params).vertices[:, ids]
-    go, bp, tr = bm.split_params(params)
-    n = params.shape[0]
-    rotmats = body._rotmats(go, bp)
-    v = m.v_template[ids].expand(n, -1, -1)
-    if body.has_posedirs:
-        ident = torch.eye(3, dtype=params.dtype, device=params.device)
-        feature = (rotmats[:, 1:] - ident).reshape(n, -1)
-        dirs = m.posedirs.reshape(m.posedirs.shape[0], -1, 3)[:, ids].reshape(m.posedirs.shape[0], -1)
-        v = v + (feature @ dirs).reshape(n, -1, 3)
-    rest = body.joint_template.expand(n, -1, -1)
-    world_rot, world_pos = bm.forward_kinematics(rotmats, rest, body.parents, body._levels)
-    return bm.skin(m.lbs_weights[ids], world_rot, world_pos, rest, v) + tr[:, None]
+    return skinner(params)[1]
 
 
 def farthest_points(points: np.ndarray, k: int) -> np.ndarray:
@@ -160,26 +176,25 @@ class BodyState:
         return self.motion.reshape(-1, MOTION_DIM)
 
     @cached_property
+    def _posed(self) -> tuple[Tensor, Tensor, Tensor]:
+        joints, surface, feet = self._points.pose(self._flat())
+        b, t = self.batch, self.frames
+        return joints.reshape(b, t, NUM_JOINTS, 3), surface.reshape(b, t, -1, 3), feet.reshape(b, t, -1, 3)
+
+    @property
     def joints(self) -> Tensor:
         """``(B, T, 22, 3)``."""
-        return self._points.joints(self._flat()).reshape(self.batch, self.frames, NUM_JOINTS, 3)
-
-    @cached_property
-    def _mesh_points(self) -> tuple[Tensor, Tensor]:
-        p = self._points
-        ids = torch.cat([p.surface_ids, p.foot_ids])
-        pts = p.points(self._flat(), ids).reshape(self.batch, self.frames, len(ids), 3)
-        return pts[:, :, : len(p.surface_ids)], pts[:, :, len(p.surface_ids) :]
+        return self._posed[0]
 
     @property
     def surface(self) -> Tensor:
         """``(B, T, P, 3)`` body surface points."""
-        return self._mesh_points[0]
+        return self._posed[1]
 
     @property
     def feet(self) -> Tensor:
         """``(B, T, 6, 3)`` toe and heel points."""
-        return self._mesh_points[1]
+        return self._posed[2]
 
 
 Term = Callable[[BodyState, GuidanceTargets, GuidanceConfig], "Tensor | None"]
@@ -280,18 +295,25 @@ class SceneGuidance:
         """``(B,)`` step scale: ``scale_numerator / max(1, most hinted frames)``."""
         return self.cfg.scale_numerator / self.targets.max_hinted_frames().to(device).clamp_min(1.0)
 
-    def apply(self, mean: Tensor, var: Tensor, t_next: int | None, model, cond, use_control: bool = True) -> tuple[Tensor, Tensor]:
+    def apply(self, mean: Tensor, var: Tensor, t_next: int | None, model, cond, use_control: bool = True,
+              x0: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """One guidance step on the posterior mean ``(B, T, 69)``; returns the new mean and
         the loss ``(B,)`` before the step. ``var`` broadcasts to ``mean``; ``t_next`` is the
-        timestep the mean belongs to (None at the last step)."""
+        timestep the mean belongs to (None at the last step); ``x0`` is this step's x0
+        prediction (used by ``via = "x0"``)."""
+        via = self.cfg.via
         with torch.enable_grad():
-            x = mean.detach().requires_grad_(True)
-            if self.cfg.via == "model" and t_next is not None:
-                t = torch.full((x.shape[0],), t_next, dtype=torch.int64, device=x.device)
-                x0 = model(x, t, cond, use_control=use_control)
+            if via == "x0" and x0 is not None:
+                x = x0.detach().requires_grad_(True)
+                pred = x
             else:
-                x0 = x
-            loss = self.losses(x0)["total"]
+                x = mean.detach().requires_grad_(True)
+                if via == "model" and t_next is not None:
+                    t = torch.full((x.shape[0],), t_next, dtype=torch.int64, device=x.device)
+                    pred = model(x, t, cond, use_control=use_control)
+                else:
+                    pred = x
+            loss = self.losses(pred)["total"]
             if not loss.requires_grad:
                 return mean, loss.detach()
             (grad,) = torch.autograd.grad(loss.sum(), x)

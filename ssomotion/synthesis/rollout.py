@@ -14,6 +14,7 @@ everything live and cancel between steps by simply no longer iterating.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -46,6 +47,8 @@ class RolloutConfig:
         hint_clip: direction hints are clipped to this norm (official: 1 m).
         steps: denoising steps per round (respaced).
         guidance: scene guidance on (DIP) or off.
+        guidance_via: where its gradient is taken (:attr:`GuidanceConfig.via`): ``x0`` (this
+            step's prediction; default) or ``model`` (the official extra denoiser pass).
         num_samples: parallel samples (best-of-k evaluation).
         seed: seeds the sampler's noise.
         use_control: run the control branch (off: the base model alone, no scene).
@@ -62,6 +65,7 @@ class RolloutConfig:
     hint_clip: float = 1.0
     steps: int = 50
     guidance: bool = True
+    guidance_via: str = GuidanceConfig.via
     num_samples: int = 1
     seed: int = 0
     use_control: bool = True
@@ -339,7 +343,7 @@ class Rollout:
         holder.append(self._to_world(last.x_prev, to_can))
 
     def _guidance(self, batch: dict, to_can):
-        from ssomotion.model.guidance import BodyPoints, GuidanceTargets, SceneGuidance
+        from ssomotion.model.guidance import GuidanceTargets, SceneGuidance, body_points
 
         b = batch["action"].shape[0]
         rs = torch.tensor(np.stack([r.T for r, _ in to_can]), dtype=torch.float32)  # canonical -> world rotation
@@ -350,9 +354,10 @@ class Rollout:
             xy_hint=torch.zeros_like(batch["joint_hint"]), xy_hint_mask=torch.zeros_like(batch["joint_hint_mask"]),
             sdf=self.sdf, to_world=(rs, ts), floor_z=torch.full((b,), float(self.floor_z)),
         )
-        if not hasattr(self, "_points"):
-            self._points = BodyPoints(self.body)
-        return SceneGuidance(self.guidance_config, self._points, targets)
+        cfg = self.guidance_config
+        if cfg.via != self.config.guidance_via:
+            cfg = dataclasses.replace(cfg, via=self.config.guidance_via)
+        return SceneGuidance(cfg, body_points(self.body), targets)
 
     def _to_world(self, x: torch.Tensor, to_can) -> np.ndarray:
         """``(B, S, 69)`` canonical motion -> world (each sample by its own anchor)."""
