@@ -8,7 +8,7 @@ import pytest
 from synth_helpers import tiny_checkpoint
 from ssomotion.body.motion import Motion
 from ssomotion.errors import SSOMotionError
-from ssomotion.synthesis.api import Synthesizer, save_motion
+from ssomotion.synthesis.api import Synthesizer, run_rollout, save_motion
 from ssomotion.synthesis.rollout import (
     DenoiseStepEvent, RolloutConfig, RoundDone, RoundStarted, TaskSwitched, _point_along, clip_norm,
 )
@@ -65,6 +65,10 @@ def test_rollout_is_deterministic_given_a_seed(synth, demo):
     c = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), RolloutConfig(steps=2, extra_rounds=0, seed=6, guidance=False))[0].run()
     np.testing.assert_array_equal(a.params, b.params)
     assert not np.array_equal(a.params, c.params)
+    # the CLI's loop (progress bars, Ctrl-C) returns the same result
+    d = run_rollout(synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)[0], progress=False)
+    np.testing.assert_array_equal(a.params, d.params)
+    assert d.actions == a.actions and d.rounds == a.rounds
 
 
 def test_blend_is_continuous(synth, demo):
@@ -82,18 +86,19 @@ def test_blend_is_continuous(synth, demo):
 
 
 def test_guided_sit_rollout_and_motion_file(synth, demo, tmp_path):
-    cfg = RolloutConfig(steps=2, extra_rounds=0, seed=0, guidance=True)
+    cfg = RolloutConfig(steps=2, extra_rounds=0, seed=0, guidance=True, history=4)
     ro, plan = synth.rollout(demo, "sit on the sofa", (-0.3, -0.25, 0.0), cfg)
     assert plan[-1].action == "sit"
     result = ro.run()
     out = save_motion(tmp_path / "m.npz", result, synth.body, instruction="sit on the sofa", scene=demo.name, seed=0,
-                      checkpoint=synth.checkpoint)
+                      checkpoint=synth.checkpoint, config=cfg)
     with np.load(out) as z:
         t = z["params"].shape[0]
         assert z["params"].shape == (t, 69) and z["joints"].shape == (t, 22, 3)
         assert set(z["action"].tolist()) <= {"walk", "sit"} and z["task"].shape == (t,)
         assert str(z["instruction"]) == "sit on the sofa" and str(z["scene"]) == "demo_room" and int(z["fps"]) == 30
         assert "mannequin" in str(z["body_model"])
+        assert int(z["round_frames"]) == 30 and int(z["history"]) == 4 and (t - 4) % (30 - 4) == 0
 
 
 def test_missing_checkpoint_and_bad_instruction(tmp_path, synth, demo):

@@ -150,18 +150,32 @@ def test_tiers_category_then_label_then_synonym():
 
 # --------------------------------------------------------------------------- errors
 @pytest.mark.parametrize("text, match", [
-    ("dance on the table", "no action"),
+    ("dance on the table", 'could not understand "dance on the table": understood nothing; expected an action'),
     ("", "empty instruction"),
     ("sit down", "sit on what"),
     ("walk", "walk where"),
     ("sit on it", "refers to nothing"),
     ("lie on 1.0 2.0", "needs an object"),
-    ("walk to the chair near", "near what"),
+    ("walk to the chair near", 'could not understand "walk to the chair near": .*expected a reference object'),
     ("walk to the piano", "has no 'piano'"),
 ])
 def test_errors(text, match):
     with pytest.raises(SSOMotionError, match=match):
         parse(text)
+
+
+def test_an_unreadable_clause_says_what_was_understood_and_what_was_not():
+    text = "walk to the sofa, then fly over the moon"
+    with pytest.raises(SSOMotionError) as e:
+        parse(text)
+    msg = str(e.value)
+    assert msg.startswith(f'could not understand "fly over the moon" in "{text}": understood [walk -> sofa]; expected ')
+    assert "walk / go, sit, lie, stand up" in msg and "\n" not in msg
+    # every unreadable clause is named; points and ids are quoted as written, other clauses summarised
+    with pytest.raises(SSOMotionError) as e:
+        parse_clauses("walk to 2.0 1.5 and then fly, swim to #3, sit on it, then stand up")
+    assert str(e.value).startswith('could not understand "fly" and "swim to #3" in "walk to 2.0 1.5 and then fly, '
+                                   'swim to #3, sit on it, then stand up": understood [walk -> (2, 1.5), sit -> it, stand_up]; ')
 
 
 def test_objects_need_a_scene_points_do_not():

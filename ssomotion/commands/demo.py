@@ -72,26 +72,22 @@ def _maps(out: Path) -> None:
 
 
 def _synthesis(args: argparse.Namespace, out: Path) -> Path | None:
-    from ssomotion.synthesis.api import DEFAULT_CHECKPOINT, Synthesizer, save_motion
-    from ssomotion.synthesis.rollout import Finished, RolloutConfig, RoundDone
+    from ssomotion.synthesis import api
+    from ssomotion.synthesis.rollout import RolloutConfig
     from ssomotion.synthesis.video import render_motion_video
 
-    if not DEFAULT_CHECKPOINT.is_file():
-        print(f"synthesis  skipped: no checkpoint at {DEFAULT_CHECKPOINT}")
+    if not api.DEFAULT_CHECKPOINT.is_file():
+        print(f"synthesis  skipped: no checkpoint at {api.DEFAULT_CHECKPOINT}")
         return None
-    synth = Synthesizer()
+    synth = api.Synthesizer()
     print(f"model      {synth.describe()}")
     ctx = synth.prepare(None)
-    rollout, plan = synth.rollout(ctx, args.instruction, None, RolloutConfig(steps=args.steps))
-    print(f"instruction \"{args.instruction}\": " + ", then ".join(t.action for t in plan))
-    result = None
-    for ev in rollout:
-        if isinstance(ev, RoundDone):
-            print(f"  round {ev.round}: {ev.params.shape[1]} frames", flush=True)
-        elif isinstance(ev, Finished):
-            result = ev.result
-    motion = save_motion(out / "demo_motion.npz", result, synth.body, instruction=args.instruction, scene=ctx.name,
-                         seed=0, checkpoint=synth.checkpoint)
-    print(f"motion     {motion}  ({result.params.shape[1] / result.fps:.1f} s)")
+    cfg = RolloutConfig(steps=args.steps)
+    rollout, plan = synth.rollout(ctx, args.instruction, None, cfg)
+    print(f"instruction \"{args.instruction}\": " + ", then ".join(t.action for t in plan), flush=True)
+    result = api.run_rollout(rollout)
+    motion = api.save_motion(out / "demo_motion.npz", result, synth.body, instruction=args.instruction, scene=ctx.name,
+                             seed=cfg.seed, checkpoint=synth.checkpoint, config=cfg)
+    print(f"motion     {motion}  ({result.params.shape[1] / result.fps:.1f} s, {result.rounds} rounds)")
     print(f"video      {render_motion_video(ctx, result.params[0], synth.body, out / 'demo_motion.mp4')}")
     return motion

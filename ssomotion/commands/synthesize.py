@@ -1,64 +1,127 @@
-"""``ssomotion synthesize``: an instruction in a scene -> a long, scene-aware motion."""
+"""``ssomotion synthesize``: an instruction in a scene -> a long, scene-aware motion.
+
+    ssomotion synthesize [SCENE] --instruction "..." [--start X Y] [--heading DEG] [--seed N]
+                         [--steps 50] [--samples K] [--checkpoint C] [--body-model PATH]
+                         -o motion.npz [--video out.mp4]
+
+Without SCENE the built-in demo room is used. The older form ``ssomotion synthesize
+INSTRUCTION [--scene S] [--start X Y HEADING] [--smplx-dir D] [--mp4 F]`` still works.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
+
+USAGE = ('ssomotion synthesize [SCENE] --instruction "..." [--start X Y] [--heading DEG] [--seed N] [--steps 50] '
+         '[--samples K] [--checkpoint C] [--body-model PATH] -o motion.npz [--video out.mp4]')
+
+
+class _Formatter(argparse.HelpFormatter):
+    def _format_args(self, action: argparse.Action, default_metavar: str) -> str:
+        if action.dest == "start":
+            return "X Y"
+        return super()._format_args(action, default_metavar)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("synthesize", help="synthesise a motion for an instruction in a scene",
-                       description="Plan INSTRUCTION in SCENE (default: the demo room) and roll it out round by round "
-                                   "with the diffusion model; writes a motion .npz (and optionally an mp4).")
-    p.add_argument("instruction", help='e.g. "walk to the sofa, then sit on it" or "walk to 2.0 1.5"')
-    p.add_argument("--scene", type=Path, help="scene file or SSO (default: the built-in demo room)")
-    p.add_argument("--format", default="auto")
-    p.add_argument("--start", nargs=3, type=float, metavar=("X", "Y", "HEADING"),
-                   help="start position (m) and heading (degrees; 0 faces +y, counter-clockwise)")
-    p.add_argument("--checkpoint", type=Path, help="control checkpoint (default: the shipped small model)")
-    p.add_argument("--smplx-dir", help="licensed SMPL-X folder (default: the built-in mannequin)")
+    p = sub.add_parser("synthesize", help="synthesise a motion for an instruction in a scene", usage=USAGE,
+                       formatter_class=_Formatter,
+                       description="Plan the instruction in SCENE (default: the built-in demo room) and roll it out "
+                                   "round by round with the diffusion model; writes a motion .npz (and optionally an mp4).")
+    p.add_argument("scene", nargs="?", metavar="SCENE", help="scene file or SSO (default: the built-in demo room)")
+    p.add_argument("-i", "--instruction", help='e.g. "walk to the sofa, then sit on it" or "walk to 2.0 1.5"')
+    p.add_argument("--scene", dest="scene_opt", metavar="SCENE", help=argparse.SUPPRESS)  # old form
+    p.add_argument("--format", default="auto", help="scene file format (default: from the file name)")
+    p.add_argument("--start", nargs="+", metavar="X_Y",
+                   help="start position of the pelvis on the floor, metres (default: the demo stand pose in the "
+                        "demo room, else the free spot nearest the scene centre); a spot inside furniture is moved "
+                        "to the nearest free one")
+    p.add_argument("--heading", type=float, metavar="DEG",
+                   help="start heading, degrees: 0 faces world +y, counter-clockwise positive (default 0, or the "
+                        "demo stand pose's)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--samples", type=int, default=1, help="parallel samples (best-of-k evaluation)")
-    p.add_argument("--steps", type=int, default=50, help="denoising steps per round")
+    p.add_argument("--steps", type=int, default=50, help="denoising steps per round (default 50)")
+    p.add_argument("--samples", type=int, default=1, help="parallel samples (best-of-k evaluation); sample 0 is saved as "
+                                                          "params, all of them as samples")
+    p.add_argument("--checkpoint", type=Path, help="control checkpoint (default: the shipped small model)")
+    p.add_argument("--body-model", "--smplx-dir", dest="body_model", metavar="PATH",
+                   help="licensed SMPL-X folder or .npz (default: the checkpoint's body, the built-in mannequin)")
     p.add_argument("--no-guidance", action="store_true", help="switch scene guidance off")
-    p.add_argument("-o", "--out", type=Path, default=Path("motion.npz"))
-    p.add_argument("--mp4", type=Path, help="also render an mp4 (scene + body, camera following the body)")
+    p.add_argument("-o", "--out", type=Path, default=Path("motion.npz"), help="motion .npz (default: motion.npz)")
+    p.add_argument("--video", "--mp4", dest="video", type=Path, metavar="OUT.mp4",
+                   help="also render an mp4 (scene + body, camera following the body)")
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from tqdm.auto import tqdm
+def resolve_inputs(args: argparse.Namespace) -> tuple[str, str | None, tuple[float, float] | None, float | None]:
+    """``(instruction, scene, start_xy, heading)`` from the new form or the old one.
 
+    Old form: the positional is the instruction (when ``--instruction`` is not given and it
+    is no file: it has a space, or ``--scene`` is given), ``--start X Y HEADING``.
+    """
     from ssomotion.errors import ValueRangeError
-    from ssomotion.synthesis.api import Synthesizer, check_instruction, save_motion
-    from ssomotion.synthesis.rollout import DenoiseStepEvent, Finished, RolloutConfig, RoundDone, TaskSwitched
 
-    text = check_instruction(args.instruction)
+    scene, text = args.scene, args.instruction
+    if text is None and scene is not None and (args.scene_opt is not None
+                                               or (not Path(scene).exists() and any(c.isspace() for c in scene))):
+        text, scene = scene, None
+    if args.scene_opt is not None:
+        if scene is not None:
+            raise ValueRangeError(f"two scenes given ({scene!r} and --scene {args.scene_opt!r}); give SCENE once")
+        scene = args.scene_opt
+    if text is None:
+        raise ValueRangeError('no instruction; give one with --instruction, e.g. --instruction "walk to the sofa, then sit on it"')
+    start, heading = None, args.heading
+    if args.start is not None:
+        try:
+            values = [float(v) for v in args.start]
+        except ValueError:
+            values = []
+        if len(values) not in (2, 3) or not all(math.isfinite(v) for v in values):
+            raise ValueRangeError(f"--start {' '.join(args.start)}: expected X Y, two finite numbers in metres "
+                                  "(give the heading with --heading DEG; put SCENE before the options)")
+        start = (values[0], values[1])
+        if len(values) == 3:  # old form: --start X Y HEADING
+            if heading is not None:
+                raise ValueRangeError("heading given twice (--start X Y HEADING and --heading); use --start X Y --heading DEG")
+            heading = values[2]
+    if heading is not None and not math.isfinite(heading):
+        raise ValueRangeError(f"--heading {heading}: expected a finite angle in degrees")
+    return text, scene, start, heading
+
+
+def run(args: argparse.Namespace) -> int:
+    from ssomotion.errors import ValueRangeError
+    from ssomotion.synthesis.api import Synthesizer, check_instruction, default_start, run_rollout, save_motion
+    from ssomotion.synthesis.instructions import parse_clauses
+    from ssomotion.synthesis.rollout import RolloutConfig
+
+    text, scene, start_xy, heading = resolve_inputs(args)
+    text = check_instruction(text)
     if args.samples < 1 or args.steps < 1:
-        raise ValueRangeError("--samples and --steps must be >= 1")
-    synth = Synthesizer(args.checkpoint, args.smplx_dir)
+        raise ValueRangeError(f"--samples {args.samples} / --steps {args.steps}: both must be >= 1")
+    parse_clauses(text)  # the wording, before loading anything
+    synth = Synthesizer(args.checkpoint, args.body_model)
     print(f"model: {synth.describe()}")
-    ctx = synth.prepare(args.scene, args.format)
+    ctx = synth.prepare(scene, args.format)
+    start = None
+    if start_xy is not None or heading is not None:
+        x, y, h = default_start(ctx)
+        if start_xy is not None:
+            (x, y), h = start_xy, 0.0
+        start = (x, y, heading if heading is not None else h)
     cfg = RolloutConfig(steps=args.steps, guidance=not args.no_guidance, num_samples=args.samples, seed=args.seed)
-    rollout, plan = synth.rollout(ctx, text, args.start, cfg)
+    rollout, plan = synth.rollout(ctx, text, start, cfg)
     for i, t in enumerate(plan):
         print(f"task {i}: {t.action:8s} -> ({t.goal_xy[0]:.2f}, {t.goal_xy[1]:.2f})  ~{t.duration:.1f} s")
-    result = None
-    with tqdm(desc="denoising", unit="step") as bar:
-        for ev in rollout:
-            if isinstance(ev, DenoiseStepEvent):
-                bar.update(1)
-            elif isinstance(ev, RoundDone):
-                bar.set_postfix(round=ev.round, frames=ev.params.shape[1])
-            elif isinstance(ev, TaskSwitched) and ev.reason == "timeout":
-                tqdm.write(f"task {ev.task_index} ({plan[ev.task_index].action}) timed out: goal not reached within its round cap")
-            elif isinstance(ev, Finished):
-                result = ev.result
+    result = run_rollout(rollout)
     out = save_motion(args.out, result, synth.body, instruction=text, scene=ctx.name, seed=args.seed,
-                      checkpoint=synth.checkpoint)
+                      checkpoint=synth.checkpoint, config=cfg)
     print(f"wrote {out} ({result.params.shape[1]} frames, {result.params.shape[1] / result.fps:.1f} s, {result.rounds} rounds)")
-    if args.mp4:
+    if args.video:
         from ssomotion.synthesis.video import render_motion_video
 
-        print(f"wrote {render_motion_video(ctx, result.params[0], synth.body, args.mp4)}")
+        print(f"wrote {render_motion_video(ctx, result.params[0], synth.body, args.video)}")
     return 0

@@ -4,7 +4,8 @@ and the evaluation share.
 ``Synthesizer(checkpoint)`` loads a model once; ``.prepare(scene_source)`` builds a
 :class:`SceneContext` (scene, SSO, SDF, navigation) once per scene; ``.rollout(ctx, text,
 start)`` plans the instruction and returns the :class:`~ssomotion.synthesis.rollout.Rollout`
-(an event iterator); :func:`save_motion` writes the result.
+(an event iterator); :func:`run_rollout` runs it to the end with a progress bar per
+round; :func:`save_motion` writes the result.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from ssomotion.errors import InputFileError, SSOMotionError
 from ssomotion.io import save_npz
 from ssomotion.occupancy import BodyFrame, SceneOccupancy
 from ssomotion.scene import Scene
+from ssomotion.semantics.vocab import GLOBAL, Vocabulary
 from ssomotion.synthesis.rollout import Rollout, RolloutConfig, RolloutResult
 
 log = logging.getLogger(__name__)
@@ -58,7 +60,7 @@ class Synthesizer:
 
     def __post_init__(self) -> None:
         from ssomotion.body import BodyModel
-        from ssomotion.model.checkpoint import load_model
+        from ssomotion.model.checkpoint import build_model, read_checkpoint
         from ssomotion.model.diffusion import GaussianDiffusion
         from ssomotion.semantics.table import default_table
 
@@ -68,7 +70,10 @@ class Synthesizer:
                     "`ssomotion train control`, or pass --checkpoint") if self.checkpoint is None else "no such checkpoint"
             raise InputFileError(path, hint)
         self.checkpoint = path
-        self.model, self.ckpt = load_model(path, default_table(), device=self.device)
+        self.ckpt = read_checkpoint(path)
+        if self.ckpt.model_cfg.control:  # a base model alone never reads the scene's maps
+            check_label_table(self.ckpt.table, path)
+        self.model = build_model(self.ckpt, default_table(), device=self.device)
         self.model.eval()
         self.diffusion = GaussianDiffusion(self.ckpt.diffusion_cfg)
         self.body = BodyModel(self.body_model_path)
@@ -87,6 +92,9 @@ class Synthesizer:
         rollout (an event iterator) with its plan."""
         from ssomotion.synthesis.targets import standing_params
 
+        if self.ckpt.model_cfg.control:
+            # the maps of every SceneOccupancy carry global label ids (other vocabularies are mapped on reading)
+            check_label_table(self.ckpt.table, self.checkpoint, GLOBAL)
         x, y, h = start if start is not None else default_start(ctx)
         x, y = free_start(ctx, x, y)
         frame = BodyFrame.from_heading_deg([x, y, ctx.floor_z + 0.93], h)
@@ -95,6 +103,37 @@ class Synthesizer:
         ro = Rollout(self.model, self.diffusion, self.body, ctx.occ, plan, start_params, config,
                      sdf=ctx.sdf if config.guidance else None, floor_z=ctx.floor_z)
         return ro, plan
+
+
+def check_label_table(table: Mapping[str, Any], where: str | Path, vocab: Vocabulary = GLOBAL) -> None:
+    """Raise :class:`InputFileError` unless a checkpoint's label table (``table``, as
+    :func:`~ssomotion.model.checkpoint.table_info` records it) is the one the scene's semantic
+    maps are looked up in: the maps carry ``vocab`` label ids (a
+    :class:`~ssomotion.occupancy.SceneOccupancy` always holds global ids), read through the
+    shipped label table (:func:`~ssomotion.semantics.table.default_table`). A checkpoint
+    trained with another vocabulary, text encoder or table would read every label as some
+    other class."""
+    from ssomotion.model.checkpoint import table_info
+    from ssomotion.semantics.table import DEFAULT_TABLE, default_table
+
+    lookup = default_table()
+    have = {**table_info(lookup), "vocabulary": vocab.name, "vocabulary_hash": vocab.hash}
+    keys = ("vocabulary_hash", "encoder", "dim", "num_classes", "embeddings_sha256")
+    diff = [k for k in keys if table.get(k) != have[k]]
+    if not diff:
+        return
+    names = {"vocabulary_hash": "vocabulary", "embeddings_sha256": "embeddings", "num_classes": "class count"}
+    raise InputFileError(
+        where,
+        f"label table does not match the scene's ({', '.join(names.get(k, k) for k in diff)} differ): the checkpoint "
+        f"was trained with {_describe_table(table)}, but scene semantic maps carry {vocab.name!r} vocabulary ids "
+        f"(hash {vocab.hash}) looked up in the {lookup.encoder} {lookup.dim}-d table {DEFAULT_TABLE.name}; "
+        "use a checkpoint trained with that table, or retrain (`ssomotion train control`)",
+    )
+
+
+def _describe_table(t: Mapping[str, Any]) -> str:
+    return f"the {t.get('encoder')} {t.get('dim')}-d table over vocabulary {t.get('vocabulary')!r} (hash {t.get('vocabulary_hash')})"
 
 
 def _parse(text: str, ctx: SceneContext, origin_xy):
@@ -154,20 +193,78 @@ def default_start(ctx: SceneContext) -> tuple[float, float, float]:
     return float(xy[0]), float(xy[1]), 0.0
 
 
+def run_rollout(rollout: Rollout, *, progress: bool = True) -> RolloutResult:
+    """Run ``rollout`` to its end and return its result: the loop ``ssomotion synthesize`` and
+    ``ssomotion demo`` share.
+
+    With ``progress``, each round gets a tqdm bar of its denoising steps that ends showing
+    the frames so far, and a task that hits its round cap says so (all on stderr). On Ctrl-C
+    the bar and the rollout are closed, a line says how far it got, and the
+    ``KeyboardInterrupt`` goes on up (the CLI exits with 130; nothing has been written).
+    """
+    import sys
+
+    from tqdm.auto import tqdm
+
+    from ssomotion.synthesis.rollout import DenoiseStepEvent, Finished, RoundDone, RoundStarted, TaskSwitched
+
+    events = iter(rollout)
+    bar = None
+    result: RolloutResult | None = None
+    rounds = frames = 0
+    try:
+        for ev in events:
+            if isinstance(ev, RoundStarted):
+                bar = tqdm(total=rollout.config.steps, desc=f"round {ev.round} ({ev.action})", unit="step",
+                           disable=not progress, leave=True, dynamic_ncols=True)
+            elif isinstance(ev, DenoiseStepEvent):
+                if bar is not None:
+                    bar.update(1)
+            elif isinstance(ev, RoundDone):
+                rounds, frames = ev.round + 1, ev.params.shape[1]
+                if bar is not None:
+                    bar.set_postfix(frames=frames, refresh=False)
+                    bar.close()
+                    bar = None
+            elif isinstance(ev, TaskSwitched) and ev.reason == "timeout" and progress:
+                tqdm.write(f"task {ev.task_index} ({rollout.plan[ev.task_index].action}) timed out: "
+                           "goal not reached within its round cap", file=sys.stderr)
+            elif isinstance(ev, Finished):
+                result = ev.result
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+            bar = None
+        tqdm.write(f"interrupted after {rounds} finished round{'s' if rounds != 1 else ''} ({frames} frames); "
+                   "nothing written", file=sys.stderr)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        events.close()
+    if result is None:  # pragma: no cover - a rollout always ends with Finished
+        raise RuntimeError("rollout ended without a result")
+    return result
+
+
 def save_motion(path: str | Path, result: RolloutResult, body, *, instruction: str, scene: str, seed: int,
-                checkpoint: str | Path | None, sample: int = 0) -> Path:
-    """Write the motion ``.npz``: ``params (T, 69)``, ``joints (T, 22, 3)`` world, ``fps``,
-    ``action (T,)`` names, ``task (T,)``, ``instruction``, ``scene``, ``seed``, ``checkpoint``,
-    ``body_model``; with several samples also ``samples (B, T, 69)`` (atomic)."""
+                checkpoint: str | Path | None, config: RolloutConfig | None = None, sample: int = 0) -> Path:
+    """Write the motion ``.npz`` (atomic): ``params (T, 69)``, ``joints (T, 22, 3)`` world,
+    ``fps``, ``action (T,)`` names, ``task (T,)``, ``instruction``, ``scene``, ``seed``,
+    ``checkpoint``, ``body_model``, ``timeouts``, ``round_frames`` (S) and ``history`` (H) of
+    the rollout's ``config`` (default: :class:`RolloutConfig`'s); with several samples also
+    ``samples (B, T, 69)``."""
     from ssomotion.body.motion import Motion
 
+    cfg = config if config is not None else RolloutConfig()
     params = result.params[sample]
     joints = Motion(params).joints(body).astype(np.float32)
     extra = {"samples": result.params} if result.params.shape[0] > 1 else {}
     return save_npz(path, params=params, joints=joints, fps=np.int64(result.fps), action=np.array(result.actions),
                     task=result.tasks.astype(np.int64), instruction=np.array(instruction), scene=np.array(scene),
                     seed=np.int64(seed), checkpoint=np.array(str(checkpoint or "")),
-                    body_model=np.array(body.describe()), timeouts=np.array(result.timeouts, np.int64), **extra)
+                    body_model=np.array(body.describe()), timeouts=np.array(result.timeouts, np.int64),
+                    round_frames=np.int64(cfg.round_frames), history=np.int64(cfg.history), **extra)
 
 
 def check_instruction(text: str) -> str:

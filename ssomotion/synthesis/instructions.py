@@ -16,7 +16,9 @@ does it with rules:
 
 :func:`parse_instructions` returns :class:`Task` values whose object targets are resolved
 against a scene's :class:`~ssomotion.synthesis.objects.ObjectCatalog`; an object the scene
-lacks is an :class:`~ssomotion.errors.SSOMotionError` listing the objects it has.
+lacks is an :class:`~ssomotion.errors.SSOMotionError` listing the objects it has, and
+clauses that cannot be read are one error quoting them with what the rest was understood as
+(``could not understand "fly over the moon" in "...": understood [walk -> sofa]; expected ...``).
 """
 
 from __future__ import annotations
@@ -100,6 +102,19 @@ class ObjectQuery:
     near: "ObjectQuery | None" = None
 
 
+class ClauseError(SSOMotionError):
+    """One clause could not be read; ``expected`` says what would have been understood."""
+
+    def __init__(self, message: str, expected: str):
+        super().__init__(message)
+        self.expected = expected
+
+
+#: What a clause must look like, for the "could not understand" message.
+EXPECTED = ('an action (walk / go, sit, lie, stand up) in every clause, e.g. "walk to the sofa, then sit on it", '
+            '"go to the bed and lie down", "stand up", "walk to 2.0 1.5" or "sit on #3"')
+
+
 @dataclass(frozen=True)
 class Clause:
     """The syntax of one clause: its action and what it names (at most one of the two)."""
@@ -152,7 +167,8 @@ def parse_clause(clause: str, points: Sequence[Point] = (), ids: Sequence[int] =
     """Action and object phrase of one clause (``points`` / ``ids``: the protected tokens)."""
     matches = [(m.lastgroup.rsplit("_", 1)[0], m) for m in _VERB_RE.finditer(clause)]
     if not matches:
-        raise SSOMotionError(f"no action in {clause!r}; say walk / go, sit, lie or stand up (e.g. 'walk to the sofa, then sit on it')")
+        raise ClauseError(f"no action in {clause!r}; say walk / go, sit, lie or stand up (e.g. 'walk to the sofa, then sit on it')",
+                          EXPECTED)
     action, verb = next(((a, m) for a, m in matches if a != "walk"), matches[0])
     rest = clause[verb.end():]
     if verb is not matches[0][1] and not re.sub(_TRAILING, "", rest).strip():
@@ -172,7 +188,8 @@ def parse_clause(clause: str, points: Sequence[Point] = (), ids: Sequence[int] =
         ref_q = _object_query(re.sub(rf"^{_LEADING}", "", ref), list(ids))
         head_q = _object_query(head, list(ids))
         if ref_q is None:
-            raise SSOMotionError(f"{clause!r}: near what? name the reference object")
+            raise ClauseError(f"{clause!r}: near what? name the reference object",
+                              'a reference object after "near" / "next to", e.g. "sit on the chair near the table"')
         query = ref_q if head_q is None else ObjectQuery(head_q.name, head_q.instance, head_q.pronoun, near=ref_q)
     else:
         query = _object_query(rest, list(ids))
@@ -180,12 +197,55 @@ def parse_clause(clause: str, points: Sequence[Point] = (), ids: Sequence[int] =
 
 
 def parse_clauses(text: str) -> list[Clause]:
-    """The syntax of every clause of ``text`` (no scene needed)."""
+    """The syntax of every clause of ``text`` (no scene needed).
+
+    Raises:
+        SSOMotionError: an empty instruction, or clauses that cannot be read; the message
+            quotes them, lists what the other clauses were understood as and says what
+            was expected, e.g. ``could not understand "fly over the moon" in "walk to the
+            sofa, then fly over the moon": understood [walk -> sofa]; expected ...``.
+    """
     protected, points, ids = _protect(text)
-    clauses = [parse_clause(c, points, ids) for c in split_clauses(protected)]
+    clauses: list[Clause] = []
+    failed: list[tuple[str, ClauseError]] = []
+    for c in split_clauses(protected):
+        try:
+            clauses.append(parse_clause(c, points, ids))
+        except ClauseError as e:
+            failed.append((_unprotect(c, points, ids), e))
+    if failed:
+        quoted = " and ".join(f'"{c}"' for c, _ in failed)
+        whole = re.sub(r"\s+", " ", text).strip()
+        where = "" if len(failed) == 1 and failed[0][0] == whole.lower() else f' in "{whole}"'
+        understood = f"[{', '.join(describe_clause(c, points, ids) for c in clauses)}]" if clauses else "nothing"
+        expected = "; ".join(dict.fromkeys(e.expected for _, e in failed))
+        raise SSOMotionError(f"could not understand {quoted}{where}: understood {understood}; expected {expected}")
     if not clauses:
         raise SSOMotionError("empty instruction; say e.g. 'walk to the sofa, then sit on it'")
     return clauses
+
+
+def _unprotect(text: str, points: Sequence[Point] = (), ids: Sequence[int] = ()) -> str:
+    """``text`` with its ``⟨pK⟩`` / ``⟨iK⟩`` tokens written back as ``x y`` / ``#id``."""
+    def back(m: re.Match) -> str:
+        k = int(m.group(2))
+        return f"#{ids[k]}" if m.group(1) == "i" else f"{points[k][0]:g} {points[k][1]:g}"
+
+    return re.sub(r"\s+", " ", re.sub(r"\s*⟨([pi])(\d+)⟩\s*", lambda m: f" {back(m)} ", text)).strip()
+
+
+def _describe_query(q: ObjectQuery) -> str:
+    head = "it" if q.pronoun else f"#{q.instance}" if q.instance is not None else (q.name or "?")
+    return head if q.near is None else f"{head} near {_describe_query(q.near)}"
+
+
+def describe_clause(clause: Clause, points: Sequence[Point] = (), ids: Sequence[int] = ()) -> str:
+    """``walk -> sofa``, ``sit -> it``, ``walk -> (2, 1.5)``, ``stand_up``: what a clause was read as."""
+    if clause.point is not None:
+        return f"{clause.action} -> ({clause.point[0]:g}, {clause.point[1]:g})"
+    if clause.query is not None:
+        return f"{clause.action} -> {_unprotect(_describe_query(clause.query), points, ids)}"
+    return clause.action
 
 
 # --------------------------------------------------------------------------- resolution
