@@ -21,6 +21,8 @@ from ssomotion.train.synthetic import random_batch
 
 
 SIT = ACTIONS.index("sit")
+LIE = ACTIONS.index("lie")
+WALK = ACTIONS.index("walk")
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +101,7 @@ def test_hint_term_and_scale(points, standing):
     mask[0, [0, 10, 20], 0] = True
     targets = GuidanceTargets(action=torch.tensor([SIT]), hint=joints + torch.tensor([0.0, 0.3, 0.0]), hint_mask=mask)
     g = SceneGuidance(GuidanceConfig(), points, targets)
-    assert g.losses(standing)["hint"].item() == pytest.approx(0.3 * 3 / (30 * 22), rel=1e-4)
+    assert g.losses(standing)["hint"].item() == pytest.approx(0.3 * 3, rel=1e-4)  # per-frame norms, summed
     assert g.scale("cpu").item() == pytest.approx(20 / 3)
 
 
@@ -186,3 +188,31 @@ def test_body_state_joints_equal_forward_kinematics(points, standing):
     moved = standing + 0.2 * torch.randn(standing.shape, generator=torch.Generator().manual_seed(4))
     state = BodyState(moved, points)
     torch.testing.assert_close(state.joints, points.joints(moved.reshape(-1, 69)).reshape(state.joints.shape), rtol=1e-5, atol=1e-6)
+
+
+def test_refinement_pulls_the_clip_to_its_hint_smoothly_and_keeps_the_history(points, standing):
+    """The final refinement moves the last frame toward its hint by bending the free frames
+    along a ramp (no jump at the end), and leaves the history frames alone."""
+    joints = points.joints(standing.reshape(-1, 69)).reshape(1, 30, 22, 3)
+    hint = joints.clone()
+    hint[0, -1, 0, 0] += 0.3  # pelvis 30 cm further along x at the last frame
+    mask = torch.zeros(1, 30, 22, dtype=torch.bool)
+    mask[0, -1, 0] = True
+    g = SceneGuidance(GuidanceConfig(), points, GuidanceTargets(action=torch.tensor([WALK]), hint=hint, hint_mask=mask))
+    out = g.refine(standing.clone(), free_from=5, iterations=20)
+    dx = (out - standing)[0, :, 66]  # translation x per frame
+    assert (out[0, :5] - standing[0, :5]).abs().max().item() < 1e-6
+    assert 0.1 < dx[-1].item() <= 0.3 + 1e-4
+    assert (dx[5:].diff() >= -1e-6).all()  # grows monotonically: a ramp, not a jump
+    assert dx[17].item() < 0.6 * dx[-1].item()
+    assert g.losses(out)["hint"].item() < g.losses(standing)["hint"].item()
+
+
+def test_guidance_steps_are_clipped(points, standing):
+    joints = points.joints(standing.reshape(-1, 69)).reshape(1, 30, 22, 3)
+    mask = torch.zeros(1, 30, 22, dtype=torch.bool)
+    mask[0, -1] = True
+    targets = GuidanceTargets(action=torch.tensor([LIE]), hint=joints + 5.0, hint_mask=mask)  # lie: hint weight 1e2
+    g = SceneGuidance(GuidanceConfig(max_step=0.05), points, targets)
+    new, _ = g.apply(standing, torch.ones(1, 1, 1), None, None, None, x0=standing)
+    assert (new - standing).abs().max().item() <= 0.05 + 1e-6

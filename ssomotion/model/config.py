@@ -204,6 +204,13 @@ class GuidanceConfig:
             ``x0`` differentiates them on this step's x0 prediction and steps the mean by
             that gradient (default: no extra model pass, ~3x faster rounds on the CPU);
             ``x`` applies them to the (noisy) mean itself.
+        final_iterations: guidance steps on the finished sample at the variance floor
+            (OmniControl runs many in its last steps; DIP none): they pull the clean motion
+            onto its hints and out of the scene, which one step per denoising step on a
+            model that re-predicts x0 each step barely does.
+        max_step: each guidance step is clipped to this much per motion number (m or rad;
+            0 = no clip): the terms' weights (e.g. lie hint 1e2) were set for the official
+            losses, and unclipped they can throw a body metres in one step.
     """
 
     weights: tuple[TermWeights, ...] = (
@@ -220,6 +227,8 @@ class GuidanceConfig:
     min_variance: float = 0.01
     scale_numerator: float = 20.0
     via: str = "x0"
+    final_iterations: int = 20
+    max_step: float = 0.05
     fps: int = FPS
 
     def __post_init__(self) -> None:

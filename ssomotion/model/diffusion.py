@@ -267,7 +267,7 @@ class GaussianDiffusion:
                 z = torch.randn(shape, generator=generator, device="cpu").to(dev)
                 x_prev = mean + sigma * z
             else:
-                x_prev = mean
+                x_prev = mean if guidance is None else guidance.refine(mean, free_from=_known_frames(known_mask))
             yield DenoiseStep(index=step, t=t_orig, x_t=x, x0=x0, x_prev=x_prev, guidance_loss=g_loss)
             x = x_prev
 
@@ -297,3 +297,12 @@ class GaussianDiffusion:
             abar, prev = _at(chain.alphas_cumprod, k, x), _at(chain.alphas_cumprod_prev, k, x)
             return self._ddim_sigma2(sampler.eta, abar, prev).sqrt()
         return torch.exp(0.5 * logvar)
+
+
+def _known_frames(known_mask: Tensor | None) -> int:
+    """Leading frames known in every sample (the history), 0 without in-painting."""
+    if known_mask is None:
+        return 0
+    per_frame = known_mask.reshape(known_mask.shape[0], known_mask.shape[1], -1).all(-1).all(0)  # (T,)
+    unknown = (~per_frame).nonzero()
+    return int(unknown[0]) if len(unknown) else int(per_frame.shape[0])

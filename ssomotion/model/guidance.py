@@ -13,14 +13,16 @@ The loss is a weighted sum of pluggable terms (:data:`DEFAULT_TERMS`), each a fu
 ``(BodyState, GuidanceTargets, GuidanceConfig) -> (B,)`` or None when its inputs are
 missing; the weights depend on each sample's action (:class:`~ssomotion.model.config.GuidanceConfig`):
 
-- ``hint``: mean L2 distance of the hinted joints to their targets;
+- ``hint``: per frame, the L2 norm of the hinted joints' offsets from their targets (all
+  of a frame's hinted joints as one vector), summed over frames -- the OmniControl / DIP
+  form that ``scale = scale_numerator / hinted frames`` normalises;
 - ``xy_hint``: the same in the horizontal plane only (waypoints);
 - ``smoothness``: ReLU(|joint acceleration| - 50 m/s^2);
 - ``skating``: ReLU(min foot-joint speed - 0.5 m/s), joints 7, 8, 10, 11;
 - ``penetration``: ReLU(-SDF) at body surface points;
 - ``foot_contact``: ReLU(|lowest foot point z - floor| - 0.01 m).
 
-Terms are means over a sample's frames (and joints / points), then summed over the batch,
+The other terms are means over a sample's frames (and joints / points), then summed over the batch,
 so each sample's gradient is independent of the batch size (the official code averages
 over the batch too; the two agree for one sample).
 """
@@ -204,7 +206,7 @@ def hint_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Ten
     if tg.hint is None or tg.hint_mask is None:
         return None
     diff = (state.joints - tg.hint.to(state.joints)) * tg.hint_mask[..., None].to(state.joints)
-    return diff.norm(dim=-1).mean(dim=(1, 2))
+    return diff.flatten(2).norm(dim=-1).sum(1)
 
 
 def xy_hint_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor | None:
@@ -212,7 +214,7 @@ def xy_hint_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> 
         return None
     j = state.joints[..., :2]
     diff = (j - tg.xy_hint[..., :2].to(j)) * tg.xy_hint_mask[..., None].to(j)
-    return diff.norm(dim=-1).mean(dim=(1, 2))
+    return diff.flatten(2).norm(dim=-1).sum(1)
 
 
 def smoothness_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor:
@@ -240,6 +242,9 @@ def foot_contact_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig
     lowest = tg.world(state.feet)[..., 2].amin(-1)  # (B, T)
     return torch.relu((lowest - tg.floor_z.to(lowest)[:, None]).abs() - cfg.foot_contact_tol).mean(1)
 
+
+#: Terms that pull the body to targets (smoothed over the clip when refining).
+GOAL_TERMS = frozenset({"hint", "xy_hint"})
 
 #: Term functions by the name of their weight in :class:`TermWeights`.
 DEFAULT_TERMS: dict[str, Term] = {
@@ -295,6 +300,48 @@ class SceneGuidance:
         """``(B,)`` step scale: ``scale_numerator / max(1, most hinted frames)``."""
         return self.cfg.scale_numerator / self.targets.max_hinted_frames().to(device).clamp_min(1.0)
 
+    def refine(self, x: Tensor, free_from: int = 0, iterations: int | None = None) -> Tensor:
+        """``iterations`` (default ``cfg.final_iterations``) further guidance steps on the
+        finished sample ``x (B, T, 69)`` at the variance floor (OmniControl runs many
+        guidance iterations in its last steps). The goal terms' gradient (``hint``,
+        ``xy_hint``) is projected onto a smooth ramp over frames ``free_from .. T-1``
+        (smoothstep: 0 before, 1 at the last frame) and rescaled to the plain step's size,
+        so a pull on one frame bends the whole free part of the clip instead of moving that
+        frame alone; the other terms (penetration, contact, skating, smoothness) act per
+        frame. Frames before ``free_from`` (history) keep their goal-free values."""
+        n = self.cfg.final_iterations if iterations is None else iterations
+        if n <= 0:
+            return x
+        frames = x.shape[1]
+        tau = torch.clamp((torch.arange(frames, dtype=x.dtype, device=x.device) - (free_from - 1)) / max(frames - free_from, 1), 0, 1)
+        ramp = tau * tau * (3 - 2 * tau)  # smoothstep: no velocity jump where it starts
+        q = (ramp / ramp.norm().clamp_min(1e-12))[:, None]  # (T, 1)
+        scale = self.scale(x.device).to(x.dtype).reshape(-1, 1, 1) * self.cfg.min_variance
+        for _ in range(n):
+            with torch.enable_grad():
+                xv = x.detach().requires_grad_(True)
+                terms = self.losses(xv)
+                goal = sum((v for k, v in terms.items() if k in GOAL_TERMS), torch.zeros_like(terms["total"]))
+                local = terms["total"] - goal
+                if not terms["total"].requires_grad:
+                    break
+                g_goal = torch.autograd.grad(goal.sum(), xv, retain_graph=True, allow_unused=True)[0] if goal.requires_grad else None
+                g_local = torch.autograd.grad(local.sum(), xv, allow_unused=True)[0] if local.requires_grad else None
+            step = torch.zeros_like(x)
+            if g_goal is not None:
+                raw = self._clip(scale * g_goal)
+                smooth = torch.einsum("tk,sk,bsd->btd", q, q, raw)  # projection onto the ramp
+                gain = raw.abs().flatten(1).amax(1) / smooth.abs().flatten(1).amax(1).clamp_min(1e-12)
+                step = step + gain.reshape(-1, 1, 1) * smooth
+            if g_local is not None:
+                step = step + self._clip(scale * g_local) * (tau > 0).to(x.dtype)[None, :, None]
+            x = (x - step).detach()
+        return x
+
+    def _clip(self, step: Tensor) -> Tensor:
+        m = self.cfg.max_step
+        return step if m <= 0 else step.clamp(-m, m)
+
     def apply(self, mean: Tensor, var: Tensor, t_next: int | None, model, cond, use_control: bool = True,
               x0: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """One guidance step on the posterior mean ``(B, T, 69)``; returns the new mean and
@@ -319,4 +366,4 @@ class SceneGuidance:
             (grad,) = torch.autograd.grad(loss.sum(), x)
         var = var.clamp_min(self.cfg.min_variance)
         step = self.scale(mean.device).to(mean.dtype).reshape(-1, 1, 1) * var * grad
-        return (mean - step).detach(), loss.detach()
+        return (mean - self._clip(step)).detach(), loss.detach()

@@ -42,8 +42,9 @@ class RolloutConfig:
         walk_tolerance: a walk is done when the pelvis is this close to its goal in xy, m.
         pose_tolerance: a sit / lie is done when the pelvis is this close to the target's, m.
         extra_rounds: rounds allowed beyond the planned duration before a task times out.
-        target_reach: give the target pose as a known last frame once the pelvis is within
-            this xy distance of it (sit / lie), metres.
+        target_reach: give the target pose as the known last frame (and its joints as that
+            frame's joint hints) once the pelvis is within this xy distance of it (sit / lie),
+            metres; covers the 0.6-1.0 m approach pose.
         hint_clip: direction hints are clipped to this norm (official: 1 m).
         steps: denoising steps per round (respaced).
         guidance: scene guidance on (DIP) or off.
@@ -61,7 +62,7 @@ class RolloutConfig:
     walk_tolerance: float = 0.05
     pose_tolerance: float = 0.10
     extra_rounds: int = 3
-    target_reach: float = 0.8
+    target_reach: float = 1.2
     hint_clip: float = 1.0
     steps: int = 50
     guidance: bool = True
@@ -280,6 +281,8 @@ class Rollout:
                     tgt = Motion(task.goal_params[None].astype(np.float32)).transformed(r, t, self.body)
                     known[i, s - 1] = tgt.params[0]
                     known_mask[i, s - 1] = True
+                    hint[i, s - 1] = tgt.joints(self.body)[0]
+                    hint_mask[i, s - 1] = True
             elif task.action == "walk":
                 hint[i, s - 1, 0] = self._walk_carrot(task, r, t, hist_joints[0])
                 hint_mask[i, s - 1, 0] = True
