@@ -227,8 +227,8 @@ class GuidanceConfig:
     min_variance: float = 0.01
     scale_numerator: float = 20.0
     via: str = "x0"
-    final_iterations: int = 20
-    max_step: float = 0.05
+    final_iterations: int = 16
+    max_step: float = 0.06
     fps: int = FPS
 
     def __post_init__(self) -> None:
