@@ -202,7 +202,7 @@ def test_refinement_pulls_the_clip_to_its_hint_smoothly_and_keeps_the_history(po
     out = g.refine(standing.clone(), free_from=5, iterations=20)
     dx = (out - standing)[0, :, 66]  # translation x per frame
     assert (out[0, :5] - standing[0, :5]).abs().max().item() < 1e-6
-    assert 0.1 < dx[-1].item() <= 0.3 + 1e-4
+    assert abs(dx[-1].item() - 0.3) < 0.07  # reaches the hint to within about one step
     assert (dx[5:].diff() >= -1e-6).all()  # grows monotonically: a ramp, not a jump
     assert dx[17].item() < 0.6 * dx[-1].item()
     assert g.losses(out)["hint"].item() < g.losses(standing)["hint"].item()
