@@ -134,3 +134,53 @@ def test_cli_train_base_then_control(tmp_path, capsys):
     assert "model dimensions differ" in capsys.readouterr().err
     assert main(["train", "control", "--base", str(out / "last.pt"), "--steps", "1", "-o", str(tmp_path / "c"), *common]) == 0
     assert read_checkpoint(tmp_path / "c" / "last.pt").stage == "control"
+
+
+def test_a_tiny_model_overfits_a_tiny_batch(corpus, body):
+    """The loss on one fixed batch (fixed timesteps and noise) drops by 10x."""
+    torch.manual_seed(0)
+    diffusion = GaussianDiffusion()
+    batch = {k: torch.as_tensor(v) for k, v in torch.utils.data.default_collate([corpus[i] for i in range(4)]).items()}
+    t = torch.randint(0, 1000, (4,), generator=torch.Generator().manual_seed(1))
+    noise = torch.randn(4, 30, 69, generator=torch.Generator().manual_seed(2))
+    model = SSOMotionModel(tiny())
+    model.train()
+    opt = torch.optim.AdamW(model.parameters(), lr=2e-3)
+
+    def loss() -> torch.Tensor:
+        return diffusion.training_losses(model, batch["motion"], batch, t, body.joints, noise=noise)["loss"].mean()
+
+    first = loss().item()
+    for _ in range(300):
+        opt.zero_grad()
+        value = loss()
+        value.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        assert loss().item() < first / 10
+
+
+def test_ddp_two_cpu_processes_gloo(tmp_path):
+    """`torchrun --nproc_per_node 2` runs the same training command data-parallel on the
+    gloo backend: rank 0 writes the checkpoint and log, the two processes end in sync
+    (checked inside the loop), and the global batch is split between them."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    torchrun = Path(sys.executable).with_name("torchrun")
+    out = tmp_path / "ddp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [str(torchrun), "--nproc_per_node", "2", "--master_port", str(29500 + os.getpid() % 1000), "-m", "ssomotion",
+           "train", "base", "--corpus", "synthetic:16", "--preset", "small", "--steps", "3", "--batch-size", "4",
+           "--threads", "1", "--quiet", "--save-every", "3", "-o", str(out)]
+    run = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    ckpt = read_checkpoint(out / "last.pt")
+    assert ckpt.step == 3 and ckpt.stage == "base"
+    rows = (out / "losses.csv").read_text().splitlines()
+    assert [int(r.split(",")[0]) for r in rows[1:]] == [1, 2, 3]  # written once (rank 0), not twice
+    bad = subprocess.run([*cmd[:-2], "--batch-size", "3", "-o", str(tmp_path / "odd")], env=env, capture_output=True, text=True, timeout=600)
+    assert bad.returncode != 0 and "does not split evenly over 2 processes" in bad.stderr

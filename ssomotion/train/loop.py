@@ -14,7 +14,9 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
+import os
 from dataclasses import asdict, dataclass
+from dataclasses import replace as dc_replace
 from pathlib import Path
 from typing import Iterator
 
@@ -116,10 +118,12 @@ class EMA:
                 self.state[k].copy_(v)
 
 
-def _batches(dataset: Dataset, cfg: TrainConfig, start_step: int) -> Iterator[dict]:
+def _batches(dataset: Dataset, cfg: TrainConfig, start_step: int, rank: int = 0, world: int = 1) -> Iterator[dict]:
     """Endless shuffled batches (whole batches only); the order of epoch e is a permutation
     seeded by (seed, e), so a resumed run continues the same order. A dataset with
-    ``set_epoch`` (the mixed corpus: which motion-only windows an epoch uses) is told the epoch."""
+    ``set_epoch`` (the mixed corpus: which motion-only windows an epoch uses) is told the epoch.
+    With ``world`` processes each global batch is split: this process gets every
+    ``world``-th clip of it from ``rank`` on."""
     n = len(dataset)
     per_epoch = n // cfg.batch_size
     if per_epoch == 0:
@@ -129,8 +133,8 @@ def _batches(dataset: Dataset, cfg: TrainConfig, start_step: int) -> Iterator[di
         if hasattr(dataset, "set_epoch"):
             dataset.set_epoch(epoch)
         order = torch.randperm(n, generator=torch.Generator().manual_seed(cfg.seed * 1_000_003 + epoch))
-        order = order[skip * cfg.batch_size : per_epoch * cfg.batch_size].tolist()
-        yield from DataLoader(dataset, batch_size=cfg.batch_size, sampler=order, drop_last=True, num_workers=cfg.num_workers)
+        order = order[skip * cfg.batch_size : per_epoch * cfg.batch_size][rank::world].tolist()
+        yield from DataLoader(dataset, batch_size=cfg.batch_size // world, sampler=order, drop_last=True, num_workers=cfg.num_workers)
         epoch, skip = epoch + 1, 0
 
 
@@ -164,7 +168,17 @@ def train(
         base_checkpoint: control stage: the trained base to start from.
         resume: a checkpoint of this run to continue from (its config wins; a different
             requested config is an error).
+
+    Under ``torchrun`` (several processes) the model trains in DDP
+    (:mod:`ssomotion.train.distributed`): ``cfg.batch_size`` is the global batch.
     """
+    from ssomotion.train import distributed
+
+    info = distributed.from_env(cfg.device)
+    info.split_batch(cfg.batch_size)
+    if info.device != cfg.device:
+        cfg = dc_replace(cfg, device=info.device)
+        body = body.to(info.device)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
@@ -201,11 +215,16 @@ def train(
     elif cfg.stage == "control":
         raise ValueRangeError("the control stage starts from a trained base: give the base checkpoint")
 
+    if info.active:  # the same weights everywhere (DDP broadcasts them), own timesteps and noise
+        torch.manual_seed(cfg.seed * 7919 + info.rank * 104_729 + step)
+    net = distributed.wrap(model, info)
     diffusion = GaussianDiffusion(diffusion_cfg)
     meta = dict(table=table_info(table), body_model=body.describe(), corpus_hash=corpus_hash(dataset, corpus_dir))
     path = out_dir / LAST
 
     def save(at: int) -> Path:
+        if not info.is_main:
+            return path
         c = Checkpoint(
             stage=cfg.stage, step=at, model_cfg=model_cfg, diffusion_cfg=diffusion_cfg,
             model_state={k: v.detach().cpu() for k, v in model.state_dict().items()},
@@ -219,18 +238,19 @@ def train(
 
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.stage}", unit="step", disable=not progress, dynamic_ncols=True)
-    loss_log = (out_dir / "losses.csv").open("a")  # step, loss, running mean (for the loss curves)
-    if loss_log.tell() == 0:
+    bar = tqdm(total=cfg.steps, initial=step, desc=f"train {cfg.stage}", unit="step", disable=not progress or not info.is_main,
+               dynamic_ncols=True)
+    loss_log = (out_dir / "losses.csv").open("a") if info.is_main else open(os.devnull, "w")  # step, loss, running mean
+    if info.is_main and loss_log.tell() == 0:
         loss_log.write("step,loss,running\n")
     running = math.nan
     model.train()
-    batches = _batches(dataset, cfg, step)
+    batches = _batches(dataset, cfg, step, info.rank, info.world)
     interrupted = False
     try:
         while step < cfg.steps:
             batch = _to_device(next(batches), cfg.device)
-            loss = train_step(model, diffusion, batch, body, opt, cfg)
+            loss = distributed.mean(train_step(net, diffusion, batch, body, opt, cfg), info)
             if ema is not None:
                 ema.update(model)
             step += 1
@@ -247,16 +267,20 @@ def train(
     finally:
         bar.close()
         loss_log.close()
-    if not path.exists():
+    if info.is_main and not path.exists():
         save(step)
+    distributed.check_in_sync(model, info)
+    distributed.finish(info)
     return TrainResult(step=step, loss=running, checkpoint=path, interrupted=interrupted)
 
 
-def train_step(model: SSOMotionModel, diffusion: GaussianDiffusion, batch: dict, body, opt: torch.optim.Optimizer, cfg: TrainConfig) -> float:
-    """One optimisation step on ``batch``; returns the mean loss."""
+def train_step(model: torch.nn.Module, diffusion: GaussianDiffusion, batch: dict, body, opt: torch.optim.Optimizer, cfg: TrainConfig) -> float:
+    """One optimisation step on ``batch``; returns the mean loss. ``model`` is the
+    :class:`SSOMotionModel` or its DDP wrapper (the conditions are encoded inside its
+    forward, so DDP sees every parameter's gradient)."""
     motion = batch["motion"].float()
     hint, mask = random_joint_hint(batch["joints"].float())
-    cond = model.encode_conditions({**batch, "joint_hint": hint, "joint_hint_mask": mask})
+    cond = {**batch, "joint_hint": hint, "joint_hint_mask": mask}
     t = diffusion.sample_timesteps(motion.shape[0], device=motion.device)
     losses = diffusion.training_losses(model, motion, cond, t, body.joints, frame_mask=batch.get("frame_mask"))
     loss = losses["loss"].mean()
