@@ -113,3 +113,12 @@ def test_locomotion_map_skips_episodes_without_a_path(tmp_path):
     e = loco.episodes[0]
     out = plot_locomotion_maps(loco, {e.id: np.array([e.start, e.goal])}, tmp_path)
     assert [p.name for p in out] == ["loco_locomotion_cluttered_90001_00.png"] and _non_blank(out[0])
+
+
+def test_locomotion_map_of_samples_of_different_lengths(tmp_path):
+    """Each sample stops when it is done, so the paths of an episode's samples differ in length."""
+    loco = locomotion_episodes(room_seeds=(90_001,), config=LocomotionConfig(pairs_per_room=1))
+    e = loco.episodes[0]
+    line = np.linspace(e.start, e.goal, 40)
+    out = plot_locomotion_maps(loco, {e.id: [line, line[:25] + 0.1]}, tmp_path)
+    assert len(out) == 1 and _non_blank(out[0])

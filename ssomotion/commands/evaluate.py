@@ -1,17 +1,65 @@
-"""``ssomotion evaluate``: the benchmarks (locomotion, sit / lie, prediction) -> a report."""
+"""``ssomotion evaluate``: the benchmarks (locomotion, sit / lie, prediction) -> a report;
+``--workers N`` runs the episodes in N processes, ``--shard I/N`` one share of them, and
+``ssomotion evaluate merge`` joins the shards into the report one run gives."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+MERGE = "merge"
+BENCHMARK_CHOICES = "locomotion | interaction | prediction | all | merge"
+MERGE_USAGE = "ssomotion evaluate merge SHARD_DIR [SHARD_DIR ...] -o OUT [--quiet]"
+MERGE_DESCRIPTION = (
+    "Join the shard folders of one sharded run (`ssomotion evaluate BENCHMARK --shard I/N -o DIR`, one per I = 0 .. N-1) "
+    "into the results.json, results.md, samples.json and plots that the unsharded run gives, number for number. "
+    "Refuses shards of different runs (checkpoint, samples, steps, seed, ablations, benchmark version or episodes "
+    "differ), a missing shard and a shard given twice. Needs no checkpoint.")
+#: Options of a benchmark run that merge does not take: (dest, flag).
+RUN_ONLY = (("checkpoint", "--checkpoint"), ("smplx_dir", "--smplx-dir"), ("samples", "--samples"), ("report", "--report"),
+            ("episodes", "--episodes"), ("ablations", "--ablations"), ("steps", "--steps"),
+            ("extra_rounds", "--extra-rounds"), ("corpus", "--corpus"), ("benchmark_dir", "--benchmark-dir"),
+            ("seed", "--seed"), ("workers", "--workers"), ("shard", "--shard"))
+
+
+class _Help(argparse.Action):
+    """``-h``: the merge help after ``merge``, else the whole command's."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if getattr(namespace, "benchmark", None) == MERGE:
+            merge_parser().print_help()
+        else:
+            parser.print_help()
+        parser.exit()
+
+
+def merge_parser() -> argparse.ArgumentParser:
+    """The help of ``ssomotion evaluate merge`` (parsed by the evaluate parser itself)."""
+    p = argparse.ArgumentParser(prog="ssomotion evaluate merge", usage=MERGE_USAGE, description=MERGE_DESCRIPTION)
+    p.add_argument("shards", nargs="+", metavar="SHARD_DIR", help="a shard folder (holds shard.json)")
+    p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    return p
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("evaluate", help="run the benchmarks and write results.json / results.md / plots",
+    p = sub.add_parser("evaluate", help="run the benchmarks and write results.json / results.md / plots", add_help=False,
+                       usage="ssomotion evaluate {locomotion,interaction,prediction,all} [options] -o OUT\n"
+                             f"       {MERGE_USAGE}",
                        description="Roll the model out on every episode of BENCHMARK (locomotion, interaction = sit and "
                                    "lie, prediction, or all), score the samples with the official metrics, aggregate them "
-                                   "per episode and write results.json, results.md, samples.json and plots into --out.")
-    p.add_argument("benchmark", help="locomotion | interaction | prediction | all")
+                                   "per episode and write results.json, results.md, samples.json and plots into --out. "
+                                   "With --shard I/N, run only the episodes whose index in their set is I modulo N and "
+                                   "write their per-episode records (shard.json) instead; `ssomotion evaluate merge` "
+                                   "joins the N shard folders into the report of the whole run.",
+                       epilog=f"merge: {MERGE_USAGE} (see `ssomotion evaluate merge --help`)")
+    p.add_argument("-h", "--help", action=_Help, help="show this help message and exit")
+    p.add_argument("benchmark", help=BENCHMARK_CHOICES)
+    p.add_argument("shards", nargs="*", metavar="SHARD_DIR", help="merge only: the shard folders")
     p.add_argument("--checkpoint", type=Path, help="control checkpoint (default: the shipped small model)")
     p.add_argument("--smplx-dir", help="licensed SMPL-X folder (default: the checkpoint's body, the built-in mannequin)")
     p.add_argument("--samples", type=int, default=10, help="samples per episode (official: 10)")
@@ -27,36 +75,101 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--benchmark-dir", type=Path, help="read the episode lists (<task>.json) from here instead of "
                                                        "generating the procedural benchmark")
     p.add_argument("--seed", type=int, default=0, help="seeds the samples (the episodes are the benchmark's own)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="run the episodes in N worker processes (each loads the checkpoint once; one torch thread "
+                        "each); the results are the same as with 1 (default), bit for bit")
+    p.add_argument("--shard", metavar="I/N",
+                   help="run only the episodes with index %% N == I and write OUT/shard.json (per-episode records) "
+                        "for `ssomotion evaluate merge`")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, _defaults={dest: p.get_default(dest) for dest, _ in RUN_ONLY})
 
 
 def run(args: argparse.Namespace) -> int:
-    from ssomotion.evaluation.reference import TASK_METRICS
-    from ssomotion.evaluation.runner import (EvalConfig, benchmark_sets, check_out, evaluate, open_test_corpus, tasks_of,
-                                             write_outputs)
-    from ssomotion.synthesis.api import Synthesizer
+    from ssomotion.errors import SSOMotionError
 
-    config = EvalConfig(tasks=tasks_of(args.benchmark), samples=args.samples, report=args.report, episodes=args.episodes,
+    if args.benchmark == MERGE:
+        return run_merge(args)
+    if args.shards:
+        raise SSOMotionError(f"unexpected argument(s) {' '.join(args.shards)}: SHARD_DIR folders are for "
+                             f"`{MERGE_USAGE}`")
+    return run_benchmark(args)
+
+
+def run_benchmark(args: argparse.Namespace) -> int:
+    from ssomotion.errors import ValueRangeError
+    from ssomotion.evaluation.runner import (EvalConfig, ModelInfo, assemble, benchmark_sets, check_out, episode_items,
+                                             open_test_corpus, run_records, tasks_of)
+
+    tasks = tasks_of(args.benchmark)
+    shard = None
+    if args.shard is not None:
+        from ssomotion.evaluation.shards import parse_shard
+
+        shard = parse_shard(args.shard)
+    if args.workers < 1:
+        raise ValueRangeError(f"--workers must be >= 1, got {args.workers}")
+    config = EvalConfig(tasks=tasks, samples=args.samples, report=args.report, episodes=args.episodes,
                         ablations=args.ablations, seed=args.seed, corpus=args.corpus, benchmark_dir=args.benchmark_dir,
                         rollout=_rollout_config(args), progress=not args.quiet)
     check_out(args.out)
+    from ssomotion.synthesis.api import Synthesizer
+
     corpus = open_test_corpus(args.corpus) if "prediction" in config.tasks and args.corpus is not None else None
     synth = Synthesizer(args.checkpoint, args.smplx_dir)
     print(f"model: {synth.describe()}")
     sets = benchmark_sets(config, corpus)
+    items = episode_items(sets, shard.keeps if shard is not None else None)
     print("episodes: " + ", ".join(f"{t} {len(s.episodes)}" for t, s in sets.items())
-          + f"; systems: {', '.join(s.name for s in config.systems)}; {config.samples} sample(s) each")
-    result = evaluate(synth, config, sets, corpus)
-    files = write_outputs(result, args.out)
-    for task in sets:
+          + (f"; shard {shard}: {len(items)} of them" if shard is not None else "")
+          + f"; systems: {', '.join(s.name for s in config.systems)}; {config.samples} sample(s) each"
+          + (f"; {args.workers} workers" if args.workers > 1 else ""))
+    records, evaluation = run_records(synth, config, items, args.workers, corpus)
+    info = ModelInfo.of(synth)
+    if shard is not None:
+        from ssomotion.evaluation.shards import shard_json, write_shard
+
+        path = write_shard(args.out, shard_json(args.benchmark, config, info, sets, shard, records))
+        skipped = sum(r.skipped is not None for r in records)
+        print(f"wrote {path} (shard {shard}: {len(records)} episode(s){f', {skipped} skipped' if skipped else ''}); "
+              f"join the shards with `ssomotion evaluate merge`")
+        return 0
+    result = assemble(config, info, sets, records)
+    result.scenes = evaluation.scenes if evaluation is not None else None
+    _write(result, args.out)
+    return 0
+
+
+def run_merge(args: argparse.Namespace) -> int:
+    from ssomotion.errors import SSOMotionError
+    from ssomotion.evaluation.runner import check_out
+    from ssomotion.evaluation.shards import merge_shards
+
+    given = [flag for dest, flag in RUN_ONLY if getattr(args, dest) != args._defaults[dest]]
+    if given:
+        raise SSOMotionError(f"merge takes the settings from its shards, not {', '.join(given)}: {MERGE_USAGE}")
+    if not args.shards:
+        raise SSOMotionError(f"merge needs the shard folders: {MERGE_USAGE}")
+    check_out(args.out)
+    result = merge_shards(args.shards)
+    print(f"merged {len(args.shards)} shard(s): " + ", ".join(f"{t} {len(s.episodes)}" for t, s in result.episode_sets.items())
+          + " episode(s)")
+    _write(result, args.out)
+    return 0
+
+
+def _write(result, out: Path) -> None:
+    from ssomotion.evaluation.reference import TASK_METRICS
+    from ssomotion.evaluation.runner import write_outputs
+
+    files = write_outputs(result, out)
+    for task in result.episode_sets:
         row = result.results[task]
         print(f"{task} ({result.results['aggregation'][task]}): "
               + ", ".join(f"{k} {row[k]:.3f}" for k in TASK_METRICS[task] if row.get(k) is not None))
     print(f"wrote {files['json']}, {files['md']}, {files['samples'].name} and {len(files['plots'])} plot(s)")
-    return 0
-
+    sys.stdout.flush()
 
 
 def _rollout_config(args: argparse.Namespace):

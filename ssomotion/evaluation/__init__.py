@@ -1,47 +1,49 @@
 """Evaluation: the benchmark metrics (DIMOS / SSOMotion formulas), benchmark episodes, the
-paper's reference numbers, and the report writers.
+paper's reference numbers, the benchmark runs and the report writers.
 
 * :mod:`~ssomotion.evaluation.metrics` — pure metric functions and the ``mean`` / ``best``
   aggregations;
 * :mod:`~ssomotion.evaluation.object_sdf` — the interaction object's own signed distance;
 * :mod:`~ssomotion.evaluation.episodes` — seeded, versioned episode lists (JSON);
 * :mod:`~ssomotion.evaluation.reference` — the paper's tables, quoted;
+* :mod:`~ssomotion.evaluation.runner` — benchmark runs (episode records, aggregation);
+* :mod:`~ssomotion.evaluation.parallel` — episodes in worker processes (``--workers``);
+* :mod:`~ssomotion.evaluation.shards` — ``--shard I/N`` runs and ``evaluate merge``;
 * :mod:`~ssomotion.evaluation.report` — ``results.json`` / ``results.md`` / plots (imports
   matplotlib, so it is not imported here).
+
+Names are imported lazily (PEP 562): a worker process that imports
+:mod:`~ssomotion.evaluation.parallel` does not pay for the rest until it needs it.
 """
 
-from ssomotion.evaluation.episodes import (
-    BENCHMARK_VERSION,
-    EpisodeSet,
-    InteractionEpisode,
-    LocomotionEpisode,
-    PredictionEpisode,
-    SceneSpec,
-    benchmark_episodes,
-    interaction_episodes,
-    load_benchmark,
-    locomotion_episodes,
-    prediction_episodes,
-    save_benchmark,
-    scene_episodes,
-)
-from ssomotion.evaluation.metrics import (
-    AGGREGATIONS,
-    SELECTIONS,
-    MetricConfig,
-    aggregate,
-    contact_score,
-    interaction_metrics,
-    locomotion_metrics,
-    prediction_metrics,
-)
-from ssomotion.evaluation.object_sdf import ObjectSDF, ObjectSDFCache
-from ssomotion.evaluation.reference import PAPER_NOTE, PAPER_ROWS, TASK_METRICS
+from __future__ import annotations
 
-__all__ = [
-    "AGGREGATIONS", "BENCHMARK_VERSION", "EpisodeSet", "InteractionEpisode", "LocomotionEpisode", "MetricConfig",
-    "ObjectSDF", "ObjectSDFCache", "PAPER_NOTE", "PAPER_ROWS", "PredictionEpisode", "SELECTIONS", "SceneSpec",
-    "TASK_METRICS", "aggregate", "benchmark_episodes", "contact_score", "interaction_episodes", "interaction_metrics",
-    "load_benchmark", "locomotion_episodes", "locomotion_metrics", "prediction_episodes", "prediction_metrics",
-    "save_benchmark", "scene_episodes",
-]
+import importlib
+
+_EXPORTS = {
+    "BENCHMARK_VERSION": "episodes", "EpisodeSet": "episodes", "InteractionEpisode": "episodes",
+    "LocomotionEpisode": "episodes", "PredictionEpisode": "episodes", "SceneSpec": "episodes",
+    "benchmark_episodes": "episodes", "interaction_episodes": "episodes", "load_benchmark": "episodes",
+    "locomotion_episodes": "episodes", "prediction_episodes": "episodes", "save_benchmark": "episodes",
+    "scene_episodes": "episodes",
+    "AGGREGATIONS": "metrics", "SELECTIONS": "metrics", "MetricConfig": "metrics", "aggregate": "metrics",
+    "contact_score": "metrics", "interaction_metrics": "metrics", "locomotion_metrics": "metrics",
+    "prediction_metrics": "metrics",
+    "ObjectSDF": "object_sdf", "ObjectSDFCache": "object_sdf",
+    "PAPER_NOTE": "reference", "PAPER_ROWS": "reference", "TASK_METRICS": "reference",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ssomotion.evaluation' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"ssomotion.evaluation.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -301,7 +301,7 @@ def plot_locomotion_map(raster: WalkableRaster, episode: LocomotionEpisode, path
     fig = Figure(figsize=(4.2, 4.2), dpi=100)
     ax = fig.add_subplot(1, 1, 1)
     ax.imshow(raster.mask.T, origin="lower", extent=raster.extent, cmap="Greys_r", vmin=-0.6, vmax=1.15, interpolation="nearest")
-    paths = [] if path_xy is None else ([path_xy] if np.ndim(path_xy) == 2 else list(path_xy))
+    paths = _paths(path_xy)
     for k, p in enumerate(paths):
         p = np.asarray(p, float)
         ax.plot(p[:, 0], p[:, 1], color="#1f77b4" if k == 0 else "#8fb8de", linewidth=1.6 if k == 0 else 0.9, zorder=3 - (k > 0))
@@ -316,6 +316,17 @@ def plot_locomotion_map(raster: WalkableRaster, episode: LocomotionEpisode, path
     ax.tick_params(labelsize=7)
     fig.tight_layout()
     return _save_figure(fig, out)
+
+
+def _paths(path_xy: np.ndarray | Sequence[Any] | None) -> list[np.ndarray]:
+    """One ``(T, 2)`` path or several (of different lengths: each sample stops when it is
+    done) as a list of paths."""
+    if path_xy is None:
+        return []
+    if isinstance(path_xy, np.ndarray):
+        return [path_xy] if path_xy.ndim == 2 else list(path_xy)
+    paths = list(path_xy)
+    return [np.asarray(paths, float)] if paths and np.ndim(paths[0]) == 1 else paths
 
 
 def _circle(centre: Sequence[float], r: float):

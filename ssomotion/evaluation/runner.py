@@ -24,6 +24,15 @@ the same plan out with the same seeds: sample ``k`` of episode ``i`` uses
 :func:`sample_seed` ``(seed, i, k)``. Each sample is its own rollout (``num_samples = 1``), so
 each sample stops when it itself is done and its time is its own.
 
+The unit of work is one episode (:meth:`Evaluation.run_episode` -> :class:`EpisodeRecord`:
+every system's samples, scored). A record depends only on the settings and the episode's
+index in its set (the seeds above), never on the process that made it or on what ran
+before, so the episodes can run here, in worker processes (``workers``,
+:mod:`ssomotion.evaluation.parallel`) or in shards on several machines
+(:mod:`ssomotion.evaluation.shards`), and :func:`assemble` builds the same ``results.json``
+from the same records, bit for bit. torch runs one thread per process in each case
+(:func:`run_records`), so the arithmetic is the same too.
+
 Systems (:data:`FULL_MODEL`, :data:`ABLATIONS`): the full model, then with ``ablations``
 the base model alone, the control branch without semantic maps, no scene guidance and the
 straight-line baseline (:mod:`ssomotion.evaluation.baselines`, one deterministic sample per
@@ -302,7 +311,7 @@ class Scored:
     """One sample's metrics and its pelvis path ``(T, 2)`` (for the locomotion maps)."""
 
     metrics: dict[str, float]
-    pelvis_xy: np.ndarray
+    pelvis_xy: np.ndarray | None
 
 
 def score_locomotion(body, params, goal, walkable, config: MetricConfig) -> Scored:
@@ -504,22 +513,91 @@ class SampleLog:
     def add(self, episode_id: str, scored: Scored) -> None:
         self.metrics.append(scored.metrics)
         self.episode_ids.append(episode_id)
-        self.paths.setdefault(episode_id, []).append(scored.pelvis_xy)
+        if scored.pelvis_xy is not None:
+            self.paths.setdefault(episode_id, []).append(scored.pelvis_xy)
+
+
+@dataclass
+class EpisodeRecord:
+    """What every system did on one episode: the unit of work of a run, of a worker process
+    and of a shard (:mod:`ssomotion.evaluation.shards`).
+
+    Attributes:
+        task: the episode's task.
+        index: its index in the task's episode set (seeds its samples, :func:`sample_seed`).
+        id: the episode id.
+        samples: ``{system name: [Scored, ...]}`` in sample order (empty when skipped).
+        skipped: why the episode could not be run (planning failed), or None.
+        seconds: time spent on it.
+    """
+
+    task: str
+    index: int
+    id: str
+    samples: dict[str, list[Scored]] = field(default_factory=dict)
+    skipped: str | None = None
+    seconds: float = 0.0
 
 
 @dataclass
 class EvalRun:
     """What :func:`evaluate` produced: ``results`` (the ``results.json`` object), the sample
-    logs ``{task: {system: SampleLog}}``, the episode sets and the prepared scenes."""
+    logs ``{task: {system: SampleLog}}``, the episode sets, the prepared scenes (None when
+    the episodes ran elsewhere: worker processes, shards) and the episode records."""
 
     results: dict[str, Any]
     logs: dict[str, dict[str, SampleLog]]
     episode_sets: dict[str, EpisodeSet]
-    scenes: SceneCache
+    scenes: SceneCache | None = None
+    records: list[EpisodeRecord] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """The checkpoint of a run, as ``results.json`` and the shards record it."""
+
+    checkpoint: str
+    name: str
+    sha256: str
+    model: str
+    body: str
+
+    @classmethod
+    def of(cls, synth: Synthesizer) -> "ModelInfo":
+        path = Path(synth.checkpoint)
+        return cls(str(path), path.name, file_sha256(path), synth.describe(), synth.body.describe())
+
+    def to_json(self) -> dict[str, str]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, Any]) -> "ModelInfo":
+        return cls(**{f.name: str(d[f.name]) for f in dataclasses.fields(cls)})
+
+
+def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+#: One unit of work: ``(task, index in its set, episode)``.
+EpisodeItem = tuple[str, int, Any]
+
+
+def episode_items(sets: Mapping[str, EpisodeSet], keep: Callable[[int], bool] | None = None) -> list[EpisodeItem]:
+    """Every ``(task, index, episode)`` of ``sets`` in run order (tasks in order, then
+    episodes), those whose index ``keep`` accepts when given (a shard's)."""
+    return [(task, i, e) for task, s in sets.items() for i, e in enumerate(s.episodes) if keep is None or keep(i)]
 
 
 class Evaluation:
-    """Runs the configured systems over episode sets (see the module docstring)."""
+    """Runs the configured systems over episodes (see the module docstring)."""
 
     def __init__(self, synth: Synthesizer, config: EvalConfig, corpus=None):
         self.synth, self.config = synth, config
@@ -528,8 +606,6 @@ class Evaluation:
         self.object_sdfs = ObjectSDFCache()
         self._rooms: dict[int, Room] = {}
         self._points = None
-        self.skipped: list[str] = []
-        self.seconds: dict[str, float] = {}
 
     # ------------------------------------------------------------------ jobs
     def job(self, episode) -> Job:
@@ -589,76 +665,159 @@ class Evaluation:
         for k in range(self.config.samples):
             yield job.synthesize(system.rollout_config(self.config.rollout, sample_seed(self.config.seed, episode_index, k)))
 
-    def _per_episode(self) -> int:
-        return sum(1 if s.is_baseline else self.config.samples for s in self.config.systems)
+    def run_episode(self, task: str, index: int, episode, on_sample: Callable[[str], None] | None = None) -> EpisodeRecord:
+        """Every system on one episode (``index``: its place in its set, which seeds its
+        samples; nothing else does, so the record is the same whichever process runs it and
+        whatever ran before). ``on_sample(system name)`` is called after each sample."""
+        t0 = time.perf_counter()
+        try:
+            job = self.job(episode)
+        except SSOMotionError as e:
+            return EpisodeRecord(task, index, episode.id, skipped=str(e), seconds=round(time.perf_counter() - t0, 3))
+        samples: dict[str, list[Scored]] = {}
+        for system in self.config.systems:
+            out = samples[system.name] = []
+            for params in self.samples(job, system, index):
+                scored = job.score(params)
+                # plain Python numbers: what a shard's JSON gives back, so a merge aggregates the same values
+                out.append(Scored({k: v.item() if isinstance(v, np.generic) else v for k, v in scored.metrics.items()},
+                                  scored.pelvis_xy))
+                if on_sample is not None:
+                    on_sample(system.name)
+        return EpisodeRecord(task, index, episode.id, samples, seconds=round(time.perf_counter() - t0, 3))
 
-    def run_set(self, episode_set: EpisodeSet) -> dict[str, SampleLog]:
-        """Every system on every episode of a set: ``{system name: SampleLog}``."""
+    def run_items(self, items: Sequence[EpisodeItem]) -> list[EpisodeRecord]:
+        """:meth:`run_episode` on each item in this process, one progress bar per task."""
         from tqdm.auto import tqdm
 
-        logs = {s.name: SampleLog() for s in self.config.systems}
-        total = len(episode_set.episodes) * self._per_episode()
-        t0 = time.perf_counter()
-        with tqdm(total=total, desc=episode_set.task, unit="sample", disable=not self.config.progress, dynamic_ncols=True) as bar:
-            for i, episode in enumerate(episode_set.episodes):
-                try:
-                    job = self.job(episode)
-                except SSOMotionError as e:
-                    self.skipped.append(f"{episode.id}: {e}")
-                    tqdm.write(f"skipped {episode.id}: {e}")
-                    bar.update(self._per_episode())
-                    continue
-                for system in self.config.systems:
-                    bar.set_postfix_str(f"{episode.id} {system.name}")
-                    for params in self.samples(job, system, i):
-                        logs[system.name].add(episode.id, job.score(params))
-                        bar.update(1)
-        self.seconds[episode_set.task] = round(time.perf_counter() - t0, 1)
-        if not logs[FULL_MODEL.name].metrics:
-            raise SSOMotionError(f"no {episode_set.task} episode could be run ({'; '.join(self.skipped[-3:])})")
-        return logs
+        records: list[EpisodeRecord] = []
+        per_episode = samples_per_episode(self.config)
+        for task in dict.fromkeys(t for t, _, _ in items):
+            mine = [it for it in items if it[0] == task]
+            with tqdm(total=len(mine) * per_episode, desc=task, unit="sample", disable=not self.config.progress,
+                      dynamic_ncols=True) as bar:
+                for _, i, episode in mine:
+                    bar.set_postfix_str(episode.id)
+                    rec = self.run_episode(task, i, episode, on_sample=lambda name: bar.update(1))
+                    if rec.skipped is not None:
+                        tqdm.write(f"skipped {rec.id}: {rec.skipped}")
+                        bar.update(per_episode)
+                    records.append(rec)
+        return records
 
     def run(self, sets: Mapping[str, EpisodeSet]) -> EvalRun:
-        """Run every set and build the ``results.json`` object."""
-        from ssomotion.evaluation.report import build_results  # imports matplotlib: only when needed
-
-        logs = {task: self.run_set(s) for task, s in sets.items()}
-        main, ablations = aggregate_logs(logs, self.config.systems, self.config.report)
-        results = build_results(main, ablations, sets, self.meta(sets))
-        return EvalRun(results, logs, dict(sets), self.scenes)
-
-    def meta(self, sets: Mapping[str, EpisodeSet]) -> dict[str, Any]:
-        """The run's ``meta`` block (printed under "Run" in ``results.md``)."""
-        cfg = self.config
-        meta: dict[str, Any] = {
-            "checkpoint": str(self.synth.checkpoint), "model": self.synth.describe(),
-            "samples per episode": cfg.samples, "denoising steps": cfg.rollout.steps,
-            "extra rounds": cfg.rollout.extra_rounds, "seed": cfg.seed, "report": cfg.report,
-            "aggregation": aggregation_note(cfg.report),
-            "episodes": ", ".join(f"{t} {len(s.episodes)}" for t, s in sets.items())
-                        + ("" if cfg.episodes is None else f" (the first {cfg.episodes} of each)"),
-            "seeds": "sample k of episode i: SeedSequence([seed, i, k]), the same for every system",
-        }
-        for s in cfg.systems:
-            meta[f"system {s.name}"] = s.description
-        if "locomotion" in sets:
-            radius = DEFAULT_NAVIGATION.radii[METRIC_MAP]
-            meta["locomotion walkable map"] = f"navigation map {METRIC_MAP!r} of the scene's SSO (agent radius {radius} m)"
-        if "prediction" in sets:
-            meta["prediction frames"] = ("one 30-frame round from the window's first frame(s), its maps and its goal "
-                                         "direction; compared with the window's frames (the first ones given)")
-        meta["seconds"] = ", ".join(f"{t} {s}" for t, s in self.seconds.items())
-        if self.skipped:
-            meta["skipped"] = "; ".join(self.skipped)
-        return meta
+        """Run every episode of ``sets`` here and build the ``results.json`` object."""
+        run = assemble(self.config, ModelInfo.of(self.synth), sets, self.run_items(episode_items(sets)))
+        run.scenes = self.scenes
+        return run
 
 
-def evaluate(synth: Synthesizer, config: EvalConfig, sets: Mapping[str, EpisodeSet] | None = None, corpus=None) -> EvalRun:
-    """Run ``config`` (on ``sets``, default :func:`benchmark_sets`) with a loaded model."""
+def samples_per_episode(config: EvalConfig) -> int:
+    """Samples of all systems on one episode (the baseline has one)."""
+    return sum(1 if s.is_baseline else config.samples for s in config.systems)
+
+
+def run_records(synth: Synthesizer, config: EvalConfig, items: Sequence[EpisodeItem], workers: int = 1,
+                corpus=None) -> tuple[list[EpisodeRecord], Evaluation | None]:
+    """The records of ``items``, in their order: here (``workers`` 1; the :class:`Evaluation`
+    is returned too, with its prepared scenes) or in ``workers`` processes
+    (:mod:`ssomotion.evaluation.parallel`; each loads the checkpoint once). torch runs one
+    thread per process either way, so both give the same numbers bit for bit."""
+    if workers < 1:
+        raise ValueRangeError(f"--workers must be >= 1, got {workers}")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # many small ops: threads only contend; and the same arithmetic as a worker's
+    try:
+        if workers == 1 or len(items) <= 1:
+            evaluation = Evaluation(synth, config, corpus)
+            return evaluation.run_items(items), evaluation
+        from ssomotion.evaluation.parallel import run_parallel
+
+        return run_parallel(synth, config, items, workers), None
+    finally:
+        torch.set_num_threads(threads)
+
+
+def assemble(config: EvalConfig, info: ModelInfo, sets: Mapping[str, EpisodeSet], records: Sequence[EpisodeRecord]) -> EvalRun:
+    """The :class:`EvalRun` of a run's episode records (from this process, worker processes
+    or merged shards: the same records give the same ``results.json`` bit for bit). The
+    records are taken in set order whatever order they come in; each episode of ``sets``
+    needs exactly one."""
+    from ssomotion.evaluation.report import build_results  # imports matplotlib: only when needed
+
+    by_key = {}
+    for r in records:
+        if (r.task, r.index) in by_key:
+            raise ValueRangeError(f"two records of {r.task} episode {r.index} ({r.id})")
+        by_key[(r.task, r.index)] = r
+    ordered: list[EpisodeRecord] = []
+    for task, s in sets.items():
+        for i, e in enumerate(s.episodes):
+            r = by_key.pop((task, i), None)
+            if r is None:
+                raise ValueRangeError(f"no record of {task} episode {i} ({e.id})")
+            if r.id != e.id:
+                raise ValueRangeError(f"{task} episode {i} is {e.id}, but its record is of {r.id}")
+            ordered.append(r)
+    if by_key:
+        raise ValueRangeError(f"records of episodes that are not in the sets: {sorted(by_key)[:3]}")
+    logs = {task: {s.name: SampleLog() for s in config.systems} for task in sets}
+    skipped, seconds = [], {task: 0.0 for task in sets}
+    for r in ordered:
+        seconds[r.task] += r.seconds
+        if r.skipped is not None:
+            skipped.append(f"{r.id}: {r.skipped}")
+            continue
+        for name, scored in r.samples.items():
+            for s in scored:
+                logs[r.task][name].add(r.id, s)
+    for task, by_system in logs.items():
+        if not by_system[FULL_MODEL.name].metrics:
+            reasons = [s for s in skipped if any(s.startswith(f"{e.id}:") for e in sets[task].episodes)]
+            raise SSOMotionError(f"no {task} episode could be run ({'; '.join(reasons[-3:])})")
+    main, ablations = aggregate_logs(logs, config.systems, config.report)
+    results = build_results(main, ablations, sets, run_meta(config, info, sets, seconds, skipped))
+    return EvalRun(results, logs, dict(sets), None, ordered)
+
+
+def run_meta(config: EvalConfig, info: ModelInfo, sets: Mapping[str, EpisodeSet], seconds: Mapping[str, float],
+             skipped: Sequence[str] = ()) -> dict[str, Any]:
+    """The run's ``meta`` block (printed under "Run" in ``results.md``)."""
+    cfg = config
+    meta: dict[str, Any] = {
+        "checkpoint": info.checkpoint, "checkpoint sha256": info.sha256, "model": info.model,
+        "samples per episode": cfg.samples, "denoising steps": cfg.rollout.steps,
+        "extra rounds": cfg.rollout.extra_rounds, "seed": cfg.seed, "report": cfg.report,
+        "aggregation": aggregation_note(cfg.report),
+        "episodes": ", ".join(f"{t} {len(s.episodes)}" for t, s in sets.items())
+                    + ("" if cfg.episodes is None else f" (the first {cfg.episodes} of each)"),
+        "seeds": "sample k of episode i: SeedSequence([seed, i, k]), the same for every system",
+    }
+    for s in cfg.systems:
+        meta[f"system {s.name}"] = s.description
+    if "locomotion" in sets:
+        radius = DEFAULT_NAVIGATION.radii[METRIC_MAP]
+        meta["locomotion walkable map"] = f"navigation map {METRIC_MAP!r} of the scene's SSO (agent radius {radius} m)"
+    if "prediction" in sets:
+        meta["prediction frames"] = ("one 30-frame round from the window's first frame(s), its maps and its goal "
+                                     "direction; compared with the window's frames (the first ones given)")
+    meta["seconds"] = ", ".join(f"{t} {round(s, 1)}" for t, s in seconds.items()) + " (summed over episodes)"
+    if skipped:
+        meta["skipped"] = "; ".join(skipped)
+    return meta
+
+
+def evaluate(synth: Synthesizer, config: EvalConfig, sets: Mapping[str, EpisodeSet] | None = None, corpus=None,
+             workers: int = 1) -> EvalRun:
+    """Run ``config`` (on ``sets``, default :func:`benchmark_sets`) with a loaded model, here
+    or in ``workers`` processes (the same results either way)."""
     if corpus is None and "prediction" in config.tasks and config.corpus is not None:
         corpus = open_test_corpus(config.corpus)
     sets = benchmark_sets(config, corpus) if sets is None else sets
-    return Evaluation(synth, config, corpus).run(sets)
+    records, evaluation = run_records(synth, config, episode_items(sets), workers, corpus)
+    run = assemble(config, ModelInfo.of(synth), sets, records)
+    run.scenes = evaluation.scenes if evaluation is not None else None
+    return run
 
 
 # =========================================================================== aggregation
@@ -732,6 +891,21 @@ def check_out(out: str | Path) -> Path:
     return out
 
 
+def metric_map(scenes: SceneCache | None, scene: Scene):
+    """The walkable map the locomotion metric used in ``scene`` (navigation map
+    :data:`METRIC_MAP`): the prepared one when ``scenes`` has it, else made afresh from the
+    scene's SSO (the same map: it depends on the occupancy alone)."""
+    if scenes is not None:
+        try:
+            return scenes.context_of(scene).planner.navigator.map(METRIC_MAP)
+        except KeyError:
+            pass
+    from ssomotion.occupancy import voxelize
+    from ssomotion.synthesis.navigation import Navigator
+
+    return Navigator(voxelize(scene)).map(METRIC_MAP)
+
+
 def write_outputs(run: EvalRun, out: str | Path) -> dict[str, Any]:
     """Write ``results.json``, ``results.md``, ``samples.json`` and the plots (bars per
     metric, a top-down map per locomotion episode with the full model's paths) into
@@ -745,8 +919,8 @@ def write_outputs(run: EvalRun, out: str | Path) -> dict[str, Any]:
     try:
         loco = run.episode_sets.get("locomotion")
         paths = run.logs.get("locomotion", {}).get(FULL_MODEL.name, SampleLog()).paths
-        files = write_report(staging, run.results, loco.episodes if loco else (), paths, scenes=run.scenes.scenes,
-                             walkable_for=lambda scene: run.scenes.context_of(scene).planner.navigator.map(METRIC_MAP))
+        files = write_report(staging, run.results, loco.episodes if loco else (), paths,
+                             scenes=run.scenes.scenes if run.scenes is not None else None, walkable_for=partial(metric_map, run.scenes))
         save_json(staging / "samples.json", samples_json(run))
         publish(staging, out)
     finally:

@@ -1,0 +1,230 @@
+"""Benchmark episodes in worker processes (``ssomotion evaluate --workers N``).
+
+:class:`WorkerPool` is a small process pool made for this job:
+
+* it starts its processes with the ``spawn`` method (no forked copy of a process that holds
+  torch threads, a tqdm lock or an open model), so it behaves the same on every platform and
+  under ``forkserver``-only setups; everything it sends is pickled (top-level functions,
+  frozen configs, episodes);
+* each process runs ``initializer(*initargs)`` once (here: pin torch to one thread, load the
+  checkpoint, set up an :class:`~ssomotion.evaluation.runner.Evaluation`), then applies the
+  work function to the items it takes from a shared queue (idle workers take the next
+  episode, so a slow episode does not hold up the others);
+* the workers ignore SIGINT (Ctrl-C reaches the whole process group): the main process
+  alone handles it, terminates every worker and re-raises, so an interrupted run stops at
+  once and, as the outputs are only written at the end (atomically), leaves nothing behind;
+* a worker that dies (killed, out of memory) or whose work raises stops the run with that
+  error (an :class:`~ssomotion.errors.SSOMotionError` keeps its one-line message); workers
+  whose main process was killed outright stop after their current item.
+
+As with any ``spawn`` pool, a script that calls :func:`~ssomotion.evaluation.runner.evaluate`
+with ``workers > 1`` needs the ``if __name__ == "__main__":`` guard (the ``ssomotion``
+command has it).
+
+Each episode's record depends only on the run's settings and the episode's place in its set
+(:func:`~ssomotion.evaluation.runner.sample_seed`), never on which worker ran it or when:
+:func:`run_parallel` returns the same records as a serial run, in the items' order.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+import signal
+import threading
+import traceback
+from typing import Any, Callable, Iterator, Sequence
+
+from ssomotion.errors import SSOMotionError
+
+#: Start method of the worker processes.
+START_METHOD = "spawn"
+#: Seconds between checks that the workers are alive while waiting for a result.
+POLL_SECONDS = 0.2
+_NOTHING = object()
+
+
+class WorkerError(RuntimeError):
+    """A worker's work raised an unexpected exception (its traceback is in the message)."""
+
+
+def _describe(exc: BaseException) -> tuple[str, str, str]:
+    return type(exc).__name__, str(exc), traceback.format_exc()
+
+
+def _worker_main(initializer: Callable[..., Any], initargs: tuple, work: Callable[[Any, Any], Any],
+                 tasks: Any, results: Any) -> None:
+    """A worker process: set up once, then ``work(state, item)`` for each queued item."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
+    try:
+        state = initializer(*initargs)
+    except BaseException as e:  # noqa: BLE001 - reported to the main process
+        results.put(("init_error", None, isinstance(e, SSOMotionError), _describe(e)))
+        return
+    parent = mp.parent_process()
+    while True:
+        try:
+            job = tasks.get(timeout=1.0)
+        except queue.Empty:
+            job = _NOTHING
+        if parent is not None and not parent.is_alive():
+            return  # the main process was killed outright: do not linger
+        if job is _NOTHING:
+            continue
+        if job is None:
+            return
+        key, item = job
+        try:
+            out = work(state, item)
+        except BaseException as e:  # noqa: BLE001 - reported to the main process
+            results.put(("error", key, isinstance(e, SSOMotionError), _describe(e)))
+            continue
+        results.put(("ok", key, out, None))
+
+
+class WorkerPool:
+    """``workers`` processes that each run ``initializer(*initargs)`` once and then
+    ``work(state, item)`` per item (see the module docstring). Use as a context manager;
+    leaving it (normally, on an error or on Ctrl-C) terminates every worker."""
+
+    def __init__(self, workers: int, initializer: Callable[..., Any], initargs: tuple, work: Callable[[Any, Any], Any],
+                 start_method: str = START_METHOD):
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.workers = workers
+        self._ctx = mp.get_context(start_method)
+        self._args = (initializer, initargs, work)
+        self._tasks = self._results = None
+        self.processes: list[Any] = []
+
+    def start(self) -> None:
+        """Start the workers. Call :meth:`close` afterwards whatever happens (also when this
+        raises, e.g. on Ctrl-C halfway): ``try: pool.start(); ... finally: pool.close()``,
+        or use the pool as a context manager."""
+        self._tasks, self._results = self._ctx.Queue(), self._ctx.Queue()
+        main = threading.current_thread() is threading.main_thread()
+        # started with SIGINT ignored, a spawned interpreter keeps ignoring it (no KeyboardInterrupt
+        # tracebacks from workers that are still importing when Ctrl-C comes)
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            for _ in range(self.workers):
+                p = self._ctx.Process(target=_worker_main, args=(*self._args, self._tasks, self._results), daemon=True)
+                self.processes.append(p)
+                p.start()
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, old)
+
+    def __enter__(self) -> "WorkerPool":
+        try:
+            self.start()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Terminate and reap every worker (those already done exit on their own)."""
+        for q in (self._tasks, self._results):
+            if q is not None:
+                q.cancel_join_thread()  # never block exit on items no worker will read
+        started = [p for p in self.processes if p.pid is not None]
+        for p in started:
+            if p.is_alive():
+                p.terminate()
+        for p in started:
+            p.join(timeout=5)
+            if p.is_alive():
+                p.kill()
+                p.join(timeout=5)
+        for q in (self._tasks, self._results):
+            if q is not None:
+                q.close()
+        self._tasks = self._results = None
+
+    def imap_unordered(self, items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        """``(position in items, work result)`` as the results come in."""
+        if self._tasks is None:
+            raise RuntimeError("WorkerPool.imap_unordered outside its with block")
+        for key, item in enumerate(items):
+            self._tasks.put((key, item))
+        for _ in self.processes:
+            self._tasks.put(None)
+        pending = set(range(len(items)))
+        while pending:
+            try:
+                kind, key, payload, info = self._results.get(timeout=POLL_SECONDS)
+            except queue.Empty:
+                self._check_alive()
+                continue
+            if kind == "ok":
+                pending.discard(key)
+                yield key, payload
+                continue
+            name, message, trace = info
+            if payload:  # an SSOMotionError: the user's one-line message
+                raise SSOMotionError(message)
+            where = "setting up" if kind == "init_error" else f"item {key}"
+            raise WorkerError(f"evaluation worker failed {where}: {name}: {message}\n{trace}")
+
+    def _check_alive(self) -> None:
+        for p in self.processes:
+            if p.exitcode not in (None, 0):
+                raise SSOMotionError(f"evaluation worker (pid {p.pid}) died with exit code {p.exitcode}"
+                                     + (" (killed: out of memory?)" if p.exitcode == -signal.SIGKILL else ""))
+        if not any(p.is_alive() for p in self.processes):
+            try:  # results still in the pipe after the last worker exited
+                item = self._results.get(timeout=1.0)
+            except queue.Empty:
+                raise SSOMotionError("every evaluation worker exited with episodes left undone") from None
+            self._results.put(item)
+
+
+# =========================================================================== the evaluation's workers
+def init_worker(checkpoint: str, smplx_dir: str | None, config: Any) -> Any:
+    """A worker's state: torch on one thread, the checkpoint loaded once, an Evaluation."""
+    import torch
+
+    torch.set_num_threads(1)
+    from ssomotion.evaluation.runner import Evaluation
+    from ssomotion.synthesis.api import Synthesizer
+
+    return Evaluation(Synthesizer(checkpoint, smplx_dir), config)
+
+
+def work_episode(evaluation: Any, item: tuple[str, int, Any]) -> Any:
+    """One episode's :class:`~ssomotion.evaluation.runner.EpisodeRecord`."""
+    task, index, episode = item
+    return evaluation.run_episode(task, index, episode)
+
+
+def run_parallel(synth: Any, config: Any, items: Sequence[tuple[str, int, Any]], workers: int) -> list[Any]:
+    """The records of ``items`` (in their order) from ``workers`` processes, each loading
+    ``synth``'s checkpoint and body; one progress bar over all samples."""
+    from dataclasses import replace
+
+    from tqdm.auto import tqdm
+
+    from ssomotion.evaluation.runner import samples_per_episode
+
+    per_episode = samples_per_episode(config)
+    records: list[Any] = [None] * len(items)
+    worker_config = replace(config, progress=False)
+    args = (str(synth.checkpoint), synth.body_model_path, worker_config)
+    pool = WorkerPool(min(workers, len(items)), init_worker, args, work_episode)
+    try:  # not `with`: a Ctrl-C inside __enter__ would skip __exit__
+        pool.start()
+        with tqdm(total=len(items) * per_episode, desc=f"{pool.workers} workers", unit="sample",
+                  disable=not config.progress, dynamic_ncols=True) as bar:
+            for key, record in pool.imap_unordered(items):
+                records[key] = record
+                bar.set_postfix_str(record.id)
+                bar.update(per_episode)
+                if record.skipped is not None:
+                    tqdm.write(f"skipped {record.id}: {record.skipped}")
+    finally:
+        pool.close()
+    return records
