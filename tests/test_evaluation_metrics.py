@@ -187,6 +187,9 @@ def test_interaction_metrics_bundle():
     m = interaction_metrics(j, v, box_sdf(), goal=(0.5, 0.5, 0.5))
     assert m["time"] == pytest.approx(1.5) and m["pene_mean"] == pytest.approx(1.0) and m["pene_max"] == pytest.approx(1.0)
     assert m["goal_dist"] == pytest.approx(0.1) and m["contact"] == pytest.approx(1.0)
+    assert m["last_xy_dist"] == pytest.approx(0.0)  # right above the goal: on the seat
+    j[-1, 0] = [0.53, 0.46, 0.6]
+    assert interaction_metrics(j, v, box_sdf(), goal=(0.5, 0.5, 0.5))["last_xy_dist"] == pytest.approx(0.05)
 
 
 # --------------------------------------------------------------------------- prediction

@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 
 MERGE = "merge"
-BENCHMARK_CHOICES = "locomotion | interaction | prediction | all | merge"
+GATES = "gates"
+BENCHMARK_CHOICES = "locomotion | interaction | prediction | all | gates | merge"
 MERGE_USAGE = "ssomotion evaluate merge SHARD_DIR [SHARD_DIR ...] -o OUT [--quiet]"
 MERGE_DESCRIPTION = (
     "Join the shard folders of one sharded run (`ssomotion evaluate BENCHMARK --shard I/N -o DIR`, one per I = 0 .. N-1) "
@@ -17,10 +18,10 @@ MERGE_DESCRIPTION = (
     "Refuses shards of different runs (checkpoint, samples, steps, seed, ablations, benchmark version or episodes "
     "differ), a missing shard and a shard given twice. Needs no checkpoint.")
 #: Options of a benchmark run that merge does not take: (dest, flag).
-RUN_ONLY = (("checkpoint", "--checkpoint"), ("smplx_dir", "--smplx-dir"), ("samples", "--samples"), ("report", "--report"),
+RUN_ONLY = (("checkpoint", "--checkpoint"), ("smplx_dir", "--body-model"), ("samples", "--samples"), ("report", "--report"),
             ("episodes", "--episodes"), ("ablations", "--ablations"), ("steps", "--steps"),
             ("extra_rounds", "--extra-rounds"), ("corpus", "--corpus"), ("benchmark_dir", "--benchmark-dir"),
-            ("seed", "--seed"), ("workers", "--workers"), ("shard", "--shard"))
+            ("seed", "--seed"), ("workers", "--workers"), ("shard", "--shard"), ("rooms", "--rooms"))
 
 
 class _Help(argparse.Action):
@@ -61,7 +62,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("benchmark", help=BENCHMARK_CHOICES)
     p.add_argument("shards", nargs="*", metavar="SHARD_DIR", help="merge only: the shard folders")
     p.add_argument("--checkpoint", type=Path, help="control checkpoint (default: the shipped small model)")
-    p.add_argument("--smplx-dir", help="licensed SMPL-X folder (default: the checkpoint's body, the built-in mannequin)")
+    p.add_argument("--body-model", "--smplx-dir", dest="smplx_dir",
+                   help="licensed SMPL-X folder (default: the checkpoint's body, the built-in mannequin)")
     p.add_argument("--samples", type=int, default=10, help="samples per episode (official: 10)")
     p.add_argument("--report", default="both",
                    help="mean (every sample, DIMOS) | best (best sample per episode, SSOMotion scripts) | both (default)")
@@ -81,6 +83,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--shard", metavar="I/N",
                    help="run only the episodes with index %% N == I and write OUT/shard.json (per-episode records) "
                         "for `ssomotion evaluate merge`")
+    p.add_argument("--rooms", type=int, default=20, metavar="N",
+                   help="gates only: seeded cluttered rooms besides the demo room (default 20; a walk and a sit in each)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
     p.set_defaults(func=run, _defaults={dest: p.get_default(dest) for dest, _ in RUN_ONLY})
@@ -102,7 +106,12 @@ def run_benchmark(args: argparse.Namespace) -> int:
     from ssomotion.evaluation.runner import (EvalConfig, ModelInfo, assemble, benchmark_sets, check_out, episode_items,
                                              open_test_corpus, run_records, tasks_of)
 
-    tasks = tasks_of(args.benchmark)
+    gates = args.benchmark == GATES
+    tasks = ("locomotion", "sit") if gates else tasks_of(args.benchmark)
+    if gates:
+        if args.rooms < 0:
+            raise ValueRangeError(f"--rooms must be >= 0, got {args.rooms}")
+        args.report = "mean"  # the gates are on the mean over all samples
     shard = None
     if args.shard is not None:
         from ssomotion.evaluation.shards import parse_shard
@@ -119,7 +128,13 @@ def run_benchmark(args: argparse.Namespace) -> int:
     corpus = open_test_corpus(args.corpus) if "prediction" in config.tasks and args.corpus is not None else None
     synth = Synthesizer(args.checkpoint, args.smplx_dir)
     print(f"model: {synth.describe()}")
-    sets = benchmark_sets(config, corpus)
+    if gates:
+        from ssomotion.evaluation.gates import GATE_ROOM_SEEDS, gate_episodes
+        from ssomotion.evaluation.runner import first_episodes
+
+        sets = {t: first_episodes(s, args.episodes) for t, s in gate_episodes(GATE_ROOM_SEEDS[: args.rooms]).items()}
+    else:
+        sets = benchmark_sets(config, corpus)
     items = episode_items(sets, shard.keeps if shard is not None else None)
     print("episodes: " + ", ".join(f"{t} {len(s.episodes)}" for t, s in sets.items())
           + (f"; shard {shard}: {len(items)} of them" if shard is not None else "")
@@ -138,7 +153,24 @@ def run_benchmark(args: argparse.Namespace) -> int:
     result = assemble(config, info, sets, records)
     result.scenes = evaluation.scenes if evaluation is not None else None
     _write(result, args.out)
+    if gates:
+        return _write_gates(result, args.out, args.rooms)
     return 0
+
+
+def _write_gates(result, out: Path, rooms: int) -> int:
+    """Score the run against the synthesis gates; write gates.json / gates.md beside it."""
+    from ssomotion.evaluation.gates import check_gates, gates_markdown
+    from ssomotion.io import save_json, save_text
+
+    rows = check_gates(result.results)
+    md = gates_markdown(rows, f"## Synthesis gates: demo room + {rooms} seeded cluttered rooms (mean over samples)")
+    save_json(out / "gates.json", {"rooms": rooms, "gates": rows, "passed": all(r["passed"] for r in rows)})
+    save_text(out / "gates.md", md)
+    print(md, end="")
+    failed = [f"{r['task']} {r['metric']}" for r in rows if not r["passed"]]
+    print("all gates pass" if not failed else f"gates not met: {', '.join(failed)}")
+    return 0 if not failed else 1
 
 
 def run_merge(args: argparse.Namespace) -> int:

@@ -242,7 +242,8 @@ def interaction_metrics(joints: np.ndarray, vertices: np.ndarray, sdf: SignedDis
         goal: ``(3,)`` the interaction goal (target pelvis), or None.
 
     Returns ``time`` (seconds), ``pene_mean``, ``pene_max``, ``contact``, ``num_frames`` and,
-    with a goal, ``goal_dist``.
+    with a goal, ``goal_dist`` and ``last_xy_dist`` (the last frame's pelvis to the goal in
+    the horizontal plane: is the body on the seat at the end).
     """
     j = _frames(joints, "joints", 3, 12)
     out = {"time": completion_time(len(j), config.fps)}
@@ -250,6 +251,7 @@ def interaction_metrics(joints: np.ndarray, vertices: np.ndarray, sdf: SignedDis
     out["contact"] = contact_score(j, config.fps, config.floor, config.contact_speed, config.contact_height)
     if goal is not None:
         out["goal_dist"] = pelvis_goal_distance(j, goal)
+        out["last_xy_dist"] = float(np.linalg.norm(j[-1, PELVIS, :2] - np.asarray(goal, dtype=np.float64).reshape(3)[:2]))
     out["num_frames"] = float(len(j))
     return out
 
