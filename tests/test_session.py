@@ -151,7 +151,8 @@ def test_decimated_preview_keeps_labels():
 
 
 def test_free_spot_is_free():
-    from ssomotion.occupancy import voxelize
+    # from the submodule: once it is imported, the package attribute `voxelize` is the module, not the function
+    from ssomotion.occupancy.voxelize import voxelize
 
     occ = voxelize(cluttered_room(3))
     x, y = free_spot(occ)
@@ -184,7 +185,8 @@ def test_motion_seek_play_loop(tmp_path, session):
     session.advance(5.0)
     assert session.frame_index == 39 and not session.playing
     session.seek(5)
-    assert session.step_round() and session.frame_index == 30  # rounds of 30 frames
+    # no round_frames / history in the file: 30-frame rounds with 5 history frames start every 25 frames
+    assert session.step_round() and session.frame_index == 25
     assert session.step_round() and session.frame_index == 39  # no loop: stops at the end
     session.set_loop(True)
     assert session.step_round() and session.frame_index == 0
@@ -457,3 +459,64 @@ def test_load_motion_reads_metadata(tmp_path):
              task=np.array([0, 0, 0, 1, 1]), scene=np.array("demo_room"), seed=np.int64(0), checkpoint=np.array(""))
     m = load_motion(tmp_path / "synth.npz")
     assert m.fps == 30.0 and m.frame_action(0) == "walk" and m.frame_action(4) == "sit" and m.meta["task"] == [0, 0, 0, 1, 1]
+
+
+def test_step_round_uses_the_round_length_of_the_motion_file(tmp_path, session):
+    """``round_frames`` / ``history`` written by synthesis set where "step round" stops."""
+    write_walk(tmp_path / "plain.npz", session.body, n=70)
+    arrays = dict(np.load(tmp_path / "plain.npz"))
+    np.savez(tmp_path / "rounds.npz", **arrays, round_frames=np.int64(20), history=np.int64(4))
+    m = load_motion(tmp_path / "rounds.npz")
+    assert (m.round_frames, m.history, m.round_stride) == (20, 4, 16)
+    assert [m.round_start(k) for k in range(4)] == [0, 16, 32, 48] and m.round_of(40) == 2 and m.num_rounds == 5
+    assert session.load_motion(tmp_path / "rounds.npz")
+    session.set_loop(False)
+    stops = []
+    while session.step_round() and session.frame_index not in stops:
+        stops.append(session.frame_index)
+    assert stops == [16, 32, 48, 64, 69]  # the last round, then the end of the motion
+    # defaults when absent; nonsense rejected with the file named
+    d = load_motion(tmp_path / "plain.npz")
+    assert (d.round_frames, d.history, d.round_stride) == (30, 5, 25)
+    for bad in (dict(round_frames=np.int64(5), history=np.int64(5)), dict(round_frames=np.array([30, 30])),
+                dict(history=np.float64(2.5))):
+        np.savez(tmp_path / "bad.npz", **arrays, **bad)
+        assert not session.load_motion(tmp_path / "bad.npz")
+        assert session.status.is_error and "bad.npz" in session.status.text
+    assert session.motion.source.name == "rounds.npz"  # kept
+
+
+def bed_motion(body, n=31, grazing=8, worst=20):
+    """A body standing on free floor beside the bed (x 1.2 .. 2.9 m) except in two frames:
+    ``grazing`` touches the bed's edge (a few vertices inside), ``worst`` stands in it."""
+    xs = np.full(n, 0.3)
+    xs[grazing], xs[worst] = 1.1, 1.6
+    return np.stack([body.stand_params(x, 1.4, 0.0, -90.0) for x in xs]).astype(np.float32)
+
+
+def test_penetration_profile_lists_the_worst_frame(tmp_path, session):
+    np.savez(tmp_path / "bed.npz", params=bed_motion(session.body), fps=np.float64(30))
+    assert session.load_motion(tmp_path / "bed.npz")
+    p = session.penetration
+    assert p is session.penetration  # cached
+    assert list(np.flatnonzero(p.counts)) == [8, 20] and p.counts[20] > p.counts[8] > 0
+    assert p.worst == 20 and p.penetrating_frames == 2
+    assert p.describe().startswith(f"frame 21: {p.counts[20]} vertices")
+    if p.depth is not None:  # the SDF probe measures depths
+        assert p.depth[20] > p.depth[8] > 0
+    # seeking shows the worst frame, with exactly the vertices the profile counted
+    session.seek(0)
+    assert session.seek_worst_penetration() and session.frame_index == 20
+    assert session.body_state.penetrating.sum() == p.counts[20]
+    assert "worst penetration: frame 21" in session.status.text
+
+
+def test_big_scenes_get_a_playback_preview():
+    from viewer.geometry import PLAYBACK_FACES, display_mesh, playback_preview
+
+    big = display_mesh(cluttered_room(2))
+    assert playback_preview(big, target=len(big.faces) + 1) is None
+    small = playback_preview(big, target=len(big.faces) // 4)
+    assert small is not None and len(small.faces) < 0.4 * len(big.faces)
+    assert small.decimated_from == len(big.faces) and set(np.unique(small.face_labels)) <= set(np.unique(big.face_labels))
+    assert PLAYBACK_FACES >= 50_000

@@ -134,14 +134,14 @@ def test_keys_step_and_play(window, tmp_path):
     QTest.keyClick(window.plotter, Qt.Key.Key_Left)  # with the 3D view focused, too
     settle(window)
     assert s.frame_index == 1
-    QTest.keyClick(window, Qt.Key.Key_N)
+    QTest.keyClick(window, Qt.Key.Key_N)  # no round_frames / history in the file: rounds every 30 - 5 frames
     settle(window)
-    assert s.frame_index == 30
+    assert s.frame_index == 25
     QTest.keyClick(window, Qt.Key.Key_Space)
     assert s.playing
     settle(window, 0.4)
     QTest.keyClick(window, Qt.Key.Key_Space)
-    assert not s.playing and s.frame_index != 30
+    assert not s.playing and s.frame_index != 25
     QTest.keyClick(window, Qt.Key.Key_R)
     settle(window)
     assert s.frame_index == 0 and not s.playing
@@ -150,6 +150,30 @@ def test_keys_step_and_play(window, tmp_path):
     s.apply_motion(None)
     s.set_start(-0.3, -0.25, 0.0)
     settle(window)
+
+
+def grab_array(widget) -> np.ndarray:
+    """What ``widget`` paints, ``(H, W, 3) uint8``."""
+    from viewer.window import qimage_to_array
+
+    return qimage_to_array(widget.grab().toImage())
+
+
+def expected_panel(maps, plane, mode) -> np.ndarray:
+    """The library's map image of ``plane`` at the panels' screen scale."""
+    from viewer.maps import max_depth, plane_image
+    from viewer.widgets import MAP_SCALE
+
+    img = plane_image(maps[plane], mode, max_depth(maps))
+    return np.repeat(np.repeat(img, MAP_SCALE, 0), MAP_SCALE, 1)
+
+
+def bed_motion(body, n=31, grazing=8, worst=20):
+    """Standing beside the bed (x 1.2 .. 2.9 m) except frame ``grazing`` (at its edge) and
+    ``worst`` (standing in it): a motion with a known penetration."""
+    xs = np.full(n, 0.3)
+    xs[grazing], xs[worst] = 1.1, 1.6
+    return np.stack([body.stand_params(x, 1.4, 0.0, -90.0) for x in xs]).astype(np.float32)
 
 
 def _floor_point_pixel(window, xy):
@@ -174,14 +198,22 @@ def test_click_on_floor_sets_goal_and_drag_does_not(window):
     assert np.hypot(s.goal[0] - target[0], s.goal[1] - target[1]) < 0.05
     assert window.controls.goal_label.text().startswith("(0.2")
     # a drag (camera rotation) sets no goal
+    # the goal lies under the pointer (its screen position is the click's) and its pin is drawn
+    gx, gy = window.view.world_to_display(s.goal)
+    px, py = window.display_point(p.x(), p.y())
+    assert np.hypot(gx - px, gy - py) < 3
+    assert "goal" in window.view.markers.actors
+    # a drag (camera rotation) sets no goal, even where a click would
     goal = s.goal
+    cam = window.plotter.camera.position
     q = _floor_point_pixel(window, (0.3, -1.0))
     QTest.mousePress(window.plotter, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, q)
     for dx in range(0, 60, 6):
-        QTest.mouseMove(window.plotter, q + QPoint(dx, dx // 3))
+        QTest.mouseMove(window.plotter, q + QPoint(dx, dx // 3), 5)
     QTest.mouseRelease(window.plotter, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, q + QPoint(60, 20))
     settle(window)
     assert s.goal == goal
+    assert window.plotter.camera.position != pytest.approx(cam)  # it was a real drag: the view turned
     window.reset()
     settle(window)
 
@@ -263,6 +295,25 @@ def test_view_screenshot_command(tmp_path):
     assert middle.std() > 10 and len(np.unique(middle.reshape(-1, 3), axis=0)) > 50
 
 
+def test_view_screenshot_on_a_private_xvfb(tmp_path):
+    """No DISPLAY but Xvfb installed: the real window on a private Xvfb, and a clean exit
+    (Qt and VTK let go of the X server before it stops)."""
+    import shutil
+
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb is not installed")
+    out = tmp_path / "xvfb.png"
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}
+    r = subprocess.run([sys.executable, "-m", "ssomotion", "view", "--screenshot", str(out), "--size", "1024x700"],
+                       cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "X11 connection broke" not in r.stderr and "off-screen" not in r.stdout
+    from PIL import Image
+
+    img = np.asarray(Image.open(out).convert("RGB"))
+    assert img.shape == (700, 1024, 3) and img.std() > 10
+
+
 def test_view_command_reports_a_missing_scene(tmp_path):
     r = subprocess.run([sys.executable, "-m", "ssomotion", "view", str(tmp_path / "nope.ply"), "--screenshot",
                         str(tmp_path / "x.png")], cwd=REPO, capture_output=True, text=True, timeout=120)
@@ -324,3 +375,265 @@ def test_p_saves_a_screenshot(window, tmp_path, monkeypatch):
     settle(window)
     shots = list(tmp_path.glob("ssomotion-view-*.png"))
     assert len(shots) == 1 and "screenshot saved" in window.session.status.text
+
+
+def test_moving_the_body_shows_the_library_maps_in_the_panels(window):
+    """The six panels show exactly the maps ``triplane_fast`` computes for the body's pose,
+    before and after the body moves (keys and spin box), in every mode."""
+    from PySide6.QtCore import Qt
+    from PySide6.QtTest import QTest
+
+    from ssomotion.occupancy.frame import BodyFrame
+    from ssomotion.occupancy.triplane import PLANES, triplane_fast
+
+    s = window.session
+    s.set_start(-0.3, -0.25, 0.0)
+    settle(window)
+    body = s.body
+
+    def library_maps():
+        st = s.start
+        return triplane_fast(s.occupancy, BodyFrame.from_heading_deg((st.x, st.y, st.floor_z + body.pelvis_height),
+                                                                      st.heading_deg))
+
+    def check(maps):
+        for plane in PLANES:
+            shown = grab_array(window.maps_panel.panels[plane].image)
+            np.testing.assert_array_equal(shown, expected_panel(maps, plane, s.map_modes[plane]), err_msg=plane)
+
+    before = {p: grab_array(window.maps_panel.panels[p].image) for p in PLANES}
+    check(library_maps())
+    QTest.keyClick(window, Qt.Key.Key_Left, Qt.KeyboardModifier.ShiftModifier)  # turn 5 degrees
+    window.controls.sx.setValue(0.35)  # and walk 65 cm east
+    settle(window)
+    assert (s.start.x, s.start.heading_deg) == pytest.approx((0.35, 5.0))
+    check(library_maps())
+    changed = [p for p in PLANES if not np.array_equal(grab_array(window.maps_panel.panels[p].image), before[p])]
+    assert len(changed) >= 5, changed
+    s.set_map_mode("neg_x", "depth")
+    s.set_map_mode("down", "semantic")
+    settle(window)
+    check(library_maps())
+    s.set_map_mode("all", "rgb")
+    s.set_start(-0.3, -0.25, 0.0)
+    settle(window)
+
+
+def test_n_key_uses_the_round_length_of_the_motion_file(window, tmp_path):
+    from PySide6.QtCore import Qt
+    from PySide6.QtTest import QTest
+
+    s = window.session
+    xs = np.linspace(-0.3, 0.5, 60)
+    params = np.stack([s.body.stand_params(x, -0.25, 0.0, -90.0) for x in xs])
+    np.savez(tmp_path / "rounds.npz", params=params, fps=np.float64(30), round_frames=np.int64(20), history=np.int64(4))
+    assert window.load_motion(tmp_path / "rounds.npz") and window.wait_idle(60)
+    assert (s.motion.round_frames, s.motion.history) == (20, 4)
+    stops = []
+    for _ in range(4):
+        QTest.keyClick(window, Qt.Key.Key_N)
+        settle(window)
+        stops.append(s.frame_index)
+    assert stops == [16, 32, 48, 0]  # rounds start every 20 - 4 frames; N wraps (loop on)
+    assert window.timeline.slider.value() == 0
+    s.apply_motion(None)
+    settle(window)
+
+
+def test_known_penetration_shows_red_vertices_and_the_worst_frame(window, tmp_path):
+    from PySide6.QtCore import Qt
+    from PySide6.QtTest import QTest
+
+    from viewer.renderables import PENETRATION_RGB
+
+    s = window.session
+    s.set_start(-0.3, -0.25, 0.0)
+    np.savez(tmp_path / "bed.npz", params=bed_motion(s.body), fps=np.float64(30))
+    assert window.load_motion(tmp_path / "bed.npz") and window.wait_idle(60)
+    settle(window)
+    panel = window.penetration_panel
+    assert window.penetration_dock.isVisible() and panel.isVisible()
+    p = s.penetration
+    assert p.worst == 20 and list(np.flatnonzero(p.counts)) == [8, 20]
+    assert f"worst: frame 21: {p.counts[20]} vertices" in panel.worst_label.text()
+    assert "2/31 frames" in panel.worst_label.text() and panel.worst_btn.isEnabled()
+    # the plot: bars at the two penetrating frames only, the worst one darker
+    plot = grab_array(panel.plot)
+    bar_cols = np.flatnonzero(((plot[:, :, 0] > 100) & (plot[:, :, 1] < 60)).any(0))
+    assert {panel.plot.frame_at(x) for x in bar_cols} == {8, 20}
+    # frame 0: no red vertex; "Show worst frame": frame 20, red vertices, listed as "now"
+    colors0 = window.view.body.vertex_colors
+    assert not (colors0 == PENETRATION_RGB).all(1).any()
+    QTest.mouseClick(panel.worst_btn, Qt.MouseButton.LeftButton)
+    settle(window)
+    assert s.frame_index == 20 and "frame 21" in panel.current_label.text()
+    colors = window.view.body.vertex_colors
+    red = (colors[:, 0] > 200) & (colors[:, 1] < 140) & (colors[:, 2] < 140)
+    assert red.sum() == p.counts[20] == s.body_state.penetrating.sum()
+    assert (red == s.body_state.penetrating).all()
+    # and the 3D view shows them: close up on the soles (inside the bed, so with the scene
+    # and the skeleton switched off), red pixels that the penetration switch takes away again
+    for layer in ("scene", "skeleton", "sensor_box"):
+        s.set_layer(layer, False)
+    cam = window.plotter.camera
+    feet = s.body_state.vertices[s.body_state.penetrating].mean(0)
+    cam.focal_point, cam.position, cam.up = feet, feet + (0.0, -1.2, 0.9), (0.0, 0.0, 1.0)
+    window.plotter.renderer.ResetCameraClippingRange()
+    settle(window)
+
+    def reddish():
+        img = window.plotter.screenshot(return_img=True)[..., :3].astype(int)
+        return int(((img[..., 0] > 150) & (img[..., 1] < 100) & (img[..., 2] < 100)).sum())
+
+    on = reddish()
+    s.set_layer("penetration", False)
+    settle(window)
+    off = reddish()
+    assert on > off + 200, (on, off)
+    assert not window.penetration_dock.isVisible()
+    for layer in ("scene", "skeleton", "sensor_box", "penetration"):
+        s.set_layer(layer, True)
+    window.reset()
+    s.apply_motion(None)
+    settle(window)
+    assert not window.penetration_dock.isVisible()
+
+
+def test_screenshot_has_the_3d_view_and_six_non_blank_panels(window, tmp_path):
+    from PIL import Image
+    from PySide6.QtCore import QPoint
+
+    from ssomotion.occupancy.triplane import PLANES
+
+    s = window.session
+    s.set_start(-2.2, -1.6, 30.0)  # by the shelf: the ceiling view sees the walls' tops
+    settle(window)
+    out = window.save_screenshot(tmp_path / "shot.png")
+    assert out is not None
+    img = np.asarray(Image.open(out).convert("RGB"))
+    assert img.shape[:2] == (window.height(), window.width())
+    o = window.plotter.mapTo(window, QPoint(0, 0))
+    view = img[o.y() : o.y() + window.plotter.height(), o.x() : o.x() + window.plotter.width()]
+    assert view.std() > 10 and len(np.unique(view.reshape(-1, 3), axis=0)) > 100
+    maps = s.maps
+    for plane in PLANES:
+        w = window.maps_panel.panels[plane].image
+        window.maps_panel.parentWidget().parentWidget().ensureWidgetVisible(w)  # the dock's scroll area
+    settle(window)
+    out = window.save_screenshot(tmp_path / "shot2.png")
+    img = np.asarray(Image.open(out).convert("RGB"))
+    for plane in PLANES:
+        w = window.maps_panel.panels[plane].image
+        q = w.mapTo(window, QPoint(0, 0))
+        area = img[q.y() : q.y() + w.height(), q.x() : q.x() + w.width()]
+        assert area.shape == (w.height(), w.width(), 3), plane
+        assert area.std() > 5 and len(np.unique(area.reshape(-1, 3), axis=0)) >= 3, plane
+        np.testing.assert_array_equal(area, expected_panel(maps, plane, "rgb"), err_msg=plane)
+    s.set_start(-0.3, -0.25, 0.0)
+    settle(window)
+
+
+def test_corrupt_motion_keeps_the_loaded_motion(window, tmp_path):
+    s = window.session
+    write_walk(tmp_path / "walk.npz", s.body, n=12)
+    assert window.load_motion(tmp_path / "walk.npz") and window.wait_idle(60)
+    motion, prepared = s.motion, s.prepared
+    (tmp_path / "broken.npz").write_bytes(b"PK\x03\x04 this is not a zip archive" * 10)
+    assert window.load_motion(tmp_path / "broken.npz") and window.wait_idle(60)
+    assert s.status.is_error and "broken.npz" in window.status_label.text()
+    assert s.motion is motion and s.prepared is prepared and s.num_frames == 12
+    assert window.timeline.slider.maximum() == 11
+    s.apply_motion(None)
+    settle(window)
+
+
+def test_big_scenes_play_from_the_coarser_preview(qapp, monkeypatch):
+    """While a motion plays, a scene above the playback budget is drawn from its coarser
+    copy; on pause the full display mesh is back (an off-screen view of the same code)."""
+    import pyvista as pv
+
+    import viewer.session as vs
+    from ssomotion.scene.rooms import cluttered_room
+    from viewer.renderables import SceneView
+
+    monkeypatch.setattr(vs, "PLAYBACK_FACES", 1_000)  # make the cluttered room "big"
+    from ssomotion.scene.loaders import save_scene
+
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        prepared = vs.prepare_scene(save_scene(cluttered_room(4), Path(tmp) / "room.ply"))
+    assert prepared.playback_mesh is not None and len(prepared.playback_mesh.faces) < len(prepared.mesh.faces)
+    s = vs.Session(body=CapsulePoser("tests"), checkpoint=MISSING_CHECKPOINT)
+    s.apply_scene(prepared)
+    params = np.stack([s.body.stand_params(prepared.start.x, prepared.start.y, 0.0, 0.0)] * 5)
+    s.apply_motion(vs.MotionTrack(params, s.body.joints(params)))
+    plotter = pv.Plotter(off_screen=True, window_size=[320, 240])
+    try:
+        view = SceneView(plotter, s)
+        view.sync()
+        mesh = view.scene_mesh
+
+        def drawn_faces():
+            return sum(a.mapper.dataset.n_cells for a in mesh.actors.values() if a.GetVisibility())
+
+        assert mesh.drawn == "full"
+        full = drawn_faces()
+        s.play()
+        view.sync({vs.Change.PLAYBACK})
+        assert mesh.drawn == "playback" and drawn_faces() < 0.6 * full
+        s.pause()
+        view.sync({vs.Change.PLAYBACK})
+        assert mesh.drawn == "full" and drawn_faces() == full
+    finally:
+        plotter.close()
+
+
+def test_synthesize_steps_rounds_and_denoising_in_the_window(qapp, tmp_path):
+    """A tiny random checkpoint: Synthesize makes a motion and the timeline grows with it; D
+    steps the denoising, each step moving the ghost skeletons (the predicted x0)."""
+    from PySide6.QtCore import Qt
+    from PySide6.QtTest import QTest
+    from synth_helpers import tiny_checkpoint
+
+    from viewer.session import Session
+    from viewer.window import MainWindow
+
+    ckpt = tiny_checkpoint(tmp_path / "tiny.pt")
+    s = Session(body=CapsulePoser("viewer tests"), checkpoint=ckpt)
+    assert s.rollout_backend is not None
+    s.rollout_backend.steps = 4  # four denoising steps per round keep it quick
+    win = MainWindow(s, size=(1280, 800))
+    try:
+        win.show()
+        QTest.qWaitForWindowExposed(win)
+        win.activateWindow()
+        QTest.qWaitForWindowActive(win)
+        assert win.load_scene(None) and win.wait_idle(120)
+        assert s.set_goal((0.4, 1.2))
+        settle(win)
+        assert win.controls.synth_btn.isEnabled() and not win.controls.denoise_btn.isEnabled()
+        QTest.mouseClick(win.controls.synth_btn, Qt.MouseButton.LeftButton)  # start + the first round
+        assert win.wait_idle(180), "the first round timed out"
+        settle(win)
+        assert s.motion is not None and s.num_frames == 30, s.status.text
+        assert win.timeline.slider.maximum() == 29 and "30" in win.timeline.frame_label.text()
+        assert s.planned_path is not None and win.controls.denoise_btn.isEnabled()
+        ghosts = []
+        for _ in range(2):
+            QTest.keyClick(win, Qt.Key.Key_D)
+            assert win.wait_idle(120)
+            settle(win)
+            assert s.rollout.preview_x0 is not None, s.status.text
+            ghosts.append(win.view.preview.ghost_points)
+        assert ghosts[0] is not None and ghosts[1] is not None and ghosts[0].shape == ghosts[1].shape
+        assert np.abs(ghosts[1] - ghosts[0]).max() > 1e-4  # the ghost body moved with the step
+        assert "denoising step 2/4" in s.status.text
+        QTest.keyClick(win, Qt.Key.Key_N)  # finish the round: the motion and the timeline grow
+        assert win.wait_idle(180)
+        settle(win)
+        assert s.num_frames == 55 and win.timeline.slider.maximum() == 54
+        assert win.view.preview.ghost_points is None  # no preview between rounds
+    finally:
+        win.close()
+        qapp.processEvents()

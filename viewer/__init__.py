@@ -11,7 +11,8 @@ Layers, bottom up (each imports only the ones above it in this list):
   ``pyvista.Plotter`` (the Qt interactor or an off-screen plotter), so headless rendering
   goes through the same code.
 * :mod:`viewer.window`, :mod:`viewer.widgets`, :mod:`viewer.worker` - the Qt main window;
-  it only wires widgets to the session.
+  it only wires widgets to the session. :mod:`viewer.interactor` - the 3D view's widget (a
+  pyvista plotter in a native child window on X11, pyvistaqt's elsewhere).
 * :mod:`viewer.app`, :mod:`viewer.display` - ``ssomotion view``: display detection (or a private
   Xvfb), screenshot, off-screen fallback.
 """

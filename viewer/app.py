@@ -157,7 +157,7 @@ def run_window(opts: ViewOptions) -> int:
         print(f"wrote {path} ({img.width()}x{img.height()}, scene {session.scene_name})")
         return 0
     finally:
-        win.close()
+        win.close()  # releases the 3D view's GL context and its X display connection
         app.processEvents()
 
 

@@ -52,7 +52,8 @@ class SynthesisBackend:
         ctx = self._context(request)
         text = instruction_of(request)
         start = (request.start.x, request.start.y, request.start.heading_deg)
-        rollout, plan = synth.rollout(ctx, text, start, ro.RolloutConfig(steps=self.steps, seed=request.seed))
+        cfg = ro.RolloutConfig(steps=self.steps, seed=request.seed)
+        rollout, plan = synth.rollout(ctx, text, start, cfg)
         for task in plan:
             if task.path is not None:
                 pts = np.asarray(task.path.waypoints, np.float64)
@@ -65,7 +66,7 @@ class SynthesisBackend:
                 yield vs.DenoisingStep(ev.round, ev.step, ev.num_steps, ev.x_t[0], ev.x0[0])
             elif isinstance(ev, ro.RoundDone):
                 params = ev.params[0]
-                yield vs.RoundDone(ev.round, params[sent:], None, 30.0)
+                yield vs.RoundDone(ev.round, params[sent:], None, 30.0, cfg.round_frames, cfg.history)
                 sent = len(params)
             elif isinstance(ev, ro.TaskSwitched) and ev.next_index is not None:
                 nxt = plan[ev.next_index]

@@ -27,6 +27,10 @@ log = logging.getLogger(__name__)
 MAX_DISPLAY_FACES = 500_000
 #: Face count the preview of a big scene is decimated to.
 PREVIEW_FACES = 300_000
+#: Display meshes with more faces get a coarser preview of about this many faces, drawn
+#: while a motion plays (software OpenGL renders ~100k faces in a few ms; the full display
+#: mesh is drawn again on pause).
+PLAYBACK_FACES = 100_000
 
 #: Labels a body can stand and walk on.
 FLOOR_NAMES = ("floor", "floor_mat", "rug", "mat", "stairs", "stair")
@@ -116,15 +120,34 @@ def display_mesh(scene: Scene, max_faces: int = MAX_DISPLAY_FACES, preview_faces
 
 
 def _decimated(scene: Scene, f_inst: np.ndarray, target: int) -> DisplayMesh:
-    """Vertex-clustering preview (``vtkQuadricClustering``: a few seconds for millions of
-    faces, where quadric edge collapse takes half a minute), attributes from the nearest
-    original vertex / face centre."""
+    """Vertex-clustering preview of ``scene`` (see :func:`cluster_decimate`)."""
+    return cluster_decimate(np.asarray(scene.vertices, np.float64), np.asarray(scene.faces, np.int64),
+                            np.asarray(scene.colors, np.uint8), scene.vertex_labels(), scene.face_label_array(), f_inst,
+                            target, scene.name)
+
+
+def playback_preview(mesh: DisplayMesh, target: int = PLAYBACK_FACES) -> DisplayMesh | None:
+    """A coarser copy of a display mesh with more than ``target`` faces, for playback (None
+    for smaller meshes). Its ``decimated_from`` is the full scene's face count."""
+    if len(mesh.faces) <= target:
+        return None
+    out = cluster_decimate(mesh.vertices, mesh.faces, mesh.colors, mesh.vertex_labels, mesh.face_labels,
+                           mesh.face_instances, target, "playback preview")
+    return DisplayMesh(out.vertices, out.faces, out.colors, out.vertex_labels, out.face_labels, out.face_instances,
+                       decimated_from=mesh.decimated_from or len(mesh.faces))
+
+
+def cluster_decimate(verts: np.ndarray, faces: np.ndarray, colors: np.ndarray, vertex_labels: np.ndarray,
+                     face_labels: np.ndarray, f_inst: np.ndarray, target: int, name: str = "") -> DisplayMesh:
+    """Vertex-clustering preview of about ``target`` faces (``vtkQuadricClustering``: a few
+    seconds for millions of faces, where quadric edge collapse takes half a minute),
+    attributes from the nearest original vertex / face centre."""
     import pyvista as pv
     from scipy.spatial import cKDTree
     from vtkmodules.vtkFiltersCore import vtkQuadricClustering
 
-    verts = np.asarray(scene.vertices, np.float64)
-    faces = np.asarray(scene.faces, np.int64)
+    verts = np.asarray(verts, np.float64)
+    faces = np.asarray(faces, np.int64)
     n_faces = len(faces)
     tri = verts[faces]
     area = 0.5 * float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
@@ -145,11 +168,11 @@ def _decimated(scene: Scene, f_inst: np.ndarray, target: int) -> DisplayMesh:
     out_f = reduced.regular_faces.astype(np.int64)
     _, nearest_v = cKDTree(verts).query(out_v)
     _, nearest_f = cKDTree(tri.mean(1)).query(out_v[out_f].mean(1))
-    log.info("scene %s: %d faces, drawn as a %d-face preview", scene.name, n_faces, len(out_f))
+    log.info("%s: %d faces, drawn as a %d-face preview", name or "mesh", n_faces, len(out_f))
     return DisplayMesh(
-        vertices=out_v, faces=out_f, colors=np.asarray(scene.colors, np.uint8)[nearest_v],
-        vertex_labels=scene.vertex_labels()[nearest_v], face_labels=scene.face_label_array()[nearest_f],
-        face_instances=f_inst[nearest_f], decimated_from=n_faces,
+        vertices=out_v, faces=out_f, colors=np.asarray(colors, np.uint8)[nearest_v],
+        vertex_labels=np.asarray(vertex_labels)[nearest_v], face_labels=np.asarray(face_labels)[nearest_f],
+        face_instances=np.asarray(f_inst)[nearest_f], decimated_from=n_faces,
     )  # fmt: skip
 
 

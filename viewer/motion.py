@@ -7,8 +7,9 @@ Keys (synthesis writes them; only ``params`` is required here):
 * ``joints`` ``(T, 22, 3)`` float, optional: world joints (computed from ``params`` with the
   body model when absent).
 * ``fps`` scalar (default 30), and optional strings / numbers ``action``, ``task``,
-  ``instruction``, ``scene``, ``seed``, ``checkpoint``; ``round_frames`` (frames per
-  synthesis round).
+  ``instruction``, ``scene``, ``seed``, ``checkpoint``; ``round_frames`` and ``history``
+  (ints: frames per synthesis round and history frames each round carries over; the
+  viewer's "step round" uses them, defaults 30 and 5 as in the paper).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ NUM_BODY_JOINTS = 22
 DEFAULT_FPS = 30.0
 #: Frames per synthesis round when a file does not say (the paper's 30-frame rounds).
 DEFAULT_ROUND_FRAMES = 30
+#: History frames of a round (the previous round's last frames) when a file does not say.
+DEFAULT_HISTORY = 5
 META_KEYS = ("action", "task", "instruction", "scene", "seed", "checkpoint")
 
 
@@ -38,7 +41,9 @@ class MotionTrack:
         params: ``(T, 69) float32`` body parameters per frame.
         joints: ``(T, 22, 3) float32`` world joints, or None until computed.
         fps: frames per second of the motion.
-        round_frames: frames per synthesis round (for "step round").
+        round_frames: frames per synthesis round (S; for "step round").
+        history: history frames of each round (H): round ``k`` covers frames
+            ``k (S - H) .. k (S - H) + S - 1``, its first ``H`` frames the end of round ``k - 1``.
         meta: the file's other entries (``action``, ``task``, ``instruction``, ...), as str/float.
         source: the file, or None for a motion made in the session (a rollout).
     """
@@ -47,6 +52,7 @@ class MotionTrack:
     joints: np.ndarray | None = None
     fps: float = DEFAULT_FPS
     round_frames: int = DEFAULT_ROUND_FRAMES
+    history: int = DEFAULT_HISTORY
     meta: dict[str, Any] = field(default_factory=dict)
     source: Path | None = None
 
@@ -56,6 +62,24 @@ class MotionTrack:
     @property
     def name(self) -> str:
         return self.source.name if self.source else "rollout"
+
+    @property
+    def round_stride(self) -> int:
+        """New frames per round, ``S - H``: rounds start at multiples of it."""
+        return max(1, self.round_frames - self.history)
+
+    def round_start(self, k: int) -> int:
+        """First frame of round ``k`` (the frame its body frame is anchored at)."""
+        return int(k) * self.round_stride
+
+    def round_of(self, index: int) -> int:
+        """The last round that starts at or before frame ``index``."""
+        return max(0, int(index)) // self.round_stride
+
+    @property
+    def num_rounds(self) -> int:
+        """Rounds that start within the motion."""
+        return (len(self) - 1) // self.round_stride + 1 if len(self) else 0
 
     def frame_action(self, index: int) -> str:
         """The action at frame ``index``: from a per-frame ``action`` array (synthesis writes
@@ -82,6 +106,16 @@ def _scalar(value: np.ndarray) -> Any:
     return v.decode() if isinstance(v, bytes) else v
 
 
+def _int_entry(path: Path, z, key: str, default: int) -> int:
+    """Integer scalar ``key`` of an open ``.npz`` (``default`` when absent)."""
+    if key not in z.files:
+        return default
+    v = np.asarray(z[key])
+    if v.size != 1 or not (np.issubdtype(v.dtype, np.integer) or (np.issubdtype(v.dtype, np.floating) and float(v) == int(v))):
+        raise InputFileError(path, f"'{key}' must be one integer, got {v.tolist()!r}")
+    return int(v.reshape(()))
+
+
 def load_motion(path: str | Path) -> MotionTrack:
     """Read a motion ``.npz``; raises :class:`InputFileError` naming the file and the problem."""
     path = Path(path)
@@ -94,7 +128,8 @@ def load_motion(path: str | Path) -> MotionTrack:
             params = np.asarray(z["params"])
             joints = np.asarray(z["joints"]) if "joints" in z.files else None
             fps = float(z["fps"]) if "fps" in z.files else DEFAULT_FPS
-            rf = int(z["round_frames"]) if "round_frames" in z.files else DEFAULT_ROUND_FRAMES
+            rf = _int_entry(path, z, "round_frames", DEFAULT_ROUND_FRAMES)
+            hist = _int_entry(path, z, "history", DEFAULT_HISTORY)
             meta = {k: _scalar(z[k]) for k in META_KEYS if k in z.files}
     except InputFileError:
         raise
@@ -108,7 +143,9 @@ def load_motion(path: str | Path) -> MotionTrack:
         raise InputFileError(path, f"'joints' must be ({len(params)}, {NUM_BODY_JOINTS}, 3) like 'params', got {joints.shape}")
     if not (np.isfinite(fps) and fps > 0):
         raise InputFileError(path, f"'fps' must be a positive number, got {fps}")
+    if rf < 1 or not 0 <= hist < rf:
+        raise InputFileError(path, f"'round_frames' must be >= 1 and 'history' in [0, round_frames), got {rf} and {hist}")
     return MotionTrack(
         params=params.astype(np.float32), joints=None if joints is None else joints.astype(np.float32),
-        fps=fps, round_frames=max(1, rf), meta=meta, source=path,
+        fps=fps, round_frames=rf, history=hist, meta=meta, source=path,
     )  # fmt: skip

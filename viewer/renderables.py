@@ -14,6 +14,7 @@ import math
 import warnings
 from typing import Iterable
 
+import numba
 import numpy as np
 import pyvista as pv
 
@@ -87,13 +88,54 @@ def cut_mask(points: np.ndarray, centre: np.ndarray, horiz: np.ndarray | None, m
     return (points[:, :2] - centre[:2]) @ horiz > 0.05
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """``(V, 3) float32`` area-weighted unit vertex normals of a triangle mesh."""
-    v = np.asarray(vertices, np.float32)
-    fn = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
-    idx = faces.ravel()
-    n = np.stack([np.bincount(idx, weights=np.repeat(fn[:, c], 3), minlength=len(v)) for c in range(3)], 1)
-    return (n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)).astype(np.float32)
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``(V, 3) float32`` area-weighted unit vertex normals of a triangle mesh (into ``out``
+    when given: the body's normals array, updated in place every frame)."""
+    v = np.ascontiguousarray(vertices, np.float32)
+    f = np.ascontiguousarray(faces, np.int64)
+    if out is None or out.shape != v.shape or out.dtype != np.float32:
+        out = np.empty(v.shape, np.float32)
+    _vertex_normals_kernel(v, f, out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _vertex_normals_kernel(v, f, out):  # pragma: no cover - compiled
+    out[:] = 0.0
+    for i in range(f.shape[0]):
+        a, b, c = f[i, 0], f[i, 1], f[i, 2]
+        e1x, e1y, e1z = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
+        e2x, e2y, e2z = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
+        nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+        for k in (a, b, c):
+            out[k, 0] += nx
+            out[k, 1] += ny
+            out[k, 2] += nz
+    for k in range(out.shape[0]):
+        n = max(math.sqrt(out[k, 0] ** 2 + out[k, 1] ** 2 + out[k, 2] ** 2), 1e-12)
+        out[k, 0] /= n
+        out[k, 1] /= n
+        out[k, 2] /= n
+
+
+def _write_points(pd: pv.PolyData, points: np.ndarray) -> None:
+    """Overwrite ``pd``'s points in place (same count), without a new VTK array."""
+    arr = pd.points
+    if arr.shape == points.shape:
+        arr[:] = points
+        pd.GetPoints().Modified()
+    else:
+        pd.points = points
+
+
+def _write_array(pd: pv.PolyData, name: str, values: np.ndarray) -> None:
+    """Overwrite point array ``name`` of ``pd`` in place (same shape and dtype)."""
+    arr = pd.point_data[name]
+    if arr.shape == values.shape and arr.dtype == values.dtype:
+        arr[:] = values
+        pd.GetPointData().GetArray(name).Modified()
+    else:
+        pd.point_data[name] = values
 
 
 class Renderable:
@@ -123,95 +165,167 @@ class Renderable:
 
 
 # =========================================================================== scene
-class SceneMesh(Renderable):
-    """The scene mesh (vertex colours or semantic colours), walls as a separate actor so
-    they can be cut away on the camera side or hidden."""
+class CutawayLayer(Renderable):
+    """A scene layer whose wall elements are cut away on the camera side.
 
-    layer = "scene"
+    :meth:`sync` (shared by the scene mesh and the SSO voxels) builds the actors again only
+    when :meth:`content_key` changes (a new scene or colour mode), re-cuts the walls only
+    when the view turned (:func:`cutaway_view`) and then shows or hides the layer.
+    Subclasses implement :meth:`content_key`, :meth:`_build` and :meth:`_cut`.
+    """
+
+    #: build (and keep cutting) while the layer is switched off; False = build on first show
+    build_when_hidden = True
 
     def __init__(self) -> None:
         super().__init__()
-        self._walls: pv.PolyData | None = None
-        self._wall_ids = np.zeros(0, np.int64)
-        self._wall_centers = np.zeros((0, 3))
-        self._center = np.zeros(3)
+        self._key: tuple | None = None
+        self._source = None  # what the key's id() refers to, kept alive so the id stays unique
         self._cut_key: tuple | None = None
-        self.hidden_faces: np.ndarray | None = None  # (F,) bool, for picking
+
+    def content_key(self, session: Session) -> tuple:
+        """What the actors are built from (an object's id and the colour mode)."""
+        raise NotImplementedError
+
+    def source(self, session: Session):
+        return session.prepared
 
     def sync(self, plotter, session, changes):
-        if changes & {Change.SCENE, Change.DISPLAY}:
-            self._build(plotter, session)
-            self._cut_key = None
-        self.update_cutaway(plotter, session)
-        self._show(self.visible(session))
-
-    def _build(self, plotter, session) -> None:
-        self._remove(plotter)
-        mesh = session.mesh
-        self._walls = None
-        if mesh is None:
-            self.hidden_faces = None
-            return
-        colors = mesh.colors if session.scene_colors == "rgb" else label_palette()[mesh.vertex_labels]
-        walls = mesh.wall_faces
-        self._wall_ids = np.flatnonzero(walls)
-        self._wall_centers = mesh.face_centers()[walls]
-        self._center = (mesh.vertices.min(0) + mesh.vertices.max(0)) / 2
-        self.hidden_faces = np.zeros(len(mesh.faces), bool)
-        style = dict(scalars="colors", rgb=True, show_scalar_bar=False, ambient=0.25, diffuse=0.8, specular=0.05,
-                     reset_camera=False, render=False, pickable=False)
-        for name, sel in (("room", np.flatnonzero(~walls)), ("walls", self._wall_ids)):
-            if len(sel) == 0:
-                continue
-            pd = pv.PolyData(mesh.vertices, _faces_cells(mesh.faces[sel]))
-            pd.point_data["colors"] = colors
-            self.actors[name] = plotter.add_mesh(pd, name=f"scene_{name}", **style)
-            if name == "walls":
-                self._walls = pd
-                self._wall_faces_all = mesh.faces[sel]
+        on = self.visible(session)
+        if on or self.build_when_hidden:
+            key = self.content_key(session)
+            if key != self._key:
+                self._key, self._source = key, self.source(session)
+                self._build(plotter, session)
+                self._cut_key = None
+            self.update_cutaway(plotter, session)
+        self._show(on)
 
     def update_cutaway(self, plotter, session) -> None:
-        """Hide the wall faces between the camera and the room centre (``cutaway``), all
+        """Hide the wall elements between the camera and the room centre (``cutaway``), all
         walls (``hidden``) or none (``solid``); cheap when the view did not turn."""
-        if self._walls is None:
+        if not self.actors:
             return
         key, horiz = cutaway_view(plotter, session.walls)
         if key == self._cut_key:
             return
         self._cut_key = key
-        hide = cut_mask(self._wall_centers, self._center, horiz, session.walls)
-        keep = self._wall_faces_all[~hide]
-        self._walls.faces = _faces_cells(keep) if len(keep) else np.zeros(0, np.int64)
-        self.hidden_faces[:] = False
-        self.hidden_faces[self._wall_ids[hide]] = True
-        self.actors["walls"].SetVisibility(bool(len(keep)) and self.visible(session))
+        self._cut(plotter, session, horiz)
+        self._show(self.visible(session))  # a wall actor may have become empty, or not any more
 
-    def _show(self, on: bool) -> None:
-        super()._show(on)
-        if on and self._walls is not None and self._walls.n_cells == 0:
-            self.actors["walls"].SetVisibility(False)
+    def _build(self, plotter, session) -> None:
+        raise NotImplementedError
+
+    def _cut(self, plotter, session, horiz: np.ndarray | None) -> None:
+        raise NotImplementedError
 
 
-class Voxels(Renderable):
-    """The SSO voxels: cubes for small scenes, square points otherwise; wall voxels are cut
-    away like the mesh walls."""
+class _MeshPart:
+    """One display mesh drawn as two actors, ``room`` and ``walls`` (whose faces the cut
+    replaces)."""
 
-    layer = "voxels"
+    def __init__(self, plotter, mesh, colors: np.ndarray, prefix: str) -> None:
+        walls = mesh.wall_faces
+        self.wall_ids = np.flatnonzero(walls)
+        self.wall_centers = mesh.face_centers()[walls]
+        self.wall_faces = mesh.faces[walls]
+        self.walls: pv.PolyData | None = None
+        self.actors: dict[str, object] = {}
+        style = dict(scalars="colors", rgb=True, show_scalar_bar=False, ambient=0.25, diffuse=0.8, specular=0.05,
+                     reset_camera=False, render=False, pickable=False)
+        for name, sel in (("room", np.flatnonzero(~walls)), ("walls", self.wall_ids)):
+            if len(sel) == 0:
+                continue
+            pd = pv.PolyData(mesh.vertices, _faces_cells(mesh.faces[sel]))
+            pd.point_data["colors"] = colors
+            self.actors[name] = plotter.add_mesh(pd, name=f"{prefix}_{name}", **style)
+            if name == "walls":
+                self.walls = pd
+
+    def cut(self, hide: np.ndarray) -> None:
+        if self.walls is None:
+            return
+        keep = self.wall_faces[~hide]
+        self.walls.faces = _faces_cells(keep) if len(keep) else np.zeros(0, np.int64)
+
+    def show(self, on: bool) -> None:
+        for name, a in self.actors.items():
+            a.SetVisibility(bool(on) and (name != "walls" or self.walls.n_cells > 0))
+
+
+class SceneMesh(CutawayLayer):
+    """The scene mesh (vertex colours or semantic colours), walls as a separate actor so
+    they can be cut away on the camera side or hidden. While a motion plays, a big scene is
+    drawn from its coarser playback preview (``PreparedScene.playback_mesh``) and the full
+    display mesh comes back on pause."""
+
+    layer = "scene"
 
     def __init__(self) -> None:
         super().__init__()
-        self._key = None
-        self._cut_key = None
+        self._parts: dict[str, _MeshPart] = {}
+        self._center = np.zeros(3)
+        self._playing = False
+        self.hidden_faces: np.ndarray | None = None  # (F,) bool, for picking
+
+    def content_key(self, session):
+        return (id(session.prepared), session.scene_colors)
+
+    @property
+    def drawn(self) -> str | None:
+        """Which mesh is drawn now: ``full``, ``playback`` (the coarser preview) or None."""
+        if not self._parts:
+            return None
+        return "playback" if self._playing and "playback" in self._parts else "full"
+
+    def _build(self, plotter, session) -> None:
+        self._remove(plotter)
+        self._parts = {}
+        mesh = session.mesh
+        if mesh is None:
+            self.hidden_faces = None
+            return
+        self._center = (mesh.vertices.min(0) + mesh.vertices.max(0)) / 2
+        self.hidden_faces = np.zeros(len(mesh.faces), bool)
+        meshes = {"full": mesh}
+        if session.prepared.playback_mesh is not None:
+            meshes["playback"] = session.prepared.playback_mesh
+        for part, m in meshes.items():
+            colors = m.colors if session.scene_colors == "rgb" else label_palette()[m.vertex_labels]
+            self._parts[part] = _MeshPart(plotter, m, colors, "scene" if part == "full" else f"scene_{part}")
+            for name, actor in self._parts[part].actors.items():
+                self.actors[name if part == "full" else f"{part}_{name}"] = actor
+
+    def _cut(self, plotter, session, horiz) -> None:
+        for name, part in self._parts.items():
+            hide = cut_mask(part.wall_centers, self._center, horiz, session.walls)
+            part.cut(hide)
+            if name == "full":
+                self.hidden_faces[:] = False
+                self.hidden_faces[part.wall_ids[hide]] = True
 
     def sync(self, plotter, session, changes):
-        if self.visible(session):
-            key = (id(session.occupancy), session.scene_colors)
-            if self._key != key:
-                self._key = key
-                self._build(plotter, session)
-                self._cut_key = None
-            self.update_cutaway(plotter, session)
-        self._show(self.visible(session))
+        self._playing = bool(session.playing)
+        super().sync(plotter, session, changes)
+
+    def _show(self, on: bool) -> None:
+        drawn = self.drawn
+        for name, part in self._parts.items():
+            part.show(on and name == drawn)
+
+
+class Voxels(CutawayLayer):
+    """The SSO voxels: cubes for small scenes, square points otherwise; wall voxels are cut
+    away like the mesh walls. Built on first show."""
+
+    layer = "voxels"
+    build_when_hidden = False
+
+    def content_key(self, session):
+        return (id(session.occupancy), session.scene_colors)
+
+    def source(self, session):
+        return session.occupancy
 
     def _build(self, plotter, session) -> None:
         self._remove(plotter)
@@ -242,13 +356,7 @@ class Voxels(Renderable):
             style.update(style="points", point_size=4, render_points_as_spheres=False)
         return plotter.add_mesh(self._cloud(centres, colors), **style)
 
-    def update_cutaway(self, plotter, session) -> None:
-        if "wall_voxels" not in self.actors:
-            return
-        key, horiz = cutaway_view(plotter, session.walls)
-        if key == self._cut_key:
-            return
-        self._cut_key = key
+    def _cut(self, plotter, session, horiz) -> None:
         keep = ~cut_mask(self._wall_centres, self._centre, horiz, session.walls)
         self._remove(plotter, "wall_voxels")
         if keep.any():
@@ -280,8 +388,8 @@ class SensorBox(Renderable):
                                                        name="body_axes", reset_camera=False, render=False, pickable=False,
                                                        show_scalar_bar=False)
             else:
-                self._box.points = edges.reshape(-1, 3)
-                self._axes.points = axes.reshape(-1, 3)
+                _write_points(self._box, edges.reshape(-1, 3))
+                _write_points(self._axes, axes.reshape(-1, 3))
         self._show(self.visible(session))
 
 
@@ -308,17 +416,28 @@ class SensorPoints(Renderable):
                                                          point_size=5, render_points_as_spheres=False, name="sensor_points",
                                                          reset_camera=False, render=False, pickable=False, show_scalar_bar=False)
             else:
-                self._cloud.points = pts
-                self._cloud.point_data["colors"] = colors
+                _write_points(self._cloud, pts)
+                _write_array(self._cloud, "colors", colors)
         self._show(on)
 
 
 # =========================================================================== body
 class Body(Renderable):
     """The posed body mesh with penetrating vertices in red (by depth when the probe gives
-    one), and its skeleton."""
+    one), and its skeleton. Updated in place every frame: the same VTK arrays (points,
+    normals; colours when the penetration changed), no new actors."""
 
     layer = "body"
+
+    @property
+    def vertex_colors(self) -> np.ndarray | None:
+        """``(V, 3) uint8`` the body's vertex colours drawn now."""
+        return None if "mesh" not in self.actors else np.array(self._mesh.point_data["colors"])
+
+    @property
+    def vertices(self) -> np.ndarray | None:
+        """``(V, 3)`` the body's vertices drawn now."""
+        return None if "mesh" not in self.actors else np.array(self._mesh.points)
 
     def sync(self, plotter, session, changes):
         if session.prepared is None:
@@ -338,9 +457,10 @@ class Body(Renderable):
             if "mesh" not in self.actors or self._n_verts != len(st.vertices):
                 self._remove(plotter)
                 self._n_verts = len(st.vertices)
-                self._mesh = pv.PolyData(st.vertices.astype(np.float64), _faces_cells(st.faces))
+                self._mesh = pv.PolyData(np.array(st.vertices, np.float32), _faces_cells(st.faces))
                 self._mesh.point_data["colors"] = colors
                 self._mesh.point_data["Normals"] = vertex_normals(st.vertices, st.faces)
+                self._normals = np.empty((len(st.vertices), 3), np.float32)
                 self._mesh.point_data.active_normals_name = "Normals"
                 self.actors["mesh"] = plotter.add_mesh(self._mesh, scalars="colors", rgb=True, specular=0.2, name="body",
                                                        reset_camera=False, render=False, pickable=False,
@@ -354,11 +474,13 @@ class Body(Renderable):
                                                          render_points_as_spheres=True, name="joints",
                                                          reset_camera=False, render=False, pickable=False)
             else:
-                self._mesh.points = st.vertices
-                self._mesh.point_data["colors"] = colors
-                self._mesh.point_data["Normals"] = vertex_normals(st.vertices, st.faces)
-                self._bones.points = bones.reshape(-1, 3)
-                self._joints.points = st.joints
+                # in place: the same VTK arrays, marked modified (no new actor, no new arrays)
+                _write_points(self._mesh, st.vertices)
+                if not np.array_equal(self._mesh.point_data["colors"], colors):  # penetration changed
+                    _write_array(self._mesh, "colors", colors)
+                _write_array(self._mesh, "Normals", vertex_normals(st.vertices, st.faces, out=self._normals))
+                _write_points(self._bones, bones.reshape(-1, 3))
+                _write_points(self._joints, st.joints)
         body_on, skel_on = self.visible(session), bool(session.layers["skeleton"])
         if "mesh" in self.actors:
             self.actors["mesh"].SetVisibility(body_on)
@@ -447,20 +569,40 @@ class Paths(Renderable):
 
 
 class RolloutPreview(Renderable):
-    """Ghost skeletons of the predicted clean motion ``x0`` of the current denoising step."""
+    """Ghost skeletons of the predicted clean motion ``x0`` of the current denoising step
+    (every :attr:`every`-th frame), updated in place from step to step."""
 
     layer = "skeleton"
     every = 5
 
+    def __init__(self) -> None:
+        super().__init__()
+        self._ghosts: pv.PolyData | None = None
+
+    @property
+    def ghost_points(self) -> np.ndarray | None:
+        """``(2 S, 3)`` end points of the ghost bones drawn now (None: no preview)."""
+        if "ghosts" not in self.actors or not self.actors["ghosts"].GetVisibility():
+            return None
+        return np.array(self._ghosts.points)
+
     def sync(self, plotter, session, changes):
         if Change.ROLLOUT in changes or Change.SCENE in changes:
-            self._remove(plotter)
             r = session.rollout
             if r is not None and r.preview_x0 is not None and len(r.preview_x0):
                 joints = session.body.joints(r.preview_x0[:: self.every])
-                bones = np.concatenate([np.stack([j[1:], j[BODY_PARENTS[1:]]], 1) for j in joints])
-                self.actors["ghosts"] = plotter.add_mesh(_segments(bones), color=PREVIEW_COLOR, line_width=2, opacity=0.6,
-                                                         name="x0_preview", reset_camera=False, render=False, pickable=False)
+                bones = np.concatenate([np.stack([j[1:], j[BODY_PARENTS[1:]]], 1) for j in joints]).reshape(-1, 3)
+                if self._ghosts is not None and "ghosts" in self.actors and self._ghosts.n_points == len(bones):
+                    _write_points(self._ghosts, bones)
+                else:
+                    self._remove(plotter)
+                    self._ghosts = _segments(bones.reshape(-1, 2, 3))
+                    self.actors["ghosts"] = plotter.add_mesh(self._ghosts, color=PREVIEW_COLOR, line_width=2, opacity=0.6,
+                                                             name="x0_preview", reset_camera=False, render=False,
+                                                             pickable=False)
+            else:
+                self._remove(plotter)
+                self._ghosts = None
         self._show(self.visible(session))
 
 
@@ -497,7 +639,19 @@ def _swatch(rgb) -> pv.PolyData:
 
 
 class Overlay(Renderable):
-    """Corner text: scene, body model (honest about stand-ins), frame, penetration."""
+    """Corner text: scene, body model (honest about stand-ins), frame, penetration.
+
+    A plain ``vtkTextActor`` at a fixed size, updated only when the text changes: pyvista's
+    corner annotation (``add_text(position="upper_left")``) searches a font size that fits
+    the viewport every time its text changes, which cost 15-30 ms per played frame on
+    software OpenGL."""
+
+    font_size = 12
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.text = ""
+        self._color = ""
 
     def sync(self, plotter, session, changes):
         if session.prepared is None:
@@ -518,13 +672,24 @@ class Overlay(Renderable):
         text = "\n".join(line for line in lines if line)
         color = "#b5179e" if st.standin else "#222222"
         actor = self.actors.get("text")
-        if actor is None or self._color != color:
-            self._remove(plotter, "text")
+        if actor is None:
+            actor = pv.Text(text)
+            actor.GetPositionCoordinate().SetCoordinateSystemToNormalizedViewport()
+            actor.SetPosition(0.01, 0.99)
+            tp = actor.GetTextProperty()
+            tp.SetFontSize(self.font_size)
+            tp.SetFontFamilyToArial()
+            tp.SetJustificationToLeft()
+            tp.SetVerticalJustificationToTop()
+            plotter.add_actor(actor, reset_camera=False, name="overlay", pickable=False, render=False)
+            self.actors["text"] = actor
+            self.text = text
+        if color != self._color:
             self._color = color
-            self.actors["text"] = plotter.add_text(text, position="upper_left", font_size=10, color=color,
-                                                   name="overlay", render=False)
-        else:
-            actor.SetText(2, text)  # vtkCornerAnnotation: 2 = upper left
+            actor.GetTextProperty().SetColor(pv.Color(color).float_rgb)
+        if text != self.text:
+            self.text = text
+            actor.SetInput(text)
 
 
 # =========================================================================== the view
@@ -535,9 +700,13 @@ class SceneView:
         self.plotter = plotter
         self.session = session
         self.scene_mesh = SceneMesh()
+        self.body = Body()
+        self.preview = RolloutPreview()
+        self.overlay = Overlay()
+        self.markers = Markers()
         self.renderables: list[Renderable] = [
-            self.scene_mesh, Voxels(), SensorBox(), SensorPoints(), Body(), Markers(), Paths(), RolloutPreview(),
-            Legend(), Overlay(),
+            self.scene_mesh, Voxels(), SensorBox(), SensorPoints(), self.body, self.markers, Paths(), self.preview,
+            Legend(), self.overlay,
         ]  # fmt: skip
         plotter.set_background(BACKGROUND[1], top=BACKGROUND[0])
         self._framed_scene: int | None = None
@@ -551,6 +720,22 @@ class SceneView:
         with warnings.catch_warnings():  # off-screen EGL builds fall back to SSAA, with a warning
             warnings.simplefilter("ignore")
             self.plotter.enable_anti_aliasing("fxaa") if on else self.plotter.disable_anti_aliasing()
+
+    def set_multisampling(self, samples: int) -> None:
+        """MSAA samples of the render window (0 = off)."""
+        self.plotter.render_window.SetMultiSamples(int(samples))
+
+    def tune_for_software_gl(self) -> None:
+        """Settings for a software OpenGL (llvmpipe): a frame there costs CPU time per pixel
+        and per light. No multi-sampling, one headlight instead of pyvista's five-light kit
+        (the look barely changes: the kit's key light comes from near the camera too) and
+        plain alpha blending instead of order-independent transparency (only the
+        translucent body and start disc use it). Together they halve the render time."""
+        self.set_multisampling(0)
+        ren = self.plotter.renderer
+        ren.RemoveAllLights()
+        ren.AddLight(pv.Light(light_type="headlight"))
+        ren.SetUseOIT(False)
 
     def software_gl(self) -> bool:
         """Whether the render window runs on a software OpenGL (llvmpipe, softpipe, swrast)."""

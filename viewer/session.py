@@ -42,10 +42,10 @@ from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.occupancy.triplane import PLANES, TriPlaneMaps, compute_triplanes
 from ssomotion.scene.scene import Scene, SceneObject
 from viewer.body import BodyPoser, load_body_poser
-from viewer.geometry import DisplayMesh, display_mesh, free_spot, heading_toward, wrap_degrees
+from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, free_spot, heading_toward, playback_preview, wrap_degrees
 from viewer.maps import MAP_MODES
-from viewer.motion import MotionTrack, load_motion
-from viewer.penetration import OccupancyProbe, Probe, make_penetration_probe
+from viewer.motion import DEFAULT_HISTORY, DEFAULT_ROUND_FRAMES, MotionTrack, load_motion
+from viewer.penetration import OccupancyProbe, PenetrationProfile, Probe, make_penetration_probe, penetration_profile
 from viewer.picking import FLOOR, OBJECT, Hit, MeshPicker, OccupancyPicker, Picker, floor_height
 
 log = logging.getLogger(__name__)
@@ -253,6 +253,8 @@ class RoundDone:
     params: np.ndarray
     joints: np.ndarray | None = None
     fps: float = 30.0
+    round_frames: int = DEFAULT_ROUND_FRAMES
+    history: int = DEFAULT_HISTORY
 
 
 @dataclass(frozen=True)
@@ -340,6 +342,8 @@ class PreparedScene:
         picker: ray picker over ``mesh`` (or the voxels).
         start: a suggested start pose.
         probe: penetration test of body vertices (``probe(vertices) -> (inside, depth)``).
+        playback_mesh: a coarser copy of a big ``mesh`` drawn while a motion plays (None
+            for meshes of at most :data:`~viewer.geometry.PLAYBACK_FACES` faces).
     """
 
     source: Path | None
@@ -350,6 +354,7 @@ class PreparedScene:
     picker: Picker
     start: StartPose
     probe: Probe | None = None
+    playback_mesh: DisplayMesh | None = None
 
 
 class Cancelled(Exception):
@@ -404,10 +409,14 @@ def prepare_scene(source: str | Path | None, progress: ProgressFn | None = None,
         report(0.3, f"voxelising {scene.name} ({len(scene.faces):,} faces)")
         occ = voxelize(scene)
     check()
-    mesh = None
+    mesh = playback = None
     if scene is not None:
         report(0.7, "building the display mesh")
         mesh = display_mesh(scene)
+        check()
+        if len(mesh.faces) > PLAYBACK_FACES:
+            report(0.75, f"building the {PLAYBACK_FACES // 1000}k-face playback preview")
+            playback = playback_preview(mesh, PLAYBACK_FACES)
     check()
     report(0.8, "building the picker")
     picker: Picker = MeshPicker(mesh) if mesh is not None else OccupancyPicker(occ)
@@ -419,7 +428,7 @@ def prepare_scene(source: str | Path | None, progress: ProgressFn | None = None,
     start = suggested_start(scene, occ, picker)
     name = scene.name if scene is not None else (occ.name or path.stem)
     report(1.0, "done")
-    return PreparedScene(path, name, scene, occ, mesh, picker, start, probe)
+    return PreparedScene(path, name, scene, occ, mesh, picker, start, probe, playback)
 
 
 def suggested_start(scene: Scene | None, occ: SceneOccupancy, picker: Picker) -> StartPose:
@@ -537,6 +546,7 @@ class Session:
         # caches
         self._body_cache: tuple[Any, BodyState] | None = None
         self._maps_cache: tuple[Any, TriPlaneMaps] | None = None
+        self._profile_cache: tuple[Any, PenetrationProfile] | None = None
         self.maps_computed = 0
         # rollouts
         if rollout_backend is not None:
@@ -831,12 +841,16 @@ class Session:
         return self.seek(i)
 
     def next_round_frame(self) -> int | None:
-        """First frame of the next synthesis round of the loaded motion (wrapping), or None."""
+        """First frame of the next synthesis round of the loaded motion (wrapping), or None.
+
+        Rounds start every ``round_frames - history`` frames (the motion file's
+        ``round_frames`` and ``history``, default 30 and 5: frames 0, 25, 50, ...), at the
+        frame the round's body frame and maps are anchored at."""
         if self.motion is None:
             return None
-        rf = self.motion.round_frames
-        nxt = (self.frame_index // rf + 1) * rf if self.showing == "motion" else 0
-        return nxt if nxt < len(self.motion) else (0 if self.loop else len(self.motion) - 1)
+        m = self.motion
+        nxt = m.round_start(m.round_of(self.frame_index) + 1) if self.showing == "motion" else 0
+        return nxt if nxt < len(m) else (0 if self.loop else len(m) - 1)
 
     def step_round(self) -> bool:
         """Jump to the start of the next round of the loaded motion."""
@@ -1020,6 +1034,61 @@ class Session:
     def penetration_kind(self) -> str:
         return getattr(self._probe, "kind", "none")
 
+    def _profile_key(self, motion: MotionTrack | None = None) -> tuple | None:
+        """What a penetration profile depends on (the objects themselves: compared by ``is``)."""
+        motion = motion if motion is not None else self.motion
+        if motion is None or self._probe is None:
+            return None
+        return (motion, self._probe, self.body)
+
+    def _profile_cached(self, key: tuple) -> PenetrationProfile | None:
+        c = self._profile_cache
+        if c is not None and len(c[0]) == len(key) and all(a is b for a, b in zip(c[0], key)):
+            return c[1]
+        return None
+
+    def compute_penetration_profile(self, motion: MotionTrack | None = None,
+                                    cancelled: Callable[[], bool] | None = None) -> PenetrationProfile | None:
+        """Penetration of every frame of ``motion`` (default: the loaded one) in the current
+        scene, without storing it (worker-safe; raises :class:`Cancelled`)."""
+        motion = motion if motion is not None else self.motion
+        if motion is None or self._probe is None:
+            return None
+        profile = penetration_profile(motion.params, self.body, self._probe, cancelled=cancelled)
+        if profile is None:
+            raise Cancelled()
+        return profile
+
+    def set_penetration_profile(self, motion: MotionTrack, profile: PenetrationProfile | None) -> None:
+        """Store a profile computed for ``motion`` (e.g. on a worker thread)."""
+        key = self._profile_key(motion)
+        if profile is not None and key is not None and len(profile) == len(motion):
+            self._profile_cache = (key, profile)
+
+    @property
+    def penetration(self) -> PenetrationProfile | None:
+        """Penetration of every frame of the loaded motion in this scene (computed on first
+        use and cached; None without a motion). The worst frame is ``penetration.worst``."""
+        key = self._profile_key()
+        if key is None:
+            return None
+        profile = self._profile_cached(key)
+        if profile is None:
+            profile = self.compute_penetration_profile()
+            self._profile_cache = (key, profile)
+        return profile
+
+    def seek_worst_penetration(self) -> bool:
+        """Show the frame of the loaded motion that penetrates the scene most."""
+        p = self.penetration
+        if p is None or p.worst < 0:
+            self.info("no penetration in the motion" if p is not None else "load a motion first")
+            return False
+        self.pause()
+        self.seek(p.worst)
+        self.info(f"worst penetration: {p.describe()}")
+        return True
+
     # ------------------------------------------------------------------ rollouts
     @property
     def can_synthesize(self) -> bool:
@@ -1082,7 +1151,8 @@ class Session:
         elif isinstance(ev, RoundDone):
             joints = ev.joints if ev.joints is not None else self.body.joints(ev.params)
             if self.motion is None:
-                motion = MotionTrack(np.asarray(ev.params, np.float32).reshape(-1, 69), np.asarray(joints, np.float32), ev.fps)
+                motion = MotionTrack(np.asarray(ev.params, np.float32).reshape(-1, 69), np.asarray(joints, np.float32), ev.fps,
+                                     round_frames=ev.round_frames, history=ev.history)
             else:
                 motion = self.motion.appended(ev.params, joints)
             self.motion, self.showing, self.playing = motion, "motion", False
@@ -1100,8 +1170,9 @@ class Session:
             if ev.params is not None:
                 joints = ev.joints if ev.joints is not None else self.body.joints(ev.params)
                 keep = self.frame_index
+                rounds = {"round_frames": self.motion.round_frames, "history": self.motion.history} if self.motion else {}
                 self.apply_motion(MotionTrack(np.asarray(ev.params, np.float32), np.asarray(joints, np.float32), ev.fps,
-                                              source=ev.motion_path))
+                                              source=ev.motion_path, **rounds))
                 self.seek(keep)
             self.info("synthesis finished" + (f": wrote {ev.motion_path}" if ev.motion_path else ""))
         self._emit(Change.ROLLOUT)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from PySide6.QtCore import QSize, Qt, Signal
-from PySide6.QtGui import QColor, QFont, QImage, QPixmap
+from PySide6.QtGui import QColor, QFont, QImage, QPainter, QPixmap
 from PySide6.QtWidgets import (
     QCheckBox,
     QComboBox,
@@ -48,15 +48,25 @@ def to_qimage(rgb: np.ndarray) -> QImage:
     return QImage(rgb.data, w, h, 3 * w, QImage.Format.Format_RGB888).copy()
 
 
+def _set_text(label: QLabel, text: str) -> None:
+    """``label.setText(text)`` unless it shows ``text`` already (no relayout, no repaint)."""
+    if label.text() != text:
+        label.setText(text)
+
+
 def _no_focus(*widgets: QWidget) -> None:
     for w in widgets:
         w.setFocusPolicy(Qt.FocusPolicy.NoFocus)
 
 
 # =========================================================================== maps
-class MapImage(QLabel):
+class MapImage(QWidget):
     """A map image shown at an integer scale with nearest-neighbour pixels; reports the map
-    pixel under the cursor."""
+    pixel under the cursor.
+
+    The image lives in one ``(H, W, 3) uint8`` buffer that a ``QImage`` wraps without a
+    copy; :meth:`set_image` overwrites the buffer and schedules a repaint, which scales it
+    while painting. Nothing is allocated per frame (no new ``QImage`` / ``QPixmap``)."""
 
     hovered = Signal(str, int, int)  # plane, row, col (-1, -1 when the cursor leaves)
 
@@ -64,15 +74,44 @@ class MapImage(QLabel):
         super().__init__(parent)
         self.plane = plane
         self.setMouseTracking(True)
-        self.setAlignment(Qt.AlignmentFlag.AlignCenter)
         self.setSizePolicy(QSizePolicy.Policy.Fixed, QSizePolicy.Policy.Fixed)
+        self.setAttribute(Qt.WidgetAttribute.WA_OpaquePaintEvent)  # the image covers the widget
+        self._buf: np.ndarray | None = None
+        self._qimage: QImage | None = None
+        self.updates = 0  # set_image calls (tests)
 
     def set_image(self, rgb: np.ndarray) -> None:
+        """Show ``(H, W, 3) uint8`` ``rgb`` (copied into the widget's buffer)."""
         h, w, _ = rgb.shape
-        pm = QPixmap.fromImage(to_qimage(rgb)).scaled(
-            w * MAP_SCALE, h * MAP_SCALE, Qt.AspectRatioMode.IgnoreAspectRatio, Qt.TransformationMode.FastTransformation)
-        self.setFixedSize(pm.size())
-        self.setPixmap(pm)
+        if self._buf is None or self._buf.shape != (h, w, 3):
+            self._buf = np.zeros((h, w, 3), np.uint8)
+            self._qimage = QImage(self._buf.data, w, h, 3 * w, QImage.Format.Format_RGB888)
+            self.setFixedSize(w * MAP_SCALE, h * MAP_SCALE)
+        np.copyto(self._buf, rgb, casting="unsafe")
+        self.updates += 1
+        self.update()
+
+    def array(self) -> np.ndarray | None:
+        """A copy of the map image shown, ``(H, W, 3) uint8`` at map resolution (None before the first)."""
+        return None if self._buf is None else self._buf.copy()
+
+    def pixmap(self) -> QPixmap:
+        """The image as shown (scaled), a null pixmap before the first image."""
+        if self._qimage is None:
+            return QPixmap()
+        return QPixmap.fromImage(self._qimage).scaled(self.width(), self.height(), Qt.AspectRatioMode.IgnoreAspectRatio,
+                                                      Qt.TransformationMode.FastTransformation)
+
+    def sizeHint(self) -> QSize:
+        return self.size() if self._buf is not None else QSize(101 * MAP_SCALE, 81 * MAP_SCALE)
+
+    def paintEvent(self, ev) -> None:
+        if self._qimage is None:
+            return
+        p = QPainter(self)
+        p.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform, False)  # nearest neighbour
+        p.drawImage(self.rect(), self._qimage)
+        p.end()
 
     def mouseMoveEvent(self, ev) -> None:
         p = ev.position()
@@ -107,6 +146,7 @@ class MapPanel(QWidget):
         self.mode.currentIndexChanged.connect(lambda _i: self.mode_changed.emit(self.plane, self.mode.currentData()))
         _no_focus(self.mode)
         self.image = MapImage(plane)
+        self._shown: tuple | None = None  # (maps, mode) on screen
         head = QHBoxLayout()
         head.addWidget(self.title, 1)
         head.addWidget(self.mode)
@@ -123,7 +163,8 @@ class MapPanel(QWidget):
             self.mode.setCurrentIndex(MAP_MODES.index(mode))
             self.mode.blockSignals(False)
         maps = session.maps
-        if maps is not None:
+        if maps is not None and (self._shown is None or self._shown[0] is not maps or self._shown[1] != mode):
+            self._shown = (maps, mode)
             self.image.set_image(plane_image(maps[self.plane], mode, max_depth(maps)))
 
 
@@ -169,6 +210,7 @@ class MapsPanel(QWidget):
         row.addWidget(self.depth_max, 1)
         self.depth_key.setToolTip("depth colour map (near = bright); dark grey = nothing within the grid")
         self.label_key = QLabel()
+        self._label_ids: tuple[int, ...] | None = None
         self.label_key.setWordWrap(True)
         self.label_key.setTextFormat(Qt.TextFormat.RichText)
         lay.addWidget(self.depth_key)
@@ -176,23 +218,24 @@ class MapsPanel(QWidget):
         lay.addStretch(1)
 
     def _refresh_keys(self, session: Session, maps) -> None:
+        """Depth colour key and label chips, under the panels; the widgets are only touched
+        when what they show changes (not every frame)."""
         modes = set(session.map_modes.values())
         if "depth" in modes:
-            bar = np.repeat(depth_lut()[None], 12, axis=0)
-            self.depth_bar.setPixmap(QPixmap.fromImage(to_qimage(bar)).scaled(180, 12))
-            self.depth_max.setText(f"{max_depth(maps):.2f} m · dark grey: empty")
-            self.depth_key.setVisible(True)
-        else:
-            self.depth_key.setVisible(False)
+            if self.depth_bar.pixmap().isNull():
+                bar = np.repeat(depth_lut()[None], 12, axis=0)
+                self.depth_bar.setPixmap(QPixmap.fromImage(to_qimage(bar)).scaled(180, 12))
+            _set_text(self.depth_max, f"{max_depth(maps):.2f} m · dark grey: empty")
+        self.depth_key.setVisible("depth" in modes)
         if "semantic" in modes:
-            pal = label_palette()
-            ids = sorted(set(np.unique(np.concatenate([maps[p].label.ravel() for p in PLANES])).tolist()) - {0})
-            chips = [f'<span style="background-color: rgb({pal[i][0]},{pal[i][1]},{pal[i][2]});">&nbsp;&nbsp;&nbsp;</span>'
-                     f"&nbsp;{GLOBAL.names[i]}" for i in ids]
-            self.label_key.setText("labels: " + " &nbsp; ".join(chips) if chips else "labels: none")
-            self.label_key.setVisible(True)
-        else:
-            self.label_key.setVisible(False)
+            ids = tuple(sorted(set(np.unique(np.concatenate([maps[p].label.ravel() for p in PLANES])).tolist()) - {0}))
+            if ids != self._label_ids:
+                self._label_ids = ids
+                pal = label_palette()
+                chips = [f'<span style="background-color: rgb({pal[i][0]},{pal[i][1]},{pal[i][2]});">&nbsp;&nbsp;&nbsp;'
+                         f"</span>&nbsp;{GLOBAL.names[i]}" for i in ids]
+                self.label_key.setText("labels: " + " &nbsp; ".join(chips) if chips else "labels: none")
+        self.label_key.setVisible("semantic" in modes)
 
     def _set_all(self, index: int) -> None:
         mode = self.all_modes.itemData(index)
@@ -210,8 +253,8 @@ class MapsPanel(QWidget):
         maps = session.maps
         if maps is not None:
             f = maps.frame
-            self.frame_label.setText(f"pelvis ({f.pelvis[0]:.2f}, {f.pelvis[1]:.2f}, {f.pelvis[2]:.2f}) m · "
-                                     f"heading {f.heading_deg:.0f}°")
+            _set_text(self.frame_label, f"pelvis ({f.pelvis[0]:.2f}, {f.pelvis[1]:.2f}, {f.pelvis[2]:.2f}) m · "
+                                        f"heading {f.heading_deg:.0f}°")
         for p in self.panels.values():
             p.refresh(session)
         if maps is not None:
@@ -341,7 +384,7 @@ class ControlsPanel(QWidget):
         if p is not None:
             src = str(p.source) if p.source else "built-in demo room"
             extra = f"<br><i>preview of {p.mesh.decimated_from:,} faces</i>" if p.mesh is not None and p.mesh.decimated_from else ""
-            self.scene_label.setText(f"<b>{p.name}</b><br>{src}{extra}")
+            _set_text(self.scene_label, f"<b>{p.name}</b><br>{src}{extra}")
         for combo, value in ((self.colors, session.scene_colors), (self.walls, session.walls)):
             i = combo.findData(value)
             if combo.currentIndex() != i:
@@ -360,8 +403,8 @@ class ControlsPanel(QWidget):
                 spin.setValue(value)
                 spin.blockSignals(False)
         g = session.goal
-        self.goal_label.setText("click the floor" if g is None else f"({g[0]:.2f}, {g[1]:.2f}) m")
-        self.task_label.setText("click a piece of furniture" if session.task is None else session.task.describe())
+        _set_text(self.goal_label, "click the floor" if g is None else f"({g[0]:.2f}, {g[1]:.2f}) m")
+        _set_text(self.task_label, "click a piece of furniture" if session.task is None else session.task.describe())
         if self.instruction.text() != session.instruction and not self.instruction.hasFocus():
             self.instruction.setText(session.instruction)
         can = session.can_synthesize
@@ -374,8 +417,10 @@ class ControlsPanel(QWidget):
             b.setEnabled(can and running)
             b.setToolTip(tip or ("" if running else "press Synthesize first"))
         if session.body_loaded:
-            self.body_label.setText(f"body: {session.body.describe()}")
-            self.body_label.setStyleSheet("color: #b5179e;" if session.body.is_standin else "")
+            _set_text(self.body_label, f"body: {session.body.describe()}")
+            style = "color: #b5179e;" if session.body.is_standin else ""
+            if self.body_label.styleSheet() != style:
+                self.body_label.setStyleSheet(style)
 
 
 # =========================================================================== timeline
@@ -455,14 +500,15 @@ class TimelinePanel(QWidget):
             w.blockSignals(False)
         for b in (self.back_btn, self.fwd_btn, self.play_btn):
             b.setEnabled(n > 0)
-        self.play_btn.setText("Pause" if session.playing else "Play")
-        self.play_btn.setIcon(self._pause_icon if session.playing else self._play_icon)
+        if self.play_btn.text() != ("Pause" if session.playing else "Play"):
+            self.play_btn.setText("Pause" if session.playing else "Play")
+            self.play_btn.setIcon(self._pause_icon if session.playing else self._play_icon)
         if n == 0:
-            self.frame_label.setText("no motion (--motion)")
+            _set_text(self.frame_label, "no motion (--motion)")
         elif session.showing == "motion":
-            self.frame_label.setText(f"frame {session.frame_index + 1} / {n}")
+            _set_text(self.frame_label, f"frame {session.frame_index + 1} / {n}")
         else:
-            self.frame_label.setText(f"start pose · {n} frames")
+            _set_text(self.frame_label, f"start pose · {n} frames")
 
     def set_busy(self, text: str | None, fraction: float = 0.0) -> None:
         if text is None:
@@ -473,6 +519,126 @@ class TimelinePanel(QWidget):
             self.progress.setValue(int(1000 * fraction))
             self.progress.setFormat(text[:40])
             self.cancel_btn.setEnabled(True)
+
+
+# =========================================================================== penetration
+class PenetrationPlot(QWidget):
+    """Penetrating vertices per frame of the motion (red bars, the worst frame darker), the
+    frame shown now as a line; a click seeks to the frame under the pointer."""
+
+    seek = Signal(int)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setMinimumHeight(40)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
+        self.setCursor(Qt.CursorShape.PointingHandCursor)
+        self.profile = None
+        self.current = -1
+        self._img: QImage | None = None
+        self._img_key: tuple | None = None
+
+    def set_state(self, profile, current: int) -> None:
+        if profile is not self.profile:
+            self.profile, self._img_key = profile, None
+            self.update()
+        if current != self.current:
+            self.current = int(current)
+            self.update()
+
+    def frame_at(self, x: float) -> int:
+        n = len(self.profile) if self.profile is not None else 0
+        return int(min(max(x / max(self.width(), 1) * n, 0), n - 1)) if n else -1
+
+    def x_of(self, frame: int) -> int:
+        n = len(self.profile) if self.profile is not None else 0
+        return int((frame + 0.5) / max(n, 1) * self.width())
+
+    def _bars(self) -> QImage:
+        """The bars as an image of the widget's size (rebuilt on a new profile or size)."""
+        w, h = max(self.width(), 1), max(self.height(), 1)
+        key = (id(self.profile), w, h)
+        if self._img_key != key:
+            img = np.full((h, w, 3), 246, np.uint8)
+            p = self.profile
+            if p is not None and len(p):
+                score = p.depth if p.depth is not None else p.counts.astype(np.float64)
+                col = np.minimum((np.arange(w) + 0.5) / w * len(p), len(p) - 1).astype(np.int64)
+                top = float(score.max())
+                if top > 0:
+                    bar = np.round(score[col] / top * (h - 4)).astype(np.int64)
+                    bar[(p.counts[col] > 0) & (bar < 2)] = 2  # any penetration stays visible
+                    rows = np.arange(h)[:, None]
+                    on = rows >= (h - bar)[None, :]
+                    img[on] = (225, 30, 30)
+                    worst = (col == p.worst)[None, :] & on
+                    img[worst] = (130, 0, 0)
+            self._buf = np.ascontiguousarray(img)
+            self._img = QImage(self._buf.data, w, h, 3 * w, QImage.Format.Format_RGB888)
+            self._img_key = key
+        return self._img
+
+    def paintEvent(self, ev) -> None:
+        painter = QPainter(self)
+        painter.drawImage(0, 0, self._bars())
+        if self.profile is not None and 0 <= self.current < len(self.profile):
+            painter.setPen(QColor("#1d3557"))
+            x = self.x_of(self.current)
+            painter.drawLine(x, 0, x, self.height())
+        painter.setPen(QColor("#c9ced6"))
+        painter.drawRect(0, 0, self.width() - 1, self.height() - 1)
+        painter.end()
+
+    def mousePressEvent(self, ev) -> None:
+        i = self.frame_at(ev.position().x())
+        if i >= 0:
+            self.seek.emit(i)
+
+
+class PenetrationPanel(QWidget):
+    """Per-frame penetration of the loaded motion into the scene: the plot, the worst frame
+    (listed, with a button to show it) and the frame shown now."""
+
+    def __init__(self, session: Session, parent=None):
+        super().__init__(parent)
+        self.session = session
+        self.title = QLabel("<b>Penetration</b>")
+        self.plot = PenetrationPlot()
+        self.plot.seek.connect(session.seek)
+        self.worst_label = QLabel("no motion")
+        self.worst_label.setMinimumWidth(260)
+        self.current_label = QLabel("")
+        self.current_label.setMinimumWidth(230)
+        self.worst_btn = QPushButton("Show worst frame")
+        self.worst_btn.clicked.connect(session.seek_worst_penetration)
+        _no_focus(self.worst_btn)
+        text = QVBoxLayout()
+        text.setSpacing(0)
+        text.addWidget(self.title)
+        text.addWidget(self.worst_label)
+        text.addWidget(self.current_label)
+        lay = QHBoxLayout(self)
+        lay.setContentsMargins(6, 0, 6, 2)
+        lay.addLayout(text)
+        lay.addWidget(self.plot, 1)
+        lay.addWidget(self.worst_btn)
+
+    def refresh(self, session: Session) -> None:
+        running = session.rollout is not None and not session.rollout.finished
+        profile = None if running or session.motion is None else session.penetration
+        self.plot.set_state(profile, session.frame_index if session.showing == "motion" else -1)
+        if profile is None:
+            _set_text(self.worst_label, "synthesising: computed when it finishes" if running else "no motion")
+            _set_text(self.current_label, "")
+            self.worst_btn.setEnabled(False)
+            return
+        kind = f" ({profile.kind})" if profile.kind else ""
+        _set_text(self.worst_label, (f"worst: {profile.describe()}" if profile.worst >= 0 else "no penetration in any frame")
+                  + f" · {profile.penetrating_frames}/{len(profile)} frames{kind}")
+        i = session.frame_index
+        _set_text(self.current_label, f"now: {profile.describe(i)}" if session.showing == "motion" and profile.counts[i] else
+                  ("now: none" if session.showing == "motion" else ""))
+        self.worst_btn.setEnabled(profile.worst >= 0)
 
 
 def status_color(is_error: bool) -> QColor:

@@ -21,7 +21,7 @@ from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMe
 from ssomotion.errors import SSOMotionError
 from viewer.renderables import ALL_CHANGES, SceneView
 from viewer.session import Change, ClickTracker, Session, prepare_motion, prepare_scene
-from viewer.widgets import ControlsPanel, MapsPanel, TimelinePanel
+from viewer.widgets import ControlsPanel, MapsPanel, PenetrationPanel, TimelinePanel
 from viewer.worker import Worker
 
 log = logging.getLogger(__name__)
@@ -37,12 +37,13 @@ class MainWindow(QMainWindow):
 
     def __init__(self, session: Session, size: tuple[int, int] = (1600, 1000)):
         super().__init__()
-        from pyvistaqt import QtInteractor
+        from viewer.interactor import make_interactor
 
         self.session = session
         self.setWindowTitle("SSOMotion viewer")
         self.resize(*size)
-        self.plotter = QtInteractor(self)
+        # a native child window on X11 (no OpenGL composition of the whole window per frame)
+        self.plotter = make_interactor(self)
         self.setCentralWidget(self.plotter)
         self.view = SceneView(self.plotter, session)
         self.tracker = ClickTracker()
@@ -58,14 +59,21 @@ class MainWindow(QMainWindow):
         self._last_tick = time.perf_counter()
         self.worker: Worker | None = None
         self._after_job = []
+        #: durations of the last :meth:`flush` by stage (actors, map panels, other widgets, render), ms
+        self.last_flush_ms: dict[str, float] = {}
 
         self.controls = ControlsPanel(session)
         self.maps_panel = MapsPanel(session)
         self.timeline = TimelinePanel(session)
+        self.penetration_panel = PenetrationPanel(session)
         self._dock("Scene and task", self.controls, Qt.DockWidgetArea.LeftDockWidgetArea, scroll=True)
         self._dock("Tri-plane maps (live, body frame)", self.maps_panel, Qt.DockWidgetArea.RightDockWidgetArea, scroll=True)
         timeline = self._dock("Timeline", self.timeline, Qt.DockWidgetArea.BottomDockWidgetArea)
         timeline.setTitleBarWidget(QWidget())  # no title row: the timeline is one line
+        self.penetration_dock = self._dock("Penetration", self.penetration_panel, Qt.DockWidgetArea.BottomDockWidgetArea)
+        self.penetration_dock.setTitleBarWidget(QWidget())  # the panel names itself
+        self.splitDockWidget(timeline, self.penetration_dock, Qt.Orientation.Vertical)  # under the timeline
+        self.penetration_dock.setVisible(False)  # shown while a motion is loaded
         self.controls.open_scene.connect(self.ask_open_scene)
         self.controls.open_motion.connect(self.ask_open_motion)
         self.controls.synthesize.connect(self.synthesize)
@@ -78,7 +86,7 @@ class MainWindow(QMainWindow):
         self.plotter.installEventFilter(self)
         self.plotter.iren.add_observer("EndInteractionEvent", lambda *_: self._camera_moved())
         self._still_aa_only: bool | None = None  # decided once the GL context exists (showEvent)
-        session.subscribe(self._on_change)
+        self._unsubscribe = session.subscribe(self._on_change)
         self._on_change(Change.STATUS)
         self._pending |= set(ALL_CHANGES)
         self.flush()
@@ -86,9 +94,22 @@ class MainWindow(QMainWindow):
     def showEvent(self, ev) -> None:
         super().showEvent(ev)
         if self._still_aa_only is None:
-            # anti-aliasing while interacting on a GPU; on software OpenGL only for screenshots
+            # anti-aliasing while interacting on a GPU; on software OpenGL only for screenshots,
+            # and cheaper lighting / blending there (see SceneView.tune_for_software_gl)
             self._still_aa_only = self.view.software_gl()
             self.view.set_antialiasing(not self._still_aa_only)
+            if self._still_aa_only:
+                self.view.tune_for_software_gl()
+
+    def closeEvent(self, ev) -> None:
+        """Stop following the session and release the 3D view's OpenGL resources."""
+        super().closeEvent(ev)
+        if ev.isAccepted():
+            self._unsubscribe()
+            self._play_timer.stop()
+            self._flush_timer.stop()
+            self._pending.clear()
+            self.plotter.close()
 
     def _dock(self, title: str, widget, area, scroll: bool = False) -> QDockWidget:
         dock = QDockWidget(title, self)
@@ -237,18 +258,32 @@ class MainWindow(QMainWindow):
         """Apply the pending changes to the 3D view and the panels (once per display frame)."""
         changes, self._pending = frozenset(self._pending), set()
         self._last_flush = time.perf_counter()
-        if not changes:
+        if not changes or getattr(self.plotter, "_closed", False):
             return
+        t0 = time.perf_counter()
+        t1 = t2 = t0
         try:
             self.view.sync(changes)
+            t1 = time.perf_counter()
             if changes & {Change.FRAME, Change.SCENE, Change.DISPLAY, Change.START, Change.MOTION}:
                 self.maps_panel.refresh(self.session)
+            t2 = time.perf_counter()
             if changes & {Change.MOTION, Change.FRAME, Change.PLAYBACK, Change.SCENE}:
                 self.timeline.refresh(self.session)
+            if changes & {Change.MOTION, Change.FRAME, Change.SCENE, Change.LAYERS, Change.ROLLOUT}:
+                show = self.session.motion is not None and self.session.layers["penetration"]
+                if self.penetration_dock.isVisible() != show:
+                    self.penetration_dock.setVisible(show)
+                if show:
+                    self.penetration_panel.refresh(self.session)
             self.controls.refresh(self.session)
         except SSOMotionError as e:
             self.session.error(str(e))
+        t3 = time.perf_counter()
         self.plotter.render()
+        t4 = time.perf_counter()
+        self.last_flush_ms = {"view": 1e3 * (t1 - t0), "panels": 1e3 * (t2 - t1), "widgets": 1e3 * (t3 - t2),
+                              "render": 1e3 * (t4 - t3)}
 
     def _sync_play_timer(self) -> None:
         if self.session.playing and not self._play_timer.isActive():
@@ -349,10 +384,14 @@ class MainWindow(QMainWindow):
 
         def job(progress, cancelled):
             progress(0.1, f"reading {Path(path).name}")
-            return prepare_motion(path, s.body)
+            motion = prepare_motion(path, s.body)
+            progress(0.5, "penetration of every frame")
+            return motion, s.compute_penetration_profile(motion, cancelled)
 
-        def done(motion) -> None:
+        def done(result) -> None:
+            motion, profile = result
             s.apply_motion(motion)
+            s.set_penetration_profile(motion, profile)
             if then is not None:
                 then()
 

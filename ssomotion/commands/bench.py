@@ -28,6 +28,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     y.add_argument("--long-steps", type=int, default=1000, help="the long run's steps (official sampler: 1000)")
     y.add_argument("--json", action="store_true", help="print only the JSON line")
     y.set_defaults(func=run_synthesis)
+    v = bs.add_parser("viewer", help="the viewer window at 1280x800 on the demo room: playback fps, map-panel refresh ms")
+    v.add_argument("--frames", type=int, default=150, help="played frames timed (default 150)")
+    v.add_argument("--panel-repeats", type=int, default=30, help="map-panel refreshes timed (median)")
+    v.add_argument("--size", default="1280x800", metavar="WxH", help="window size (default 1280x800)")
+    v.add_argument("--json", action="store_true", help="print only the JSON line")
+    v.set_defaults(func=run_viewer)
 
 
 def run_triplane(args: argparse.Namespace) -> int:
@@ -64,8 +70,37 @@ def run_synthesis(args: argparse.Namespace) -> int:
     res = run_synthesis_bench(args.checkpoint, args.repeats, args.long_steps)
     if not args.json:
         for k in (f"round_ms_{args.long_steps}", "round_ms_50", "round_ms_20"):
-            print(f"  {k:16s} {res[k]:10.1f} ms  (guided, one 30-frame round incl. maps and planning)")
+            print(f"  {k:22s} {res[k]:10.1f} ms  (guided via {res['guidance_via']}, one 30-frame round incl. maps and planning)")
+        print(f"  {'round_ms_50_via_model':22s} {res['round_ms_50_via_model']:10.1f} ms  (the official guidance: an extra denoiser pass per step)")
+        print(f"  {'round_ms_50_unguided':22s} {res['round_ms_50_unguided']:10.1f} ms  (target: round_ms_50 <= 1000)")
         print(f"  rollout \"walk to the sofa, then sit on it\": {res['rollout_motion_s']} s of motion in "
               f"{res['rollout_wall_s']} s -> rtf_50 = {res['rtf_50']}  (target >= 1.0)")
+    print(json.dumps(res))
+    return 0
+
+
+def run_viewer(args: argparse.Namespace) -> int:
+    from ssomotion.errors import ValueRangeError
+
+    if args.frames < 1 or args.panel_repeats < 1:
+        raise ValueRangeError(f"--frames and --panel-repeats must be >= 1, got {args.frames} and {args.panel_repeats}")
+    try:
+        w, h = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise ValueRangeError(f"--size: expected WIDTHxHEIGHT like 1280x800, got {args.size!r}") from None
+    if not (640 <= w <= 8192 and 480 <= h <= 8192):
+        raise ValueRangeError(f"--size: {w}x{h} is outside 640x480 .. 8192x8192")
+    from ssomotion.bench.viewer import ViewerBenchConfig, run_viewer_bench
+
+    res = run_viewer_bench(ViewerBenchConfig(frames=args.frames, size=(w, h), panel_repeats=args.panel_repeats),
+                           progress=not args.json)
+    if not args.json:
+        t = res["targets"]
+        print(f"viewer window {res['resolution'][0]}x{res['resolution'][1]} (3D view {res['view_pixels'][0]}x"
+              f"{res['view_pixels'][1]}), {res['scene']}, {res['gl']}")
+        print(f"  playback   {res['fps']:8.1f} fps  ({res['frame_ms']:.1f} ms / frame median, "
+              f"{res['frames']} frames)   target >= {t['fps']:g}")
+        print("    per frame: " + ", ".join(f"{k} {v:.1f} ms" for k, v in res["stages_ms"].items() if k != "total"))
+        print(f"  map panels {res['panels_ms']:8.2f} ms  (six maps computed and shown, median)   target <= {t['panels_ms']:g}")
     print(json.dumps(res))
     return 0
