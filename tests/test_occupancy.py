@@ -192,3 +192,12 @@ def test_voxel_indices_follow_floor_convention(seed, voxel):
     assert d.max() <= np.sqrt(3) * voxel / 2 + 1e-9
     # and every vertex's voxel is occupied
     assert (occ.lookup(occ.voxel_of(m.vertices)) >= 0).all()
+
+
+def test_the_package_voxelize_is_the_function_even_after_its_module_is_imported():
+    import importlib
+
+    importlib.import_module("ssomotion.occupancy.voxelizer")
+    from ssomotion.occupancy import voxelize
+
+    assert callable(voxelize) and voxelize.__module__ == "ssomotion.occupancy.voxelizer"

@@ -152,7 +152,7 @@ def test_decimated_preview_keeps_labels():
 
 def test_free_spot_is_free():
     # from the submodule: once it is imported, the package attribute `voxelize` is the module, not the function
-    from ssomotion.occupancy.voxelize import voxelize
+    from ssomotion.occupancy.voxelizer import voxelize
 
     occ = voxelize(cluttered_room(3))
     x, y = free_spot(occ)

@@ -377,7 +377,7 @@ def prepare_scene(source: str | Path | None, progress: ProgressFn | None = None,
     """
     from ssomotion.occupancy.sources import is_sso_path
     from ssomotion.occupancy.sso import load_occupancy
-    from ssomotion.occupancy.voxelize import voxelize
+    from ssomotion.occupancy.voxelizer import voxelize
     from ssomotion.scene.loaders import load_scene
 
     report = progress or _noop_progress

@@ -15,7 +15,7 @@ _EXPORTS = {
     "SceneOccupancy": "sso", "load_occupancy": "sso",
     "MODEL_PLANES": "triplane", "PLANES": "triplane", "PlaneMap": "triplane", "TriPlaneMaps": "triplane",
     "compute_triplanes": "triplane", "triplane_dense": "triplane", "triplane_fast": "triplane",
-    "voxelize": "voxelize",
+    "voxelize": "voxelizer",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -8,7 +8,7 @@ from ssomotion.errors import InputFileError
 from ssomotion.formats import SCENE_FORMATS
 from ssomotion.occupancy.config import DEFAULT_VOXEL
 from ssomotion.occupancy.sso import SceneOccupancy, load_occupancy
-from ssomotion.occupancy.voxelize import voxelize
+from ssomotion.occupancy.voxelizer import voxelize
 
 
 
