@@ -1,7 +1,8 @@
 """``ssomotion view``: the interactive 3D debugger (the ``viewer`` package, pyvista + Qt).
 
-This command is the one place under ``ssomotion/`` that reaches the ``viewer`` package,
-and it imports it only when run (the library stays importable without Qt).
+This command and ``ssomotion bench viewer`` are the places under ``ssomotion/`` that reach
+the ``viewer`` package, and both import it only when run (the library stays importable
+without Qt).
 """
 
 from __future__ import annotations
