@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -184,3 +185,23 @@ def test_ddp_two_cpu_processes_gloo(tmp_path):
     assert [int(r.split(",")[0]) for r in rows[1:]] == [1, 2, 3]  # written once (rank 0), not twice
     bad = subprocess.run([*cmd[:-2], "--batch-size", "3", "-o", str(tmp_path / "odd")], env=env, capture_output=True, text=True, timeout=600)
     assert bad.returncode != 0 and "does not split evenly over 2 processes" in bad.stderr
+
+
+def test_train_plot_draws_the_runs_loss_curves(tmp_path, capsys):
+    """`ssomotion train plot` reads runs' losses.csv (a resumed run's repeated steps count
+    once) and writes a PNG; a file that is not a loss log is one clear error."""
+    from PIL import Image
+
+    from ssomotion.train.curves import read_losses
+
+    run = tmp_path / "base"
+    run.mkdir()
+    (run / "losses.csv").write_text("step,loss,running\n1,1.0,1.0\n2,0.5,0.9\n2,0.4,0.8\n3,0.2,0.7\n")
+    steps, loss, _ = read_losses(run / "losses.csv")
+    assert steps.tolist() == [1, 2, 3] and loss.tolist() == [1.0, 0.4, 0.2]
+    assert main(["train", "plot", str(run), "-o", str(tmp_path / "curves.png")]) == 0
+    img = np.asarray(Image.open(tmp_path / "curves.png").convert("L"))
+    assert img.shape[0] > 200 and img.std() > 5  # a drawn figure, not a blank canvas
+    (tmp_path / "bad.csv").write_text("hello\nworld\n")
+    assert main(["train", "plot", str(tmp_path / "bad.csv"), "-o", str(tmp_path / "x.png")]) == 2
+    assert "bad.csv" in capsys.readouterr().err and not (tmp_path / "x.png").exists()

@@ -25,6 +25,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     exp.add_argument("checkpoint", type=Path, metavar="CKPT")
     exp.add_argument("-o", "--out", type=Path, required=True, metavar="OUT")
     exp.set_defaults(func=run_export)
+    plot = stages.add_parser("plot", help="loss curves of runs (their losses.csv) as a PNG")
+    plot.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="a run folder or a losses.csv (step,loss,running)")
+    plot.add_argument("-o", "--out", type=Path, required=True, metavar="PNG")
+    plot.set_defaults(func=run_plot)
     p.set_defaults(func=run)
 
 
@@ -34,6 +38,15 @@ def run_export(args: argparse.Namespace) -> int:
     out = export_checkpoint(args.checkpoint, args.out)
     ck = read_checkpoint(out)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB; {ck.stage} step {ck.step}, {ck.train.get('weights')} weights)")
+    return 0
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from ssomotion.train.curves import plot_losses, read_losses
+
+    curves = {(r.name if r.is_dir() else r.parent.name): read_losses(r / "losses.csv" if r.is_dir() else r) for r in args.runs}
+    out = plot_losses(curves, args.out)
+    print(f"wrote {out} ({', '.join(f'{k}: {len(v[0])} steps' for k, v in curves.items())})")
     return 0
 
 
