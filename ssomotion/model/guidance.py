@@ -19,7 +19,8 @@ missing; the weights depend on each sample's action (:class:`~ssomotion.model.co
 - ``xy_hint``: the same in the horizontal plane only (waypoints);
 - ``smoothness``: ReLU(|joint acceleration| - 50 m/s^2);
 - ``skating``: ReLU(min foot-joint speed - 0.5 m/s), joints 7, 8, 10, 11;
-- ``penetration``: ReLU(-SDF) at body surface points;
+- ``penetration``: ReLU(-SDF - tol) at the body surface points, summed over the points (so a
+  few points deep inside count as much as many points slightly inside), mean over frames;
 - ``foot_contact``: ReLU(|lowest foot point z - floor| - 0.01 m).
 
 The other terms are means over a sample's frames (and joints / points), then summed over the batch,
@@ -233,7 +234,7 @@ def penetration_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig)
     if tg.sdf is None:
         return None
     sdf = tg.sdf.query(tg.world(state.surface))
-    return torch.relu(-sdf - cfg.penetration_tol).mean(dim=(1, 2))
+    return torch.relu(-sdf - cfg.penetration_tol).sum(2).mean(1)
 
 
 def foot_contact_term(state: BodyState, tg: GuidanceTargets, cfg: GuidanceConfig) -> Tensor | None:
