@@ -19,7 +19,7 @@ int64`` (see :data:`~ssomotion.model.config.ACTIONS`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import torch
@@ -56,6 +56,14 @@ class Conditions:
     joint_hint: Tensor
     joint_frames: Tensor
     correlation: CorrelationTokens | None = None
+    _memo: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def memo(self, key, compute):
+        """``compute()`` once per conditions object (e.g. a joint-hint embedding, which no
+        denoising step changes): sampling calls the denoiser 50+ times on the same conditions."""
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
 
 
 def joint_hint_inputs(batch: Mapping[str, Tensor], batch_size: int, frames: int, device, dtype=torch.float32) -> tuple[Tensor, Tensor]:
@@ -126,7 +134,7 @@ class BaseDenoiser(nn.Module):
     def forward(self, x_t: Tensor, t: Tensor, cond: Conditions, control: list[Tensor] | None = None) -> Tensor:
         frames = self.stack.input(x_t)
         if self.joint_hint is not None:
-            frames = frames + self.joint_hint(cond.joint_hint, cond.joint_frames)
+            frames = frames + cond.memo(("base_hint", id(self)), lambda: self.joint_hint(cond.joint_hint, cond.joint_frames))
         out = self.stack(self.stack.tokens(frames, t, cond.action), control)[-1]
         return self.output(out[:, 1:])
 
@@ -144,7 +152,7 @@ class ControlBranch(nn.Module):
 
     def forward(self, x_t: Tensor, t: Tensor, cond: Conditions) -> list[Tensor]:
         motion = self.stack.input(x_t)
-        frames = motion + self.joint_hint(cond.joint_hint, cond.joint_frames)
+        frames = motion + cond.memo(("control_hint", id(self)), lambda: self.joint_hint(cond.joint_hint, cond.joint_frames))
         if cond.correlation is not None:
             frames = frames + self.correlation(motion, cond.correlation)
         outs = self.stack(self.stack.tokens(frames, t, cond.action))
