@@ -205,3 +205,25 @@ def test_train_plot_draws_the_runs_loss_curves(tmp_path, capsys):
     (tmp_path / "bad.csv").write_text("hello\nworld\n")
     assert main(["train", "plot", str(tmp_path / "bad.csv"), "-o", str(tmp_path / "x.png")]) == 2
     assert "bad.csv" in capsys.readouterr().err and not (tmp_path / "x.png").exists()
+
+
+def test_sigterm_saves_and_returns_like_ctrl_c(corpus, body, tmp_path, monkeypatch):
+    """A real SIGTERM to the process (kill, pre-emption; a background run ignores SIGINT)
+    stops training at a step boundary with the checkpoint saved, and the handler is restored."""
+    import os
+    import signal
+
+    calls = {"n": 0}
+    real = loop.train_step
+
+    def terminate_at_3(*a, **kw):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real(*a, **kw)
+
+    before = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(loop, "train_step", terminate_at_3)
+    res = train(corpus, tmp_path, TrainConfig(stage="base", steps=10, batch_size=8, save_every=100), default_table(), body, model_cfg=tiny(), progress=False)
+    assert res.interrupted and res.step in (2, 3) and read_checkpoint(tmp_path / "last.pt").step == res.step
+    assert signal.getsignal(signal.SIGTERM) == before

@@ -6,7 +6,7 @@
 
 AdamW, gradient clipping, optional EMA of the weights, seeded, resumable (model, EMA,
 optimizer, step and RNG state are in the checkpoint), a tqdm bar with the loss, periodic
-atomic checkpoints (``OUT/last.pt``), and Ctrl-C saves before returning.
+atomic checkpoints (``OUT/last.pt``), and Ctrl-C or SIGTERM saves before returning.
 """
 
 from __future__ import annotations
@@ -247,6 +247,7 @@ def train(
     model.train()
     batches = _batches(dataset, cfg, step, info.rank, info.world)
     interrupted = False
+    restore = _terminate_as_interrupt()
     try:
         while step < cfg.steps:
             batch = _to_device(next(batches), cfg.device)
@@ -265,6 +266,7 @@ def train(
         save(step)
         log.warning("interrupted at step %d; saved %s", step, path)
     finally:
+        restore()
         bar.close()
         loss_log.close()
     if info.is_main and not path.exists():
@@ -272,6 +274,23 @@ def train(
     distributed.check_in_sync(model, info)
     distributed.finish(info)
     return TrainResult(step=step, loss=running, checkpoint=path, interrupted=interrupted)
+
+
+def _terminate_as_interrupt():
+    """Make SIGTERM (``kill``, a cluster's pre-emption) stop training like Ctrl-C -- save the
+    checkpoint and return -- also for a run in the background, where the shell ignores
+    SIGINT. Returns the function that restores the previous handler."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    return lambda: signal.signal(signal.SIGTERM, previous)
 
 
 def train_step(model: torch.nn.Module, diffusion: GaussianDiffusion, batch: dict, body, opt: torch.optim.Optimizer, cfg: TrainConfig) -> float:
