@@ -22,6 +22,7 @@ bench: setup
 	$(PY) -m ssomotion bench triplane
 	$(PY) -m ssomotion bench model
 	$(PY) -m ssomotion bench synthesis
+	$(PY) -m ssomotion bench viewer
 
 clean:
 	rm -rf out .pytest_cache
