@@ -293,6 +293,14 @@ def test_view_screenshot_command(tmp_path):
     h, w, _ = img.shape
     middle = img[h // 5 : 4 * h // 5, int(w * 0.3) : int(w * 0.6)]  # inside the 3D view
     assert middle.std() > 10 and len(np.unique(middle.reshape(-1, 3), axis=0)) > 50
+    assert_rendered(middle)
+
+
+def assert_rendered(area: np.ndarray) -> None:
+    """A rendered scene, not read-back garbage: most pixels equal their right neighbour
+    (floor, walls, background), which random noise never does."""
+    same = np.abs(area[:, 1:].astype(int) - area[:, :-1].astype(int)).max(-1) <= 3
+    assert same.mean() > 0.6, f"only {same.mean():.0%} of neighbouring pixels agree: the 3D view is noise"
 
 
 def test_view_screenshot_on_a_private_xvfb(tmp_path):
@@ -515,6 +523,7 @@ def test_screenshot_has_the_3d_view_and_six_non_blank_panels(window, tmp_path):
     o = window.plotter.mapTo(window, QPoint(0, 0))
     view = img[o.y() : o.y() + window.plotter.height(), o.x() : o.x() + window.plotter.width()]
     assert view.std() > 10 and len(np.unique(view.reshape(-1, 3), axis=0)) > 100
+    assert_rendered(view)
     maps = s.maps
     for plane in PLANES:
         w = window.maps_panel.panels[plane].image

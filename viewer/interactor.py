@@ -32,8 +32,8 @@ from pyvista.plotting.render_window_interactor import RenderWindowInteractor
 
 log = logging.getLogger(__name__)
 
-#: Environment variable choosing the widget: ``native`` or ``qt`` (pyvistaqt); default:
-#: native on X11, pyvistaqt elsewhere.
+#: Environment variable choosing the widget: ``qt`` (pyvistaqt, the default) or ``native``
+#: (X11 only; faster, but under Xvfb its screenshots read back noise, so it is opt-in).
 ENV_WIDGET = "SSOMOTION_VIEWER_WIDGET"
 
 
@@ -124,11 +124,11 @@ def _native_class():
 def widget_kind() -> str:
     """``native`` or ``qt``: which widget :func:`make_interactor` creates now."""
     choice = os.environ.get(ENV_WIDGET, "").strip().lower()
-    if choice in ("native", "qt"):
-        return choice
-    from PySide6.QtGui import QGuiApplication
+    if choice == "native":
+        from PySide6.QtGui import QGuiApplication
 
-    return "native" if QGuiApplication.platformName() == "xcb" else "qt"
+        return "native" if QGuiApplication.platformName() == "xcb" else "qt"
+    return "qt"
 
 
 def make_interactor(parent, multi_samples: int | None = None):
