@@ -18,7 +18,7 @@ Names are imported lazily (PEP 562): a worker process that imports
 
 from __future__ import annotations
 
-import importlib
+from ssomotion.lazy import lazy_exports
 
 _EXPORTS = {
     "BENCHMARK_VERSION": "episodes", "EpisodeSet": "episodes", "InteractionEpisode": "episodes",
@@ -36,14 +36,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ssomotion.evaluation' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"ssomotion.evaluation.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

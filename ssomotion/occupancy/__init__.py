@@ -6,7 +6,7 @@ Names are imported lazily (PEP 562), so importing a light submodule such as
 
 from __future__ import annotations
 
-import importlib
+from ssomotion.lazy import lazy_exports
 
 _EXPORTS = {
     "DEFAULT_GRID": "config", "DEFAULT_VOXEL": "config", "SensorGridConfig": "config", "VoxelConfig": "config",
@@ -21,14 +21,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ssomotion.occupancy' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"ssomotion.occupancy.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
