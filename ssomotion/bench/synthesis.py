@@ -7,7 +7,7 @@ import statistics
 import time
 from pathlib import Path
 
-from ssomotion.synthesis.rollout import Finished, RolloutConfig, RoundDone
+from ssomotion.synthesis.rollout import RolloutConfig, RoundDone
 
 BENCH_INSTRUCTION = "walk to the sofa, then sit on it"
 
@@ -29,10 +29,8 @@ def time_rollout(synth, ctx, steps: int = 50) -> tuple[float, float]:
     """(seconds of motion, seconds of wall time) for the whole bench instruction."""
     t0 = time.perf_counter()
     rollout, _ = synth.rollout(ctx, BENCH_INSTRUCTION, None, RolloutConfig(steps=steps))
-    for ev in rollout:
-        if isinstance(ev, Finished):
-            motion_s = ev.result.params.shape[1] / ev.result.fps
-    return motion_s, time.perf_counter() - t0
+    result = rollout.run()
+    return result.params.shape[1] / result.fps, time.perf_counter() - t0
 
 
 def run_synthesis_bench(checkpoint: Path | None = None, repeats: int = 3, long_steps: int = 1000) -> dict:
