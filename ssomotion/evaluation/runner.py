@@ -91,6 +91,7 @@ from ssomotion.evaluation.metrics import (
 from ssomotion.evaluation.object_sdf import ObjectSDF, ObjectSDFCache
 from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
+from ssomotion.model.guidance import body_points
 from ssomotion.occupancy import MODEL_PLANES
 from ssomotion.scene.scene import Scene
 from ssomotion.synthesis.api import SceneContext, Synthesizer, scene_context
@@ -605,7 +606,6 @@ class Evaluation:
         self.scenes = SceneCache(synth.body)
         self.object_sdfs = ObjectSDFCache()
         self._rooms: dict[int, Room] = {}
-        self._points = None
 
     # ------------------------------------------------------------------ jobs
     def job(self, episode) -> Job:
@@ -627,7 +627,7 @@ class Evaluation:
         anchor = corpus.anchor(row)  # canonical -> world: turn by the heading, move under the pelvis
         to_world = (rot_z(anchor.heading), np.array([anchor.pelvis[0], anchor.pelvis[1], 0.0]))
         return PredictionJob(self.synth, corpus[episode.index], self._room(corpus, row), to_world, episode.history,
-                             episode.horizon, self._body_points())
+                             episode.horizon, body_points(self.synth.body))
 
     def _corpus_for(self, episode: PredictionEpisode):
         """The corpus split an episode names (the one given to the run when it matches)."""
@@ -648,12 +648,6 @@ class Evaluation:
             self._rooms[seed] = Room(occ, SceneSDF.from_occupancy(occ), floor_height(occ))
         return self._rooms[seed]
 
-    def _body_points(self):
-        if self._points is None:
-            from ssomotion.model.guidance import BodyPoints
-
-            self._points = BodyPoints(self.synth.body)
-        return self._points
 
     # ------------------------------------------------------------------ samples
     def samples(self, job: Job, system: System, episode_index: int) -> Iterator[np.ndarray]:
