@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import PRESETS, DiffusionConfig, ModelConfig, SamplerConfig, replace
 from ssomotion.model.denoiser import SSOMotionModel
 from ssomotion.model.diffusion import GaussianDiffusion, cosine_betas, masked_mse, space_timesteps
@@ -114,6 +115,37 @@ def test_sampling_is_seeded(diffusion, tiny_model):
     b = diffusion.sample(tiny_model, cond, SamplerConfig(steps=10), generator=torch.Generator().manual_seed(3))
     c = diffusion.sample(tiny_model, cond, SamplerConfig(steps=10), generator=torch.Generator().manual_seed(4))
     assert torch.equal(a, b) and not torch.equal(a, c)
+
+
+def test_one_generator_per_row_makes_rows_independent_of_the_batch(diffusion, tiny_model):
+    """With a generator per batch row, row i's noise comes from generator i alone: each row
+    of a batch is the row sampled alone with the same generator seed; a single generator
+    keeps drawing the whole batch at once."""
+    batch = random_batch(3)
+    known = torch.randn(3, 30, 69, generator=torch.Generator().manual_seed(5))
+    mask = torch.zeros(3, 30, dtype=torch.bool)
+    mask[:, :5] = True
+    seeds = [7, 11, 7000]
+    sampler = SamplerConfig(steps=10)
+
+    def run(rows, gen):
+        sub = {k: v[rows] for k, v in batch.items()}
+        return diffusion.sample(tiny_model, tiny_model.encode_conditions(sub), sampler, known=known[rows],
+                                known_mask=mask[rows], generator=gen)
+
+    together = run([0, 1, 2], [torch.Generator().manual_seed(s) for s in seeds])
+    for i, s in enumerate(seeds):
+        alone = run([i], [torch.Generator().manual_seed(s)])
+        torch.testing.assert_close(together[i : i + 1], alone, atol=1e-4, rtol=0)
+    # a list of one generator is the single generator, bit for bit
+    assert torch.equal(run([1], [torch.Generator().manual_seed(11)]), run([1], torch.Generator().manual_seed(11)))
+    # rows 0 and 2 of a two-row batch: the same as in the three-row batch
+    pair = run([0, 2], [torch.Generator().manual_seed(s) for s in (seeds[0], seeds[2])])
+    torch.testing.assert_close(pair, together[[0, 2]], atol=1e-4, rtol=0)
+    with pytest.raises(ValueRangeError, match="expected 3 generators"):
+        run([0, 1, 2], [torch.Generator().manual_seed(s) for s in seeds[:2]])
+    with pytest.raises(ValueRangeError, match="torch.Generator"):
+        run([0, 1], [torch.Generator(), 3])
 
 
 def test_training_losses_terms_and_masks(diffusion, tiny_model):

@@ -160,6 +160,38 @@ def test_straight_line_locomotion_metrics(synth):
     assert m["contact"] == pytest.approx(math.exp(-(foot_speed - 0.075)), rel=1e-4)
 
 
+def test_a_systems_samples_are_one_batched_call_that_matches_single_sample_calls(synth):
+    """``synthesize(config, seeds)`` rolls all K samples out in one batched call; sample k
+    is what the one-seed call gives for seed k (each sample its own length) -- for a
+    rollout job and for a prediction round."""
+    from ssomotion.evaluation.runner import PredictionJob, Room, seeded
+    from ssomotion.model.guidance import body_points
+    from ssomotion.train.synthetic import random_batch
+
+    spec = SceneSpec("single_object", seed=1, category="stool", yaw=0.0)
+    ctx = prepare_scene_object(spec.build(), synth.body)
+    job = locomotion_job(synth, ctx, LocomotionEpisode("hand/00", spec, (-2.0, -2.0), 0.3, (-2.0, -0.5)), DEFAULT_METRICS)
+    seeds = [sample_seed(0, 0, k) for k in range(3)]
+    base = RolloutConfig(steps=2, extra_rounds=1, guidance=False, walk_tolerance=0.8)
+    config = FULL_MODEL.rollout_config(base, seeds)
+    assert config.num_samples == 3 and config.sample_seeds == tuple(seeds) and config.seed == seeds[0]
+    together = job.synthesize(config, seeds)
+    assert len(together) == 3 and len({p.shape for p in together}) > 1  # the loose tolerance: some stop early
+    for seed, params in zip(seeds, together):
+        (alone,) = job.synthesize(seeded(base, [seed]), [seed])
+        assert params.shape == alone.shape
+        np.testing.assert_allclose(params, alone, atol=1e-3)
+
+    item = {k: v[0].numpy() for k, v in random_batch(1, seed=3).items()}
+    pred = PredictionJob(synth, item, Room(None, None, 0.0), (np.eye(3), np.zeros(3)), 2, 30, body_points(synth.body))
+    config = RolloutConfig(steps=3, guidance=True)
+    together = pred.synthesize(config, seeds)
+    assert len(together) == 3 and all(p.shape == (30, 69) for p in together)
+    for seed, params in zip(seeds, together):
+        np.testing.assert_allclose(params, pred.synthesize(config, [seed])[0], atol=1e-4)
+    assert not np.allclose(together[0], together[1])
+
+
 def test_straight_interaction_interpolates_to_the_target():
     a = np.zeros(69, np.float32)
     b = np.zeros(69, np.float32)
@@ -197,6 +229,8 @@ def test_ablation_switches_and_seeds():
     assert not configs["no_semantics"].semantics and configs["no_semantics"].use_control
     assert not configs["no_guidance"].guidance
     assert all(c.steps == 7 and c.extra_rounds == 1 and c.seed == 5 and c.num_samples == 1 for c in configs.values())
+    three = ABLATIONS[0].rollout_config(base, [5, 6, 7])
+    assert three.num_samples == 3 and three.seeds == (5, 6, 7) and not three.use_control
     assert ABLATIONS[-1].is_baseline
     assert sample_seed(0, 3, 1) == sample_seed(0, 3, 1) != sample_seed(0, 3, 2)
     with pytest.raises(Exception, match="--corpus"):

@@ -17,10 +17,10 @@ def test_gate_episodes_are_seeded_and_cover_the_demo_room_and_the_rooms():
 
 def test_check_gates_compares_each_threshold():
     rows = check_gates({"locomotion": {"last_dist": 0.049, "contact": 0.85, "pene": 0.95},
-                        "sit": {"last_xy_dist": 0.12, "pene_mean": 1.5}})
+                        "sit": {"surface_dist": 0.12, "pene_mean": 1.5}})
     got = {(r["task"], r["metric"]): r["passed"] for r in rows}
     assert got == {("locomotion", "last_dist"): True, ("locomotion", "contact"): False, ("locomotion", "pene"): True,
-                   ("sit", "last_xy_dist"): False, ("sit", "pene_mean"): True}
+                   ("sit", "surface_dist"): False, ("sit", "pene_mean"): True}
     missing = check_gates({"locomotion": {"last_dist": 0.0, "contact": 1.0, "pene": 1.0}})
     assert [r["passed"] for r in missing if r["task"] == "sit"] == [None, None]
     table = gates_markdown(rows, "## gates")

@@ -17,6 +17,7 @@ from ssomotion.evaluation.metrics import (
     aggregate,
     completion_time,
     contact_score,
+    distance_to_polygon,
     goal_distances_xy,
     goal_reach,
     interaction_metrics,
@@ -190,6 +191,19 @@ def test_interaction_metrics_bundle():
     assert m["last_xy_dist"] == pytest.approx(0.0)  # right above the goal: on the seat
     j[-1, 0] = [0.53, 0.46, 0.6]
     assert interaction_metrics(j, v, box_sdf(), goal=(0.5, 0.5, 0.5))["last_xy_dist"] == pytest.approx(0.05)
+    seat = np.array([[0.0, 0.0], [0.52, 0.0], [0.52, 1.0], [0.0, 1.0]])
+    assert interaction_metrics(j, v, box_sdf(), surface=seat)["surface_dist"] == pytest.approx(0.01)  # 1 cm past its edge
+    assert "surface_dist" not in interaction_metrics(j, v, box_sdf())
+
+
+def test_distance_to_polygon():
+    tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    assert distance_to_polygon((0.2, 0.2), tri) == 0.0  # inside
+    assert distance_to_polygon((0.5, -0.3), tri) == pytest.approx(0.3)  # below the bottom edge
+    assert distance_to_polygon((-0.3, -0.4), tri) == pytest.approx(0.5)  # nearest the corner
+    assert distance_to_polygon((1.0, 1.0), tri) == pytest.approx(np.sqrt(0.5))  # beyond the hypotenuse
+    with pytest.raises(ValueRangeError):
+        distance_to_polygon((0, 0), tri[:2])
 
 
 # --------------------------------------------------------------------------- prediction

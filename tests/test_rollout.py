@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from synth_helpers import tiny_checkpoint
 from ssomotion.body.motion import Motion
-from ssomotion.errors import SSOMotionError
+from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.synthesis.api import Synthesizer, run_rollout, save_motion
 from ssomotion.synthesis.rollout import (
     DenoiseStepEvent, RolloutConfig, RoundDone, RoundStarted, TaskSwitched, _point_along, clip_norm,
@@ -54,8 +56,10 @@ def test_rollout_events_rounds_and_blending(synth, demo):
     # (random, untrained) model's first frame
     j = Motion(res.params[0, :1]).joints(synth.body)[0]
     assert np.linalg.norm(j[0, :2] - [-0.3, -0.25]) < 0.5
-    # one TaskSwitched per task
-    assert sum(isinstance(e, TaskSwitched) for e in events) == 1
+    assert all(e.samples == (0, 1) for e in steps + started)  # both samples ran every round (no cap left)
+    # one TaskSwitched per task and sample
+    assert sorted(e.sample for e in events if isinstance(e, TaskSwitched)) == [0, 1]
+    assert res.lengths.tolist() == [res.params.shape[1]] * 2 and res.sample_timeouts == ((0,), (0,)) == (res.timeouts,) * 2
 
 
 def test_rollout_is_deterministic_given_a_seed(synth, demo):
@@ -69,6 +73,88 @@ def test_rollout_is_deterministic_given_a_seed(synth, demo):
     d = run_rollout(synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)[0], progress=False)
     np.testing.assert_array_equal(a.params, d.params)
     assert d.actions == a.actions and d.rounds == a.rounds
+
+
+TWO_WALKS = "walk to 0.5 0.4, then walk to -0.3 -0.25"
+
+
+def test_each_sample_goes_through_the_plan_on_its_own(synth, demo, tmp_path):
+    """A 3-sample rollout where the samples switch tasks and finish at different rounds
+    (a loose walk tolerance lets the untrained model reach some goals early): sample k is
+    the 1-sample rollout seeded with sample k's seed -- its motion, length, tasks and
+    timeouts -- and each round batches only the samples still running."""
+    cfg = RolloutConfig(steps=3, extra_rounds=1, num_samples=3, seed=0, walk_tolerance=0.8, guidance=False)
+    assert cfg.seeds[0] == 0 and len(set(cfg.seeds)) == 3
+    ro, plan = synth.rollout(demo, TWO_WALKS, (-0.3, -0.25, 0.0), cfg)
+    assert [p.action for p in plan] == ["walk", "walk"]
+    events = list(ro)
+    res = events[-1].result
+    assert len(set(res.lengths.tolist())) > 1, "the samples should finish at different rounds"
+    t = res.params.shape[1]
+    assert t == res.lengths.max() and res.sample_tasks.shape == (3, t) and all(len(a) == t for a in res.sample_actions)
+    for k, seed in enumerate(cfg.seeds):
+        one = synth.rollout(demo, TWO_WALKS, (-0.3, -0.25, 0.0), replace(cfg, num_samples=1, seed=seed))[0].run()
+        n = int(res.lengths[k])
+        assert one.params.shape == (1, n, 69) and res.sample(k).shape == (n, 69)
+        np.testing.assert_allclose(res.sample(k), one.params[0], atol=1e-3)
+        assert res.sample_timeouts[k] == one.timeouts
+        np.testing.assert_array_equal(res.sample_tasks[k, :n], one.tasks)
+        assert res.sample_actions[k][:n] == one.actions
+        # padding: the last frame repeated
+        assert (res.params[k, n:] == res.params[k, n - 1]).all() and (res.sample_tasks[k, n:] == one.tasks[-1]).all()
+    # sample 0's are the old single-sample fields
+    assert res.actions == res.sample_actions[0] and res.timeouts == res.sample_timeouts[0]
+    np.testing.assert_array_equal(res.tasks, res.sample_tasks[0])
+    # a round batches the samples still running, each on its own task
+    started = [e for e in events if isinstance(e, RoundStarted)]
+    rounds_run = {k: sum(k in e.samples for e in started) for k in range(3)}
+    assert rounds_run == {k: (int(n) - 5) // 25 for k, n in enumerate(res.lengths)}
+    for e in events:
+        if isinstance(e, DenoiseStepEvent):
+            assert e.x0.shape == (len(e.samples), 30, 69)
+        if isinstance(e, RoundDone):
+            assert e.params.shape[0] == 3
+    switched = [e for e in events if isinstance(e, TaskSwitched)]
+    assert sorted((e.sample, e.task_index) for e in switched) == [(k, i) for k in range(3) for i in range(2)]
+    assert {(e.sample, e.task_index) for e in switched if e.reason == "timeout"} == \
+        {(k, i) for k in range(3) for i in res.sample_timeouts[k]}
+    # samples on different tasks shared a round
+    assert any(len({int(res.sample_tasks[k, 5 + 25 * e.round]) for k in e.samples}) > 1 for e in started)
+    # the motion file of a later sample is that sample's own motion
+    out = save_motion(tmp_path / "m.npz", res, synth.body, instruction=TWO_WALKS, scene=demo.name, seed=0,
+                      checkpoint=synth.checkpoint, config=cfg, sample=1)
+    with np.load(out) as z:
+        n = int(res.lengths[1])
+        np.testing.assert_array_equal(z["params"], res.sample(1))
+        assert z["task"].shape == (n,) and z["action"].shape == (n,) and z["timeouts"].tolist() == list(res.sample_timeouts[1])
+        assert z["samples"].shape == res.params.shape and z["lengths"].tolist() == res.lengths.tolist()
+
+
+def test_guided_batched_round_matches_the_single_sample_round(synth, demo):
+    """Scene guidance acts on each sample alone: the first guided round of a 2-sample
+    rollout is each sample's 1-sample round. (Over many guided rounds the samples'
+    float-rounding differences grow like any small perturbation, so only one is compared.)"""
+    cfg = RolloutConfig(steps=3, extra_rounds=0, num_samples=2, seed=4, guidance=True)
+
+    def first_round(c):
+        events = iter(synth.rollout(demo, "sit on the sofa", (-0.3, -0.25, 0.0), c)[0])
+        params = next(e.params for e in events if isinstance(e, RoundDone))
+        events.close()
+        return params
+
+    both = first_round(cfg)
+    for k, seed in enumerate(cfg.seeds):
+        np.testing.assert_allclose(both[k], first_round(replace(cfg, num_samples=1, seed=seed))[0], atol=1e-4)
+
+
+def test_sample_seeds_and_their_checks(synth, demo):
+    assert RolloutConfig(seed=9).seeds == (9,)
+    assert RolloutConfig(num_samples=2, seed=9, sample_seeds=(3, 4)).seeds == (3, 4)
+    assert RolloutConfig(num_samples=2, seed=9).seeds[1] == int(np.random.SeedSequence([9, 1]).generate_state(1)[0])
+    with pytest.raises(ValueRangeError, match="expected 3 seeds"):
+        synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), RolloutConfig(num_samples=3, sample_seeds=(1, 2)))
+    with pytest.raises(ValueRangeError, match="num_samples"):
+        synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), RolloutConfig(num_samples=0))
 
 
 def test_blend_is_continuous(synth, demo):

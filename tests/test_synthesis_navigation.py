@@ -226,3 +226,29 @@ def test_config_snap_distances_are_used():
     strict = WalkableMap.from_occupancy(occ, "loose", NavigationConfig(goal_snap=0.1))
     with pytest.raises(SSOMotionError, match="unreachable"):
         strict.plan((0.4, 0.4), (1.5, 1.5))
+
+
+def path_clearance(walk: WalkableMap, path: Path) -> float:
+    return min(walk.segment_clearance(a, b) for a, b in zip(path.waypoints[:-1], path.waypoints[1:]))
+
+
+def test_paths_keep_their_distance_from_furniture_where_the_room_allows():
+    """A box in a 4 m room: the shortest path grazes it at the loose radius (0.2 m); the
+    default plan keeps ~the comfort clearance (0.4 m) and is only a little longer; with
+    comfort_weight 0 it is the shortest path again."""
+    import dataclasses
+
+    occ = room((4.0, 4.0), boxes=[(1.4, 1.0, 2.6, 3.0, 0.8)])
+    walk = WalkableMap.from_occupancy(occ, "loose")
+    shortest = WalkableMap.from_occupancy(occ, "loose", dataclasses.replace(DEFAULT_NAVIGATION, comfort_weight=0.0))
+    a, b = (0.8, 2.0), (3.2, 2.0)
+    p, q = walk.plan(a, b), shortest.plan(a, b)
+    assert_collision_free(walk, p)
+    assert path_clearance(shortest, q) < 0.25
+    assert path_clearance(walk, p) >= DEFAULT_NAVIGATION.comfort - 2 * VS
+    assert q.length < p.length < 1.15 * q.length
+    assert np.allclose(p.waypoints[[0, -1]], [a, b])
+    # in a corridor narrower than the comfort the path still goes through, down its middle
+    corridor = room((4.0, 0.6))  # clearance at most 0.3 m < comfort
+    c = WalkableMap.from_occupancy(corridor, "loose").plan((0.5, 0.3), (3.5, 0.3))
+    assert c.length == pytest.approx(3.0, abs=0.05)

@@ -218,3 +218,20 @@ def test_rectangle_is_minimum_area_and_grid_aligned():
     _, _, axes_r, half_r = rectangle(pts @ rot.T)
     assert abs(abs(axes_r[0] @ rot[:, 0]) - 1) < 1e-3
     np.testing.assert_allclose(half_r, (0.48, 0.18), atol=0.01)
+
+
+def test_an_object_part_picks_the_seat():
+    """``part_xy`` (an :class:`ObjectRef`'s ``part``) puts the pelvis on the sofa seat it
+    names, whichever side the body comes from; without it the seat nearest the body wins."""
+    from ssomotion.evaluation.metrics import distance_to_polygon
+
+    scene, occ, nav, sdf, body = demo()
+    seats = [np.asarray(s["polygon"], float) for s in scene.objects[SOFA - 1].surfaces if s["kind"] == "seat"]
+    assert scene.objects[SOFA - 1].instance == SOFA and len(seats) == 3
+    far_end = seats[0].mean(0) + 3.0 * (seats[0].mean(0) - seats[2].mean(0))  # beyond seat 0, away from seat 2
+    for k, seat in enumerate(seats):
+        tp = target_pose(scene, occ, SOFA, "sit", body, navigator=nav, sdf=sdf.query, near_xy=far_end, part_xy=seat.mean(0))
+        assert distance_to_polygon(tp.pelvis[:2], seat) == 0.0, k
+        assert np.linalg.norm(tp.pelvis[:2] - seat.mean(0)) < 0.2  # centred across the seat, set back toward the back-rest
+    nearest = target_pose(scene, occ, SOFA, "sit", body, navigator=nav, sdf=sdf.query, near_xy=far_end)
+    assert distance_to_polygon(nearest.pelvis[:2], seats[0]) == 0.0

@@ -68,7 +68,7 @@ class SynthesisBackend:
                 params = ev.params[0]
                 yield vs.RoundDone(ev.round, params[sent:], None, 30.0, cfg.round_frames, cfg.history)
                 sent = len(params)
-            elif isinstance(ev, ro.TaskSwitched) and ev.next_index is not None:
+            elif isinstance(ev, ro.TaskSwitched) and ev.sample == 0 and ev.next_index is not None:
                 nxt = plan[ev.next_index]
                 yield vs.TaskSwitched(ev.next_index, nxt.action, nxt.task.text, nxt.object_instance or -1)
             elif isinstance(ev, ro.Finished):

@@ -119,9 +119,11 @@ def run(args: argparse.Namespace) -> int:
     result = run_rollout(rollout)
     out = save_motion(args.out, result, synth.body, instruction=text, scene=ctx.name, seed=args.seed,
                       checkpoint=synth.checkpoint, config=cfg)
-    print(f"wrote {out} ({result.params.shape[1]} frames, {result.params.shape[1] / result.fps:.1f} s, {result.rounds} rounds)")
+    frames = int(result.lengths[0])  # sample 0's, the one written as params
+    rounds = (frames - cfg.history) // (cfg.round_frames - cfg.history)
+    print(f"wrote {out} ({frames} frames, {frames / result.fps:.1f} s, {rounds} rounds)")
     if args.video:
         from ssomotion.synthesis.video import render_motion_video
 
-        print(f"wrote {render_motion_video(ctx, result.params[0], synth.body, args.video)}")
+        print(f"wrote {render_motion_video(ctx, result.sample(0), synth.body, args.video)}")
     return 0

@@ -648,6 +648,19 @@ def object_anchors(scene: Scene, kind: str | None = None) -> list[Anchor]:
     return out
 
 
+def episode_surface(scene: Scene, episode: "InteractionEpisode") -> np.ndarray | None:
+    """``(K, 2)`` polygon of the surface an interaction episode names (the object's seat /
+    lying surface whose centre is its ``target``), or None when the scene has no annotated
+    surfaces for it (SSO seats)."""
+    kind = "seat" if episode.action == "sit" else "lie"
+    obj = next((o for o in scene.objects if o.instance == episode.instance), None)
+    polys = [np.asarray(s["polygon"], float) for s in (obj.surfaces if obj is not None else ()) if s.get("kind") == kind]
+    if not polys:
+        return None
+    t = np.asarray(episode.target, float)[:2]
+    return min(polys, key=lambda p: float(np.linalg.norm(p.mean(0) - t)))
+
+
 def _floor_bounds(scene: Scene) -> np.ndarray:
     """``(2, 2)`` [lo, hi] xy of the floor (procedural meta, else the scene's bounds)."""
     if "floor" in scene.meta:

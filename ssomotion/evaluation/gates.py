@@ -2,9 +2,11 @@
 seeded cluttered rooms (the Synthesis issue's section 4).
 
 Walks must end within 0.05 m of their goal with foot contact >= 0.9 and locomotion
-penetration >= 0.95; sits must end with the pelvis on the seat -- within 0.05 m of the seat's
-target point in the horizontal plane (the pelvis joint sits ~0.1 m above the seat surface, so
-a 3-D distance would measure the body's build) -- and a penetration mean <= 2 (DIMOS units). The episodes are ordinary benchmark episodes
+penetration >= 0.95; sits must end with the pelvis on the seat -- over the episode's seat
+surface or within 0.05 m of it in the horizontal plane (``surface_dist``; the pelvis joint
+sits ~0.1 m above the seat, so a 3-D distance would measure the body's build, and a distance
+to the seat's centre would measure where on the seat the planner puts the pelvis: against
+the back-rest) -- and a penetration mean <= 2 (DIMOS units). The episodes are ordinary benchmark episodes
 (:mod:`ssomotion.evaluation.episodes`): per room one walk between two walkable points on
 opposite sides of an object and one sit on the room's first seat, plus the same on the demo
 room; ``ssomotion evaluate gates`` runs them with the evaluation runner (mean over samples)
@@ -48,7 +50,7 @@ GATES: tuple[Gate, ...] = (
     Gate("locomotion", "last_dist", "<=", 0.05, "walks end within 0.05 m of the goal"),
     Gate("locomotion", "contact", ">=", 0.9, "foot contact score"),
     Gate("locomotion", "pene", ">=", 0.95, "locomotion penetration score"),
-    Gate("sit", "last_xy_dist", "<=", 0.05, "sits end with the pelvis over the seat target (m, xy)"),
+    Gate("sit", "surface_dist", "<=", 0.05, "sits end with the pelvis on the seat (m, xy)"),
     Gate("sit", "pene_mean", "<=", 2.0, "sit penetration mean (DIMOS units)"),
 )
 

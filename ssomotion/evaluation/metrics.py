@@ -11,7 +11,8 @@ Per-sample metrics (one synthesised motion of one episode):
   ``success``), :func:`locomotion_penetration` (``pene``, ``pene_all``, ``pene_foot``),
   :func:`completion_time` — bundled by :func:`locomotion_metrics`;
 * interaction (sit / lie): :func:`interaction_penetration` (``pene_mean``, ``pene_max``),
-  :func:`pelvis_goal_distance`, plus contact and time — :func:`interaction_metrics`;
+  :func:`pelvis_goal_distance`, :func:`distance_to_polygon` (``surface_dist``: is the pelvis
+  over the seat / bed at the end), plus contact and time — :func:`interaction_metrics`;
 * prediction: :func:`mpjpe`, :func:`mpvpe`, :func:`final_pelvis_distance` —
   :func:`prediction_metrics`.
 
@@ -232,18 +233,37 @@ def pelvis_goal_distance(joints: np.ndarray, goal: Sequence[float]) -> float:
     return float(np.linalg.norm(j[:, PELVIS] - np.asarray(goal, dtype=np.float64).reshape(3), axis=-1).min())
 
 
+def distance_to_polygon(point: Sequence[float], polygon: np.ndarray) -> float:
+    """Horizontal distance (metres) from ``point (2,)`` to the simple polygon ``(K >= 3, 2)``:
+    0 inside or on it, else the distance to its nearest edge."""
+    from ssomotion.synthesis.surfaces import inside_polygon
+
+    poly = np.asarray(polygon, dtype=np.float64).reshape(-1, 2)
+    if len(poly) < 3:
+        raise ValueRangeError(f"a polygon needs >= 3 corners, got {len(poly)}")
+    p = np.asarray(point, dtype=np.float64).reshape(-1)[:2]
+    if inside_polygon(p, poly):
+        return 0.0
+    a, b = poly, np.roll(poly, -1, axis=0)
+    ab = b - a
+    u = np.clip(((p - a) * ab).sum(1) / np.maximum((ab**2).sum(1), 1e-18), 0.0, 1.0)
+    return float(np.linalg.norm(a + u[:, None] * ab - p, axis=1).min())
+
+
 def interaction_metrics(joints: np.ndarray, vertices: np.ndarray, sdf: SignedDistance, goal: Sequence[float] | None = None,
-                        config: MetricConfig = DEFAULT_METRICS) -> dict[str, float]:
+                        config: MetricConfig = DEFAULT_METRICS, surface: np.ndarray | None = None) -> dict[str, float]:
     """Every sit / lie metric of one motion.
 
     Args:
         joints: ``(T >= 3, J >= 12, 3)``; vertices: ``(T, V, 3)``.
         sdf: the interaction object's own signed distance.
         goal: ``(3,)`` the interaction goal (target pelvis), or None.
+        surface: ``(K, 2)`` the seat / lying surface's polygon, or None.
 
-    Returns ``time`` (seconds), ``pene_mean``, ``pene_max``, ``contact``, ``num_frames`` and,
+    Returns ``time`` (seconds), ``pene_mean``, ``pene_max``, ``contact``, ``num_frames``;
     with a goal, ``goal_dist`` and ``last_xy_dist`` (the last frame's pelvis to the goal in
-    the horizontal plane: is the body on the seat at the end).
+    the horizontal plane); with a surface, ``surface_dist`` (the last frame's pelvis to the
+    surface polygon in the horizontal plane, 0 over it: is the body on the seat at the end).
     """
     j = _frames(joints, "joints", 3, 12)
     out = {"time": completion_time(len(j), config.fps)}
@@ -252,6 +272,8 @@ def interaction_metrics(joints: np.ndarray, vertices: np.ndarray, sdf: SignedDis
     if goal is not None:
         out["goal_dist"] = pelvis_goal_distance(j, goal)
         out["last_xy_dist"] = float(np.linalg.norm(j[-1, PELVIS, :2] - np.asarray(goal, dtype=np.float64).reshape(3)[:2]))
+    if surface is not None:
+        out["surface_dist"] = distance_to_polygon(j[-1, PELVIS, :2], surface)
     out["num_frames"] = float(len(j))
     return out
 

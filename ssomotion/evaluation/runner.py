@@ -21,8 +21,12 @@ One run (:func:`evaluate`) goes through the benchmarks of an :class:`EvalConfig`
 Each scene is built once per :class:`~ssomotion.evaluation.episodes.SceneSpec` and prepared
 once (:func:`prepare_scene_object`); each episode is planned once, and every system rolls
 the same plan out with the same seeds: sample ``k`` of episode ``i`` uses
-:func:`sample_seed` ``(seed, i, k)``. Each sample is its own rollout (``num_samples = 1``), so
-each sample stops when it itself is done and its time is its own.
+:func:`sample_seed` ``(seed, i, k)``. A system's K samples of an episode run as one batched
+rollout (``num_samples = K``, ``sample_seeds`` = those seeds; the prediction round likewise
+samples its K rows at once, one noise generator per row), in which each sample still goes
+through the plan on its own: it stops when it itself is done, its time is its own and its
+noise comes from its own seed alone, so sample k is the 1-sample rollout with seed
+``sample_seed(seed, i, k)`` up to the float rounding of batched arithmetic.
 
 The unit of work is one episode (:meth:`Evaluation.run_episode` -> :class:`EpisodeRecord`:
 every system's samples, scored). A record depends only on the settings and the episode's
@@ -76,6 +80,7 @@ from ssomotion.evaluation.episodes import (
     SceneSpec,
     interaction_episodes,
     load_benchmark,
+    episode_surface,
     locomotion_episodes,
     prediction_episodes_from_indices,
 )
@@ -130,9 +135,19 @@ class System:
     def is_baseline(self) -> bool:
         return self.overrides is None
 
-    def rollout_config(self, base: RolloutConfig, seed: int) -> RolloutConfig:
-        """``base`` with this system's switches, one sample, seeded by ``seed``."""
-        return dataclasses.replace(base, **dict(self.overrides or {}), num_samples=1, seed=int(seed))
+    def rollout_config(self, base: RolloutConfig, seeds: int | Sequence[int]) -> RolloutConfig:
+        """``base`` with this system's switches and one sample per seed (:func:`seeded`; an
+        int: one sample, seeded by it)."""
+        one = isinstance(seeds, (int, np.integer))
+        return seeded(dataclasses.replace(base, **dict(self.overrides or {})), [seeds] if one else seeds)
+
+
+def seeded(config: RolloutConfig, seeds: Sequence[int]) -> RolloutConfig:
+    """``config`` with ``len(seeds)`` samples, sample k seeded by ``seeds[k]``."""
+    seeds = tuple(int(s) for s in seeds)
+    if not seeds:
+        raise ValueRangeError("no seeds: at least one sample is needed")
+    return dataclasses.replace(config, num_samples=len(seeds), seed=seeds[0], sample_seeds=seeds)
 
 
 FULL_MODEL = System("ours", "full model: control branch with the tri-plane semantic occupancy maps, scene guidance on")
@@ -167,7 +182,8 @@ class EvalConfig:
         corpus: the corpus folder of the prediction benchmark (its ``test`` split).
         benchmark_dir: read the episode lists from here (:func:`~ssomotion.evaluation.episodes.load_benchmark`)
             instead of generating the procedural benchmark.
-        rollout: rollout settings (steps, rounds ...); seed and samples are set per sample.
+        rollout: rollout settings (steps, rounds ...); samples and their seeds are set per
+            system and episode (:func:`seeded`).
         metrics: metric thresholds.
         progress: show tqdm bars.
     """
@@ -338,9 +354,9 @@ class InsideBounds:
         return out
 
 
-def score_interaction(body, params, sdf, goal, config: MetricConfig) -> Scored:
+def score_interaction(body, params, sdf, goal, config: MetricConfig, surface: np.ndarray | None = None) -> Scored:
     j, v = posed(body, params)
-    return Scored(interaction_metrics(j, v, sdf, goal, config), j[:, 0, :2])
+    return Scored(interaction_metrics(j, v, sdf, goal, config, surface), j[:, 0, :2])
 
 
 def score_prediction(body, params, gt: tuple[np.ndarray, np.ndarray]) -> Scored:
@@ -350,10 +366,11 @@ def score_prediction(body, params, gt: tuple[np.ndarray, np.ndarray]) -> Scored:
 
 # =========================================================================== jobs
 class Job(Protocol):
-    """One episode, ready for any system: ``synthesize(config) -> (T, 69)``, ``baseline() ->
-    (T, 69)`` and ``score(params) -> Scored``."""
+    """One episode, ready for any system: ``synthesize(config, seeds) -> [(T_k, 69)]`` (one
+    motion per seed: a system's samples, in one batched call), ``baseline() -> (T, 69)`` and
+    ``score(params) -> Scored``."""
 
-    def synthesize(self, config: RolloutConfig) -> np.ndarray: ...
+    def synthesize(self, config: RolloutConfig, seeds: Sequence[int]) -> list[np.ndarray]: ...
 
     def baseline(self) -> np.ndarray: ...
 
@@ -378,14 +395,22 @@ class RolloutJob:
     scorer: Callable[[np.ndarray], Scored]
     straight: Callable[[], np.ndarray]
 
-    def synthesize(self, config: RolloutConfig) -> np.ndarray:
-        return new_rollout(self.synth, self.ctx, self.plan, self.start_params, config).run().params[0]
+    def synthesize(self, config: RolloutConfig, seeds: Sequence[int]) -> list[np.ndarray]:
+        """``[(T_k, 69)]`` one rollout sample per seed (one batched :class:`Rollout`; each
+        sample as long as it itself ran)."""
+        result = new_rollout(self.synth, self.ctx, self.plan, self.start_params, seeded(config, seeds)).run()
+        return [result.sample(k) for k in range(len(seeds))]
 
     def baseline(self) -> np.ndarray:
         return self.straight()
 
     def score(self, params: np.ndarray) -> Scored:
         return self.scorer(params)
+
+
+def _rows(x: torch.Tensor, n: int) -> torch.Tensor:
+    """``x (1, ...)`` repeated to ``(n, ...)``."""
+    return x.repeat(n, *([1] * (x.dim() - 1)))
 
 
 def _start(episode) -> tuple[float, float, float]:
@@ -406,16 +431,19 @@ def locomotion_job(synth: Synthesizer, ctx: SceneContext, episode: LocomotionEpi
 
 def interaction_job(synth: Synthesizer, ctx: SceneContext, episode: InteractionEpisode, sdfs: ObjectSDFCache,
                     config: MetricConfig) -> RolloutJob:
-    """Sit / lie on the episode's object from its start (the planner walks there first)."""
+    """Sit / lie on the episode's seat / surface of its object from its start (the planner
+    walks there first); scored against that surface (``surface_dist``) and the object's SDF."""
     if episode.instance < 0:
         raise SSOMotionError(f"{episode.id}: the object has no instance id; its own SDF cannot be built")
     x, y, h = _start(episode)
-    task = Task(episode.action, ObjectRef(int(episode.instance), episode.category), f"{episode.action} on #{episode.instance}")
+    part = (float(episode.target[0]), float(episode.target[1]))  # the episode's seat, not the one nearest the start
+    task = Task(episode.action, ObjectRef(int(episode.instance), episode.category, part), f"{episode.action} on #{episode.instance}")
     plan = ctx.planner.plan([task], (x, y, h))
     start = ctx.planner.standing((x, y), h)
     sdf = InsideBounds(sdfs.get(ctx.scene, episode.instance))
     return RolloutJob(synth, ctx, plan, start,
-                      partial(score_interaction, synth.body, sdf=sdf, goal=episode.target, config=config),
+                      partial(score_interaction, synth.body, sdf=sdf, goal=episode.target, config=config,
+                              surface=episode_surface(ctx.scene, episode)),
                       partial(baselines.straight_interaction, start, plan, fps=config.fps))
 
 
@@ -444,9 +472,9 @@ class PredictionJob:
         j, v = posed(self.synth.body, self.item["motion"][: self.horizon])
         self.truth = (j, v)
 
-    def batch(self, semantics: bool) -> dict[str, torch.Tensor]:
-        """The model inputs of the round: the window's action, direction hint and maps; the
-        history frames as joint hints."""
+    def batch(self, semantics: bool, rows: int = 1) -> dict[str, torch.Tensor]:
+        """The model inputs of the round, ``rows`` times (one row per sample): the window's
+        action, direction hint and maps; the history frames as joint hints."""
         h, s = self.history, NUM_FRAMES
         hint = np.zeros((1, s, 22, 3), np.float32)
         hint_mask = np.zeros((1, s, 22), bool)
@@ -463,36 +491,39 @@ class PredictionJob:
             batch[f"{p}_rgb"] = torch.as_tensor(self.item[f"{p}_rgb"][None])
             label = torch.as_tensor(self.item[f"{p}_label"][None])
             batch[f"{p}_label"] = label if semantics else torch.zeros_like(label)
-        return batch
+        return {k: _rows(v, rows) for k, v in batch.items()}
 
     def guidance(self, batch: Mapping[str, torch.Tensor]):
         from ssomotion.model.guidance import GuidanceTargets, SceneGuidance
 
-        r, t = (torch.as_tensor(np.asarray(a, np.float32))[None] for a in self.to_world)
+        b = len(batch["action"])
+        r, t = (_rows(torch.as_tensor(np.asarray(a, np.float32))[None], b) for a in self.to_world)
         hint, mask = batch["joint_hint"], batch["joint_hint_mask"]
         targets = GuidanceTargets(action=batch["action"], hint=hint, hint_mask=mask, xy_hint=torch.zeros_like(hint),
                                   xy_hint_mask=torch.zeros_like(mask), sdf=self.room.sdf, to_world=(r, t),
-                                  floor_z=torch.full((1,), float(self.room.floor_z)))
+                                  floor_z=torch.full((b,), float(self.room.floor_z)))
         return SceneGuidance(GuidanceConfig(), self.points, targets)
 
-    def synthesize(self, config: RolloutConfig) -> np.ndarray:
-        """``(30, 69)`` one sampled round (canonical frame)."""
-        batch = self.batch(config.semantics)
-        known = torch.zeros(1, NUM_FRAMES, self.item["motion"].shape[-1])
-        known[0, : self.history] = torch.as_tensor(self.item["motion"][: self.history])
-        known_mask = torch.zeros(1, NUM_FRAMES, dtype=torch.bool)
-        known_mask[0, : self.history] = True
+    def synthesize(self, config: RolloutConfig, seeds: Sequence[int]) -> list[np.ndarray]:
+        """``[(30, 69)]`` one sampled round (canonical frame) per seed, all in one batch: row
+        k's noise comes from its own generator, seeded by ``seeds[k]``."""
+        k = len(seeds)
+        batch = self.batch(config.semantics, k)
+        known = torch.zeros(k, NUM_FRAMES, self.item["motion"].shape[-1])
+        known[:, : self.history] = torch.as_tensor(self.item["motion"][: self.history])
+        known_mask = torch.zeros(k, NUM_FRAMES, dtype=torch.bool)
+        known_mask[:, : self.history] = True
         model = self.synth.model
         with torch.no_grad():
             cond = model.encode_conditions(batch)
         guidance = self.guidance(batch) if config.guidance else None
         steps = self.synth.diffusion.denoise(model, cond, SamplerConfig(steps=config.steps), known=known, known_mask=known_mask,
-                                             guidance=guidance, generator=torch.Generator().manual_seed(config.seed),
+                                             guidance=guidance, generator=[torch.Generator().manual_seed(int(s)) for s in seeds],
                                              use_control=config.use_control)
         last = None
         for last in steps:
             pass
-        return last.x_prev[0].detach().cpu().numpy()
+        return list(last.x_prev.detach().cpu().numpy())
 
     def baseline(self) -> np.ndarray:
         pelvis = self.truth[0][0, 0, :2]
@@ -651,13 +682,13 @@ class Evaluation:
 
     # ------------------------------------------------------------------ samples
     def samples(self, job: Job, system: System, episode_index: int) -> Iterator[np.ndarray]:
-        """The motions of ``system`` on one episode: ``samples`` seeded rollouts, or the one
-        baseline motion."""
+        """The motions of ``system`` on one episode: ``samples`` seeded samples (synthesized
+        in one batched call), or the one baseline motion."""
         if system.is_baseline:
             yield job.baseline()
             return
-        for k in range(self.config.samples):
-            yield job.synthesize(system.rollout_config(self.config.rollout, sample_seed(self.config.seed, episode_index, k)))
+        seeds = [sample_seed(self.config.seed, episode_index, k) for k in range(self.config.samples)]
+        yield from job.synthesize(system.rollout_config(self.config.rollout, seeds), seeds)
 
     def run_episode(self, task: str, index: int, episode, on_sample: Callable[[str], None] | None = None) -> EpisodeRecord:
         """Every system on one episode (``index``: its place in its set, which seeds its

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator, Sequence
 
 import numpy as np
 import torch
@@ -225,7 +225,7 @@ class GaussianDiffusion:
         known: Tensor | None = None,
         known_mask: Tensor | None = None,
         guidance: "SceneGuidance | None" = None,
-        generator: torch.Generator | None = None,
+        generator: "torch.Generator | Sequence[torch.Generator] | None" = None,
         use_control: bool = True,
     ) -> Iterator[DenoiseStep]:
         """Iterate over the reverse process, one :class:`DenoiseStep` per step.
@@ -238,12 +238,18 @@ class GaussianDiffusion:
             known: ``(B, T, 69)`` known motion (history, targets) and ``known_mask`` ``(B, T)``
                 or ``(B, T, 69)`` bool: where it is known.
             guidance: scene guidance, or None for none.
-            generator: for the starting noise and the per-step noise.
+            generator: for the starting noise and the per-step noise: one ``torch.Generator``
+                (or None: torch's default) drawing the whole ``(B, T, 69)`` at once, or a
+                sequence of B generators, one per batch row: row i's noise is then
+                ``torch.randn((T, 69), generator=generator[i])``, so it does not depend on
+                which other rows share the batch (a row gets the same noise as when sampled
+                alone with the same generator).
         """
         b = cond.action.shape[0]
         shape = (b, model.num_frames, model.motion_dim)
         dev = model.device
-        x = torch.randn(shape, generator=generator, device="cpu").to(dev) if noise is None else noise.to(dev)
+        randn = _noise_source(generator, shape)
+        x = randn().to(dev) if noise is None else noise.to(dev)
         if known is not None:
             known = known.to(dev, x.dtype)
             known_mask = known_mask.to(dev).bool()
@@ -264,7 +270,7 @@ class GaussianDiffusion:
                 mean, g_loss = guidance.apply(mean, logvar.exp(), t_next, model, cond, use_control=use_control, x0=x0)
             sigma = self._step_sigma(chain, sampler, kk, x, logvar)
             if k > 0:
-                z = torch.randn(shape, generator=generator, device="cpu").to(dev)
+                z = randn().to(dev)
                 x_prev = mean + sigma * z
             else:
                 x_prev = mean if guidance is None else guidance.refine(mean, free_from=_known_frames(known_mask))
@@ -297,6 +303,21 @@ class GaussianDiffusion:
             abar, prev = _at(chain.alphas_cumprod, k, x), _at(chain.alphas_cumprod_prev, k, x)
             return self._ddim_sigma2(sampler.eta, abar, prev).sqrt()
         return torch.exp(0.5 * logvar)
+
+
+def _noise_source(generator: "torch.Generator | Sequence[torch.Generator] | None", shape: tuple[int, ...]
+                  ) -> Callable[[], Tensor]:
+    """A function drawing one ``shape = (B, T, D)`` standard-normal tensor on the CPU: from
+    ``generator`` at once (one generator or None), or row i from ``generator[i]`` (a sequence
+    of B generators)."""
+    if generator is None or isinstance(generator, torch.Generator):
+        return lambda: torch.randn(shape, generator=generator, device="cpu")
+    gens = list(generator)
+    if len(gens) != shape[0]:
+        raise ValueRangeError(f"denoise: expected {shape[0]} generators (one per batch row), got {len(gens)}")
+    if not all(isinstance(g, torch.Generator) for g in gens):
+        raise ValueRangeError("denoise: every item of the generator sequence must be a torch.Generator")
+    return lambda: torch.stack([torch.randn(shape[1:], generator=g, device="cpu") for g in gens])
 
 
 def _known_frames(known_mask: Tensor | None) -> int:

@@ -227,7 +227,8 @@ def run_rollout(rollout: Rollout, *, progress: bool = True) -> RolloutResult:
                     bar.close()
                     bar = None
             elif isinstance(ev, TaskSwitched) and ev.reason == "timeout" and progress:
-                tqdm.write(f"task {ev.task_index} ({rollout.plan[ev.task_index].action}) timed out: "
+                who = f"sample {ev.sample}: " if rollout.config.num_samples > 1 else ""
+                tqdm.write(f"{who}task {ev.task_index} ({rollout.plan[ev.task_index].action}) timed out: "
                            "goal not reached within its round cap", file=sys.stderr)
             elif isinstance(ev, Finished):
                 result = ev.result
@@ -249,21 +250,24 @@ def run_rollout(rollout: Rollout, *, progress: bool = True) -> RolloutResult:
 
 def save_motion(path: str | Path, result: RolloutResult, body, *, instruction: str, scene: str, seed: int,
                 checkpoint: str | Path | None, config: RolloutConfig | None = None, sample: int = 0) -> Path:
-    """Write the motion ``.npz`` (atomic): ``params (T, 69)``, ``joints (T, 22, 3)`` world,
-    ``fps``, ``action (T,)`` names, ``task (T,)``, ``instruction``, ``scene``, ``seed``,
-    ``checkpoint``, ``body_model``, ``timeouts``, ``round_frames`` (S) and ``history`` (H) of
-    the rollout's ``config`` (default: :class:`RolloutConfig`'s); with several samples also
-    ``samples (B, T, 69)``."""
+    """Write the motion ``.npz`` (atomic) of sample ``sample``: ``params (T, 69)``, ``joints
+    (T, 22, 3)`` world, ``fps``, ``action (T,)`` names, ``task (T,)``, ``instruction``,
+    ``scene``, ``seed``, ``checkpoint``, ``body_model``, ``timeouts``, ``round_frames`` (S)
+    and ``history`` (H) of the rollout's ``config`` (default: :class:`RolloutConfig`'s); with
+    several samples also ``samples (B, T_max, 69)`` (each padded with its last frame) and
+    their ``lengths (B,)``."""
     from ssomotion.body.motion import Motion
 
     cfg = config if config is not None else RolloutConfig()
-    params = result.params[sample]
+    params = result.sample(sample)
+    n = len(params)
     joints = Motion(params).joints(body).astype(np.float32)
-    extra = {"samples": result.params} if result.params.shape[0] > 1 else {}
-    return save_npz(path, params=params, joints=joints, fps=np.int64(result.fps), action=np.array(result.actions),
-                    task=result.tasks.astype(np.int64), instruction=np.array(instruction), scene=np.array(scene),
+    extra = {"samples": result.params, "lengths": result.lengths.astype(np.int64)} if result.params.shape[0] > 1 else {}
+    return save_npz(path, params=params, joints=joints, fps=np.int64(result.fps),
+                    action=np.array(result.sample_actions[sample][:n]), task=result.sample_tasks[sample, :n].astype(np.int64),
+                    instruction=np.array(instruction), scene=np.array(scene),
                     seed=np.int64(seed), checkpoint=np.array(str(checkpoint or "")),
-                    body_model=np.array(body.describe()), timeouts=np.array(result.timeouts, np.int64),
+                    body_model=np.array(body.describe()), timeouts=np.array(result.sample_timeouts[sample], np.int64),
                     round_frames=np.int64(cfg.round_frames), history=np.int64(cfg.history), **extra)
 
 

@@ -43,6 +43,11 @@ class NavigationConfig:
         start_snap: a start this far (metres) from a walkable cell is moved onto it.
         goal_snap: a goal this far (metres) from a reachable cell is moved onto it; farther
             is an unreachable-goal error (*ours*).
+        comfort: paths keep this clearance from obstacles where the room allows, metres
+            (*ours*: a body with swinging arms is ~0.3 m wide each side of its pelvis, so a
+            shortest path hugging the loose map's 0.2 m edge brushes the furniture).
+        comfort_weight: a path step onto a cell with clearance ``c < comfort`` costs
+            ``1 + comfort_weight * (comfort - c) / comfort`` times its length (0: shortest).
     """
 
     radii: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({"loose": 0.2, "middle": 0.12, "tight": 0.06}))
@@ -52,6 +57,8 @@ class NavigationConfig:
     fill_holes: float = 0.08
     start_snap: float = 0.6
     goal_snap: float = 1.5
+    comfort: float = 0.4
+    comfort_weight: float = 3.0
 
     def radius(self, radius: str | float) -> tuple[str, float]:
         """``(name, metres)`` of a navmesh name or a number of metres."""

@@ -62,10 +62,13 @@ class ObjectRef:
     Attributes:
         instance: its instance id in the scene's catalog.
         category: its category (``sofa``, ``armchair``, label name for SSO objects).
+        part: ``(x, y)`` a point on the object saying which part is meant (a sofa's
+            cushion, a benchmark's seat); None: the part nearest where the body comes from.
     """
 
     instance: int
     category: str
+    part: Point | None = None
 
 
 Target = Union[ObjectRef, Point, None]

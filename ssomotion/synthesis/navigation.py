@@ -11,8 +11,9 @@ The official code plans on DIMOS navmeshes of agent radius 0.2 (loose), 0.12 (mi
 * **walkable cells**: free cells whose clearance (Euclidean distance transform, to the
   nearest non-free cell's edge) is at least the agent radius;
 * **paths**: A* over the 8-connected walkable grid (no corner cutting, octile heuristic),
-  then string-pulled (a waypoint is dropped whenever the segment that skips it stays on
-  walkable cells) and timed by a speed.
+  each step costing more near obstacles (clearance below ``config.comfort``), then
+  string-pulled (a waypoint is dropped whenever the segment that skips it stays on
+  walkable cells no closer to obstacles than the A* path there) and timed by a speed.
 
 Coordinates: world x, y in metres; cell ``(i, j)`` has its centre at
 ``min_bound[:2] + (i + 0.5, j + 0.5) * voxel_size`` (the SSO's voxel columns).
@@ -271,23 +272,49 @@ class WalkableMap:
         if g_d > self.config.goal_snap:
             raise SSOMotionError(f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is unreachable from ({start[0]:.2f}, {start[1]:.2f}) on the "
                                  f"{self.radius_name} map (agent radius {self.radius:.2f} m): the nearest reachable floor is {g_d:.2f} m away")
-        cells = astar(self.walkable, tuple(s_ij), tuple(self.cell_of(g_xy)))
+        cells = astar(self.walkable, tuple(s_ij), tuple(self.cell_of(g_xy)), self.comfort_penalty())
         if cells is None:  # cannot happen: same component
             raise SSOMotionError(f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is unreachable from ({start[0]:.2f}, {start[1]:.2f})")
         pts = [s_xy] + [self.center_of(c) for c in cells[1:-1]] + [g_xy]
-        pts = self.shortcut(np.asarray(pts))
+        pts = self.shortcut(np.asarray(pts), self.comfort_floor(np.asarray(cells)))
         if s_d > 0:
             pts = np.concatenate([start[None], pts])
         return Path(_dedupe(pts), speed, self.radius_name, goal)
 
-    def shortcut(self, points: np.ndarray) -> np.ndarray:
+    def comfort_penalty(self) -> np.ndarray:
+        """``(gx, gy) float`` extra cost factor of stepping onto each cell:
+        ``comfort_weight * max(0, comfort - clearance) / comfort``."""
+        c = max(self.config.comfort, 1e-9)
+        return self.config.comfort_weight * np.clip(c - self.clearance, 0.0, None) / c
+
+    def comfort_floor(self, cells: np.ndarray) -> np.ndarray:
+        """``(K,)`` clearance a shortcut past A* path cells ``(K, 2)`` must keep: the path's
+        own clearance there, capped at ``config.comfort``, less half a cell."""
+        return np.minimum(self.clearance[cells[:, 0], cells[:, 1]], self.config.comfort) - 0.5 * self.cell
+
+    def segment_clearance(self, a: np.ndarray, b: np.ndarray) -> float:
+        """Least clearance (metres) of the cells under the segment ``a -> b`` (0 off the free area)."""
+        n = max(2, int(math.ceil(np.linalg.norm(np.asarray(b) - np.asarray(a)) / (0.25 * self.cell))) + 1)
+        ij = self.cell_of(np.linspace(a, b, n))
+        if not self._inside(ij).all():
+            return 0.0
+        return float(self.clearance[ij[:, 0], ij[:, 1]].min())
+
+    def shortcut(self, points: np.ndarray, floor: np.ndarray | None = None) -> np.ndarray:
         """String-pulling: from each kept point, jump to the farthest later point that is
-        in straight walkable sight (``(K, 2)`` -> ``(K', 2)``, first and last kept)."""
+        in straight walkable sight (``(K, 2)`` -> ``(K', 2)``, first and last kept); with
+        ``floor (K,)`` the segment must also keep the clearance ``min(floor[i..j])``."""
         out = [points[0]]
         i, n = 0, len(points)
+
+        def ok(i: int, j: int) -> bool:
+            if not self.segment_walkable(points[i], points[j]):
+                return False
+            return floor is None or self.segment_clearance(points[i], points[j]) >= float(floor[i : j + 1].min()) - 1e-9
+
         while i < n - 1:
             j = n - 1
-            while j > i + 1 and not self.segment_walkable(points[i], points[j]):
+            while j > i + 1 and not ok(i, j):
                 j -= 1
             out.append(points[j])
             i = j
@@ -333,11 +360,13 @@ def _dedupe(pts: np.ndarray) -> np.ndarray:
     return pts[keep]
 
 
-def astar(walkable: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]] | None:
-    """Shortest 8-connected path of cells from ``start`` to ``goal`` on ``walkable`` (A*).
+def astar(walkable: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
+          penalty: np.ndarray | None = None) -> list[tuple[int, int]] | None:
+    """Cheapest 8-connected path of cells from ``start`` to ``goal`` on ``walkable`` (A*).
 
-    Straight steps cost 1, diagonal ones sqrt(2); a diagonal step needs both cells it cuts
-    past to be walkable. The heuristic is the octile distance (admissible and consistent),
+    Straight steps cost 1, diagonal ones sqrt(2), times ``1 + penalty[cell entered]`` when
+    ``penalty (gx, gy) >= 0`` is given; a diagonal step needs both cells it cuts past to be
+    walkable. The heuristic is the octile distance (admissible and consistent),
     ties broken toward the goal, so the result is deterministic. Returns the cells from
     ``start`` to ``goal`` inclusive, or None when there is no path.
     """
@@ -365,7 +394,7 @@ def astar(walkable: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -
                 continue
             if di and dj and not (walkable[i + di, j] and walkable[i, j + dj]):
                 continue
-            ng = g + step
+            ng = g + step * (1.0 + (0.0 if penalty is None else float(penalty[a, b])))
             if ng < cost[a, b] - 1e-12:
                 cost[a, b] = ng
                 parent[a, b] = (i, j)

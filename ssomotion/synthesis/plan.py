@@ -150,11 +150,14 @@ class Planner:
             self._sdf = SceneSDF.from_occupancy(self.occ).query
         return self._sdf
 
-    def target(self, instance: int, action: str, near_xy) -> TargetPose:
-        key = (instance, action)
+    def target(self, instance: int, action: str, near_xy, part_xy=None) -> TargetPose:
+        """The target pose of ``action`` on object ``instance``, approached from ``near_xy``,
+        on the part of it nearest ``part_xy`` when given (:func:`target_pose`); one per
+        object, action and part, so a walk and the sit after it agree."""
+        key = (instance, action, None if part_xy is None else tuple(float(v) for v in part_xy))
         if key not in self._targets:
             self._targets[key] = target_pose(self.scene, self.occ, self.catalog.get(instance), action, self.body_model,
-                                             navigator=self.navigator, sdf=self.sdf, near_xy=near_xy,
+                                             navigator=self.navigator, sdf=self.sdf, near_xy=near_xy, part_xy=part_xy,
                                              catalog=self.catalog, config=self.config.target, rng=self.rng)
         return self._targets[key]
 
@@ -230,7 +233,7 @@ class Planner:
         if isinstance(task.target, ObjectRef):
             instance = task.target.instance
             if target is None and nxt is not None and nxt.action in ("sit", "lie") and nxt.target == task.target:
-                target = self.target(instance, nxt.action, state.xy)
+                target = self.target(instance, nxt.action, state.xy, task.target.part)
             goal = target.approach_xy if target is not None else self.object_goal(self.catalog.get(instance), state.xy)
         elif task.target is not None:
             goal = np.asarray(task.target, float)
@@ -252,7 +255,7 @@ class Planner:
         same_object = state.seat is not None and state.seat.object_instance == instance
         if state.posture != "stand" and not same_object:
             self._stand_up(task, state, out, inserted=True)
-        target = self.target(instance, task.action, state.xy)
+        target = self.target(instance, task.action, state.xy, task.target.part)
         if state.posture == "stand" and np.linalg.norm(state.xy - target.approach_xy) > self.config.approach_tolerance:
             self._walk(task, None, state, out, inserted=True, approach=target)
         start_pelvis = np.array([*state.xy, self._pelvis_z(state)])

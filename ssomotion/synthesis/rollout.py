@@ -7,6 +7,13 @@ rotations by slerp, weights ``linspace(0, 1, H + 2)[1:-1]``). Sub-tasks switch w
 (walk: pelvis within 0.05 m of the goal in xy; sit / lie: pelvis within tolerance of the
 target pose), with a cap on rounds per task.
 
+With ``num_samples = K > 1`` each sample goes through the plan on its own (its own task,
+rounds against that task's cap, reached / timeout decided from its own motion, its own
+noise generator, seeded by :attr:`RolloutConfig.seeds`); each round batches the samples
+still running (possibly on different tasks), and a sample that has finished its last task
+drops out. So sample k of a K-sample rollout is the 1-sample rollout seeded with its seed
+(up to float rounding of batched arithmetic), and its length is its own.
+
 :class:`Rollout` is an iterator of events (:class:`RoundStarted`, :class:`DenoiseStepEvent`,
 :class:`RoundDone`, :class:`TaskSwitched`, :class:`Finished`) so the viewer can show
 everything live and cancel between steps by simply no longer iterating.
@@ -50,11 +57,14 @@ class RolloutConfig:
         guidance: scene guidance on (DIP) or off.
         guidance_via: where its gradient is taken (:attr:`GuidanceConfig.via`): ``x0`` (this
             step's prediction; default) or ``model`` (the official extra denoiser pass).
-        num_samples: parallel samples (best-of-k evaluation).
-        seed: seeds the sampler's noise.
+        num_samples: K, samples rolled out side by side (best-of-k evaluation); each runs
+            through the plan on its own (see the module docstring).
+        seed: seeds the sampler's noise (of sample 0, and of the others unless
+            ``sample_seeds`` is given; see :attr:`seeds`).
         use_control: run the control branch (off: the base model alone, no scene).
         semantics: feed the semantic maps (off: label maps zeroed, the paper's appendix
             ablation "without spatial semantic information").
+        sample_seeds: one seed per sample (K of them), or None: see :attr:`seeds`.
     """
 
     round_frames: int = 30
@@ -71,6 +81,24 @@ class RolloutConfig:
     seed: int = 0
     use_control: bool = True
     semantics: bool = True
+    sample_seeds: tuple[int, ...] | None = None
+
+    @property
+    def seeds(self) -> tuple[int, ...]:
+        """``(K,)`` each sample's noise seed: ``sample_seeds`` when given, else ``seed`` for
+        sample 0 (so a 1-sample rollout is seeded as always) and
+        ``SeedSequence([seed, k]).generate_state(1)[0]`` for sample k > 0."""
+        if self.num_samples < 1:
+            raise ValueRangeError(f"num_samples must be >= 1, got {self.num_samples}")
+        if self.sample_seeds is not None:
+            if len(self.sample_seeds) != self.num_samples:
+                raise ValueRangeError(f"sample_seeds: expected {self.num_samples} seeds (one per sample), "
+                                      f"got {len(self.sample_seeds)}")
+            return tuple(int(x) for x in self.sample_seeds)
+        if self.num_samples > 1 and self.seed < 0:
+            raise ValueRangeError(f"seed must be >= 0 with several samples, got {self.seed}")
+        return (int(self.seed),) + tuple(int(np.random.SeedSequence([int(self.seed), k]).generate_state(1)[0])
+                                         for k in range(1, self.num_samples))
 
     @property
     def blend_weights(self) -> np.ndarray:
@@ -81,17 +109,22 @@ class RolloutConfig:
 # --------------------------------------------------------------------------- events
 @dataclass(frozen=True)
 class RoundStarted:
+    """A round begins for the running ``samples``; task, action, anchor and maps are those of
+    the first of them (sample 0 while it runs)."""
+
     round: int
     task_index: int
     action: str
-    frame: BodyFrame  # anchor of sample 0
-    maps: TriPlaneMaps  # sample 0's maps at the anchor
+    frame: BodyFrame  # anchor of samples[0]
+    maps: TriPlaneMaps  # samples[0]'s maps at the anchor
+    samples: tuple[int, ...] = (0,)
 
 
 @dataclass(frozen=True, eq=False)
 class DenoiseStepEvent:
-    """One denoising step. ``x_t`` / ``x0`` are ``(B, S, 69)`` in the world frame, converted
-    from the model's canonical frame only when read (most consumers never look)."""
+    """One denoising step. ``x_t`` / ``x0`` are ``(R, S, 69)`` in the world frame, converted
+    from the model's canonical frame only when read (most consumers never look); row j is
+    sample ``samples[j]`` (the R samples still running)."""
 
     round: int
     step: int
@@ -101,6 +134,7 @@ class DenoiseStepEvent:
     x0_canonical: torch.Tensor
     guidance_loss: np.ndarray | None
     to_world: object = field(repr=False, default=None)
+    samples: tuple[int, ...] = (0,)
 
     @property
     def x_t(self) -> np.ndarray:
@@ -114,34 +148,58 @@ class DenoiseStepEvent:
 @dataclass(frozen=True)
 class RoundDone:
     round: int
-    task_index: int
-    params: np.ndarray  # (B, T, 69) motion so far, world
+    task_index: int  # of the round's first running sample (sample 0 while it runs)
+    params: np.ndarray  # (B, T, 69) motion so far, world; shorter samples padded with their last frame
 
 
 @dataclass(frozen=True)
 class TaskSwitched:
+    """Sample ``sample`` is done with task ``task_index``."""
+
     task_index: int
     next_index: int | None
     reason: str  # "reached" or "timeout"
+    sample: int = 0
 
 
 @dataclass(frozen=True)
 class RolloutResult:
-    """The rolled-out motion.
+    """The rolled-out motion of B samples; T is the longest sample's length.
 
     Attributes:
-        params: ``(B, T, 69) float32`` world motion of each sample.
-        actions: ``(T,)`` action name per frame; ``tasks`` ``(T,) int`` task index per frame.
-        timeouts: indices of tasks that hit the round cap.
-        rounds: rounds run.
+        params: ``(B, T, 69) float32`` world motion of each sample, a shorter one padded by
+            repeating its last frame (:meth:`sample` gives it unpadded).
+        lengths: ``(B,) int`` frames of each sample's own motion.
+        sample_actions: per sample, ``(T,)`` action name per frame (padded likewise).
+        sample_tasks: ``(B, T) int`` task index per frame (padded likewise).
+        sample_timeouts: per sample, the indices of the tasks that hit their round cap.
+        rounds: rounds run (those of the longest sample).
+        actions, tasks, timeouts: sample 0's (properties).
     """
 
     params: np.ndarray
-    actions: tuple[str, ...]
-    tasks: np.ndarray
-    timeouts: tuple[int, ...]
+    lengths: np.ndarray
+    sample_actions: tuple[tuple[str, ...], ...]
+    sample_tasks: np.ndarray
+    sample_timeouts: tuple[tuple[int, ...], ...]
     rounds: int
     fps: int = 30
+
+    @property
+    def actions(self) -> tuple[str, ...]:
+        return self.sample_actions[0]
+
+    @property
+    def tasks(self) -> np.ndarray:
+        return self.sample_tasks[0]
+
+    @property
+    def timeouts(self) -> tuple[int, ...]:
+        return self.sample_timeouts[0]
+
+    def sample(self, i: int) -> np.ndarray:
+        """``(lengths[i], 69)`` sample i's own motion."""
+        return self.params[i, : int(self.lengths[i])]
 
 
 @dataclass(frozen=True)
@@ -187,7 +245,7 @@ class Rollout:
         p = np.asarray(self.start_params, np.float64).reshape(-1)
         if p.shape != (69,) or not np.isfinite(p).all():
             raise ValueRangeError("start pose must be 69 finite numbers (orient 3, body pose 63, translation 3)")
-        self._gen = torch.Generator().manual_seed(int(self.config.seed))
+        self._seeds = self.config.seeds
 
     # ------------------------------------------------------------------ public
     def __iter__(self) -> Iterator[Event]:
@@ -202,46 +260,72 @@ class Rollout:
 
     def events(self) -> Iterator[Event]:
         cfg = self.config
-        b = cfg.num_samples
-        motion = np.repeat(np.asarray(self.start_params, np.float64)[None, None], b, 0).repeat(cfg.history, 1)  # (B, H, 69)
-        actions: list[str] = [self.plan[0].action] * cfg.history
-        tasks: list[int] = [0] * cfg.history
-        timeouts: list[int] = []
+        h, new_frames = cfg.history, cfg.round_frames - cfg.history
+        start = np.repeat(np.asarray(self.start_params, np.float64)[None], h, 0)  # (H, 69)
+        tracks = [_Track(i, start, torch.Generator().manual_seed(seed), [self.plan[0].action] * h, [0] * h)
+                  for i, seed in enumerate(self._seeds)]
+        for tr in tracks:
+            yield from self._advance(tr)
         rnd = 0
-        for ti, task in enumerate(self.plan):
-            cap = math.ceil(task.frames / (cfg.round_frames - cfg.history)) + cfg.extra_rounds
-            done = False
-            for k in range(cap):
-                rounds_left = cap - k
-                new, started, steps = self._round(rnd, ti, task, motion, rounds_left)
-                yield started
-                yield from steps
-                x = new.pop().astype(np.float64)  # the final (B, S, 69) world motion of the round
-                motion = self._blend(motion, x)
-                actions += [task.action] * (cfg.round_frames - cfg.history)
-                tasks += [ti] * (cfg.round_frames - cfg.history)
-                yield RoundDone(rnd, ti, motion.astype(np.float32))
-                rnd += 1
-                if self._reached(task, motion):
-                    done = True
-                    break
-            if not done:
-                timeouts.append(ti)
-            nxt = ti + 1 if ti + 1 < len(self.plan) else None
-            yield TaskSwitched(ti, nxt, "reached" if done else "timeout")
-        result = RolloutResult(motion.astype(np.float32), tuple(actions), np.asarray(tasks), tuple(timeouts), rnd)
-        yield Finished(result)
+        while running := [tr for tr in tracks if tr.task < len(self.plan)]:
+            new, started, steps = self._round(rnd, running)
+            yield started
+            yield from steps
+            x = new.pop().astype(np.float64)  # (R, S, 69) the final world motion of the round
+            blended = self._blend(np.stack([tr.motion[-h:] for tr in running]), x)  # (R, S, 69)
+            for tr, b in zip(running, blended):
+                task = self.plan[tr.task]
+                tr.motion = np.concatenate([tr.motion[:-h], b])
+                tr.actions += [task.action] * new_frames
+                tr.tasks += [tr.task] * new_frames
+                tr.rounds += 1
+            yield RoundDone(rnd, running[0].task, _padded([tr.motion for tr in tracks]).astype(np.float32))
+            rnd += 1
+            for tr in running:
+                yield from self._advance(tr)
+        yield Finished(self._result(tracks, rnd))
+
+    def _advance(self, tr: "_Track") -> Iterator[TaskSwitched]:
+        """Move sample ``tr`` past its current task when that is over: reached at its last
+        frame (after at least one round) or out of rounds (a timeout; a task with a cap of
+        0 rounds times out before any). One :class:`TaskSwitched` per task left."""
+        while tr.task < len(self.plan):
+            task = self.plan[tr.task]
+            reached = tr.rounds > 0 and self._reached(task, tr.motion[-1])
+            if not reached and tr.rounds < self._cap(task):
+                return
+            if not reached:
+                tr.timeouts.append(tr.task)
+            nxt = tr.task + 1 if tr.task + 1 < len(self.plan) else None
+            yield TaskSwitched(tr.task, nxt, "reached" if reached else "timeout", tr.index)
+            tr.task, tr.rounds = tr.task + 1, 0
+
+    def _cap(self, task: PlannedTask) -> int:
+        """Rounds ``task`` may run: its planned frames in rounds, plus ``extra_rounds``."""
+        cfg = self.config
+        return math.ceil(task.frames / (cfg.round_frames - cfg.history)) + cfg.extra_rounds
+
+    @staticmethod
+    def _result(tracks: Sequence["_Track"], rounds: int) -> RolloutResult:
+        longest = max(len(tr.motion) for tr in tracks)
+        return RolloutResult(
+            params=_padded([tr.motion for tr in tracks]).astype(np.float32),
+            lengths=np.array([len(tr.motion) for tr in tracks], np.int64),
+            sample_actions=tuple(tuple(tr.actions + tr.actions[-1:] * (longest - len(tr.actions))) for tr in tracks),
+            sample_tasks=_padded([np.asarray(tr.tasks, np.int64) for tr in tracks]),
+            sample_timeouts=tuple(tuple(tr.timeouts) for tr in tracks),
+            rounds=rounds,
+        )
 
     # ------------------------------------------------------------------ one round
-    def _round(self, rnd: int, ti: int, task: PlannedTask, motion: np.ndarray, rounds_left: int):
-        """Prepare and (lazily) sample one round. Returns ``(holder, started, steps)``: the
-        steps generator fills ``holder`` with the world motion when it finishes."""
+    def _round(self, rnd: int, running: Sequence["_Track"]):
+        """Prepare and (lazily) sample one round of the ``running`` samples (R of them).
+        Returns ``(holder, started, steps)``: the steps generator fills ``holder`` with the
+        ``(R, S, 69)`` world motion when it finishes."""
         h = self.config.history
-        b = motion.shape[0]
-        history = motion[:, -h:]  # (B, H, 69) world
         anchors, hist_c, hist_j, to_can = [], [], [], []
-        for i in range(b):
-            clip = Motion(history[i].astype(np.float32))
+        for tr in running:
+            clip = Motion(tr.motion[-h:].astype(np.float32))  # (H, 69) world history
             joints = clip.joints(self.body).astype(np.float64)  # (H, 22, 3)
             r, t = body_frame(joints[0])
             to_can.append((r, t))
@@ -249,22 +333,30 @@ class Rollout:
             hist_c.append(clip.transformed(r, t, self.body).params)
             hist_j.append(joints @ r.T + t)  # the same rigid move as the params: (H, 22, 3) canonical
         maps = [triplane_fast(self.occ, f) for f in anchors]
-        batch = self._batch(task, anchors, to_can, hist_c, hist_j, maps, rounds_left, motion)
-        started = RoundStarted(rnd, ti, task.action, anchors[0], maps[0])
+        tasks = [self.plan[tr.task] for tr in running]
+        rounds_left = [self._cap(task) - tr.rounds for task, tr in zip(tasks, running)]
+        batch = self._batch(tasks, to_can, hist_c, hist_j, maps, rounds_left, [tr.motion[-1] for tr in running])
+        samples = tuple(tr.index for tr in running)
+        started = RoundStarted(rnd, running[0].task, tasks[0].action, anchors[0], maps[0], samples)
         holder: list[np.ndarray] = []
-        return holder, started, self._steps(rnd, batch, to_can, holder)
+        return holder, started, self._steps(rnd, batch, to_can, [tr.gen for tr in running], samples, holder)
 
-    def _batch(self, task, anchors, to_can, hist_c, hist_j, maps, rounds_left, motion) -> dict:
+    def _batch(self, tasks: Sequence[PlannedTask], to_can, hist_c, hist_j, maps, rounds_left: Sequence[int],
+               last: Sequence[np.ndarray]) -> dict:
+        """The model inputs of one round: row i is a sample on ``tasks[i]``, with its
+        canonical frame ``to_can[i] = (R, t)``, history ``hist_c[i] (H, 69)`` and its joints
+        ``hist_j[i] (H, 22, 3)`` (canonical), its maps, the rounds it has left on its task and
+        its last world frame ``last[i] (69,)``. Also ``_known (R, S, 69)`` / ``_known_mask
+        (R, S)`` for the in-painting."""
         cfg = self.config
         s, h = cfg.round_frames, cfg.history
-        b = len(anchors)
-        action = ACTIONS.index(task.action)
+        b = len(tasks)
         known = np.zeros((b, s, 69), np.float32)
         known_mask = np.zeros((b, s), bool)
         hint = np.zeros((b, s, 22, 3), np.float32)
         hint_mask = np.zeros((b, s, 22), bool)
         dir_hint = np.zeros((b, HINT_DIM), np.float32)
-        for i in range(b):
+        for i, task in enumerate(tasks):
             r, t = to_can[i]
             known[i, :h] = hist_c[i]
             known_mask[i, :h] = True
@@ -274,10 +366,10 @@ class Rollout:
             goal_c = self._goal_joints(task, r, t, hist_joints[0])  # (22, 3) canonical
             d = goal_c - hist_joints[0]
             dir_hint[i] = clip_norm(d, cfg.hint_clip).reshape(-1)
-            pelvis_xy = (motion[i, -1, 66:68])  # rough current position (translation)
+            pelvis_xy = last[i][66:68]  # rough current position (translation)
             if task.action in ("sit", "lie") and task.goal_params is not None:
                 dist = np.linalg.norm(task.goal_params[66:68] - pelvis_xy)
-                if dist < cfg.target_reach or rounds_left <= 1:
+                if dist < cfg.target_reach or rounds_left[i] <= 1:
                     tgt = Motion(task.goal_params[None].astype(np.float32)).transformed(r, t, self.body)
                     known[i, s - 1] = tgt.params[0]
                     known_mask[i, s - 1] = True
@@ -287,7 +379,7 @@ class Rollout:
                 hint[i, s - 1, 0] = self._walk_carrot(task, r, t, hist_joints[0])
                 hint_mask[i, s - 1, 0] = True
         batch = {
-            "action": torch.full((b,), action, dtype=torch.int64),
+            "action": torch.tensor([ACTIONS.index(task.action) for task in tasks], dtype=torch.int64),
             "joint_hint": torch.as_tensor(hint),
             "joint_hint_mask": torch.as_tensor(hint_mask),
             "dir_hint": torch.as_tensor(dir_hint),
@@ -304,13 +396,20 @@ class Rollout:
 
     def _goal_joints(self, task: PlannedTask, r: np.ndarray, t: np.ndarray, current: np.ndarray) -> np.ndarray:
         """``(22, 3)`` the task's goal in the canonical frame: the target pose's joints for a
-        sit / lie / stand-up with a known end pose, else the pelvis goal (xy at the current
-        height) repeated for every joint (official: pelvis only for walking)."""
+        sit / lie / stand-up with a known end pose; for a walk the pelvis goal of this round
+        (:meth:`_walk_carrot`: the point of the planned path one round ahead, so the hint
+        follows the path around furniture the way the official rollout steers by its
+        waypoints, instead of pointing through it at the final goal), repeated for every
+        joint (official: pelvis only for walking); else the pelvis goal (xy at the current
+        height)."""
         if task.goal_params is not None and task.action != "walk":
             g = Motion(task.goal_params[None].astype(np.float32)).transformed(r, t, self.body).joints(self.body)[0]
             return g.astype(np.float64)
-        goal = np.array([task.goal_xy[0], task.goal_xy[1], 0.0]) @ r.T + t
-        goal[2] = current[0, 2]
+        if task.action == "walk":
+            goal = self._walk_carrot(task, r, t, current)
+        else:
+            goal = np.array([task.goal_xy[0], task.goal_xy[1], 0.0]) @ r.T + t
+            goal[2] = current[0, 2]
         return np.repeat((goal - current[0])[None], 22, 0) + current[0]
 
     def _walk_carrot(self, task: PlannedTask, r, t, current: np.ndarray) -> np.ndarray:
@@ -324,7 +423,8 @@ class Rollout:
         w[2] = current[0, 2]
         return w
 
-    def _steps(self, rnd: int, batch: dict, to_can, holder: list) -> Iterator[DenoiseStepEvent]:
+    def _steps(self, rnd: int, batch: dict, to_can, generators: Sequence[torch.Generator], samples: tuple[int, ...],
+               holder: list) -> Iterator[DenoiseStepEvent]:
         cfg = self.config
         known, known_mask = batch.pop("_known"), batch.pop("_known_mask")
         with torch.no_grad():
@@ -332,7 +432,7 @@ class Rollout:
         guidance = self._guidance(batch, to_can) if cfg.guidance else None
         sampler = SamplerConfig(steps=cfg.steps)
         steps = self.diffusion.denoise(self.model, cond, sampler, known=known, known_mask=known_mask,
-                                       guidance=guidance, generator=self._gen, use_control=cfg.use_control)
+                                       guidance=guidance, generator=generators, use_control=cfg.use_control)
         to_world = functools.partial(self._to_world, to_can=to_can)
         last = None
         while True:
@@ -342,7 +442,7 @@ class Rollout:
                 break
             last = st
             yield DenoiseStepEvent(rnd, st.index, cfg.steps, st.t, st.x_t, st.x0,
-                                   None if st.guidance_loss is None else st.guidance_loss.numpy(), to_world)
+                                   None if st.guidance_loss is None else st.guidance_loss.numpy(), to_world, samples)
         holder.append(self._to_world(last.x_prev, to_can))
 
     def _guidance(self, batch: dict, to_can):
@@ -384,15 +484,46 @@ class Rollout:
         blended = np.concatenate([rot.reshape(*old.shape[:2], 66), trans], -1)
         return np.concatenate([motion[:, :-h], blended, new[:, h:]], axis=1)
 
-    def _reached(self, task: PlannedTask, motion: np.ndarray) -> bool:
-        """Has sample 0 done ``task`` at its last frame?"""
-        last = Motion(motion[0, -1:].astype(np.float32)).joints(self.body)[0]
+    def _reached(self, task: PlannedTask, frame: np.ndarray) -> bool:
+        """Is ``task`` done at the world pose ``frame (69,)`` (a sample's last frame)?"""
+        last = Motion(frame[None].astype(np.float32)).joints(self.body)[0]
         if task.action == "walk":
             return bool(np.linalg.norm(last[0, :2] - task.goal_xy) <= self.config.walk_tolerance)
         if task.goal_params is not None:
             goal = Motion(task.goal_params[None].astype(np.float32)).joints(self.body)[0]
             return bool(np.linalg.norm(last[0] - goal[0]) <= self.config.pose_tolerance)
         return True
+
+
+@dataclass(eq=False)
+class _Track:
+    """One sample's progress through the plan.
+
+    Attributes:
+        index: the sample's index (its row of the result).
+        motion: ``(T_i, 69) float64`` its world motion so far.
+        gen: its noise generator.
+        actions, tasks: action name / task index of each of its frames.
+        timeouts: the tasks it timed out on.
+        task: the task it is on (``len(plan)``: finished).
+        rounds: rounds it has run on that task.
+    """
+
+    index: int
+    motion: np.ndarray
+    gen: torch.Generator
+    actions: list[str]
+    tasks: list[int]
+    timeouts: list[int] = field(default_factory=list)
+    task: int = 0
+    rounds: int = 0
+
+
+def _padded(rows: Sequence[np.ndarray]) -> np.ndarray:
+    """``(B, T, ...)`` the arrays ``(T_i, ...)`` stacked, each padded to the longest T by
+    repeating its last row."""
+    longest = max(len(r) for r in rows)
+    return np.stack([np.concatenate([r, np.repeat(r[-1:], longest - len(r), 0)]) for r in rows])
 
 
 def clip_norm(d: np.ndarray, limit: float = 1.0, eps: float = 1e-6) -> np.ndarray:

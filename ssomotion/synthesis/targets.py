@@ -311,7 +311,7 @@ def resolve_object(scene: Scene | None, occ: SceneOccupancy, obj: SceneObject | 
 
 def target_pose(scene: Scene | None, occ: SceneOccupancy, obj: SceneObject | ObjectRef | int, action: str, body_model,
                 *, navigator: Navigator | None = None, sdf: SDFQuery | None = None, near_xy: Sequence[float] | None = None,
-                catalog: ObjectCatalog | None = None, config: TargetConfig = DEFAULT_TARGET,
+                part_xy: Sequence[float] | None = None, catalog: ObjectCatalog | None = None, config: TargetConfig = DEFAULT_TARGET,
                 rng: np.random.Generator | None = None) -> TargetPose:
     """The ``sit`` / ``lie`` target pose on ``obj`` and its approach.
 
@@ -323,8 +323,11 @@ def target_pose(scene: Scene | None, occ: SceneOccupancy, obj: SceneObject | Obj
         body_model: a :class:`~ssomotion.body.BodyModel`.
         navigator: walkable maps of ``occ`` (built when not given).
         sdf: differentiable scene SDF (default: :class:`ssomotion.model.sdf.SceneSDF` of ``occ``).
-        near_xy: where the body comes from: picks among several seats (a sofa's cushions)
-            and the side of a bed.
+        near_xy: where the body comes from: picks among several seats (a sofa's cushions),
+            the place along a long seat and the side of a bed.
+        part_xy: which part of the object is meant (:attr:`ObjectRef.part`): when given,
+            it picks the seat / place instead of ``near_xy`` (which still picks the side
+            the body approaches from).
         rng: draws the approach distances (default: the middle of their ranges).
 
     Raises:
@@ -338,8 +341,9 @@ def target_pose(scene: Scene | None, occ: SceneOccupancy, obj: SceneObject | Obj
         from ssomotion.model.sdf import SceneSDF
 
         sdf = SceneSDF.from_occupancy(occ).query
-    surface = choose_surface(o, action, occ, navigator.floor_z, near_xy, config.bed_edge_depth, config.surfaces)
-    params, heading, top = _initial(body_model, action, surface, sdf, near_xy, config)
+    place_xy = near_xy if part_xy is None else part_xy
+    surface = choose_surface(o, action, occ, navigator.floor_z, place_xy, config.bed_edge_depth, config.surfaces)
+    params, heading, top = _initial(body_model, action, surface, sdf, place_xy, config)
     params, diag = refine(body_model, params, action, sdf, top, navigator.floor_z, config)
     _, joints = _posed(body_model, params)
     pelvis = joints[sk.PELVIS]
