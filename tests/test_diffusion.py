@@ -158,7 +158,8 @@ def test_training_losses_terms_and_masks(diffusion, tiny_model):
     t = torch.tensor([5, 500, 990])
     noise = torch.randn_like(x0)
     terms = diffusion.training_losses(tiny_model, x0, cond, t, body.joints, noise=noise)
-    assert set(terms) == {"mse", "transl_mse", "vel_mse", "loss"}
+    assert set(terms) == {"mse", "transl_mse", "vel_mse", "foot_mse", "loss"}
+    assert (terms["foot_mse"] == 0).all()  # off by default, as the paper
     assert all(v.shape == (3,) and torch.isfinite(v).all() for v in terms.values())
     torch.testing.assert_close(terms["loss"], terms["mse"] + terms["transl_mse"] + terms["vel_mse"])
     with torch.no_grad():
@@ -172,6 +173,34 @@ def test_training_losses_terms_and_masks(diffusion, tiny_model):
     # the velocity term goes through the body model (differentiable)
     terms["vel_mse"].sum().backward()
     assert tiny_model.base.output.weight.grad is not None
+
+
+def test_foot_contact_loss_counts_only_planted_feet(tiny_model):
+    """MDM's foot-contact term: the predicted foot-joint velocity, on the frames where the
+    data's foot joint is still. A data clip standing still plants every foot on every frame;
+    a clip sliding at 1 m/s plants none (so the term is 0 whatever the prediction)."""
+    from ssomotion.body.model import default_body_model
+    from ssomotion.model.config import FOOT_JOINTS
+
+    body = default_body_model()
+    diff = GaussianDiffusion(DiffusionConfig(steps=100, lambda_foot=10.0))
+    batch = random_batch(2)
+    x0 = batch["motion"].clone()
+    x0[:] = x0[:, :1]  # both clips stand still in their first pose
+    x0[1, :, 66] = torch.arange(30) / 30.0  # the second slides along x at 1 m/s
+    cond = tiny_model.encode_conditions(batch)
+    t = torch.tensor([50, 50])
+    noise = torch.randn_like(x0)
+    terms = diff.training_losses(tiny_model, x0, cond, t, body.joints, noise=noise)
+    with torch.no_grad():
+        pred = tiny_model(diff.q_sample(x0, t, noise), t, cond)
+        j = body.joints(pred.reshape(-1, 69)).reshape(2, 30, -1, 3)[:, :, list(FOOT_JOINTS)]
+    expected = (j[0, 1:] - j[0, :-1]).pow(2).sum(-1).sum(-1).mean()
+    torch.testing.assert_close(terms["foot_mse"][0], expected)
+    assert terms["foot_mse"][1] == 0
+    torch.testing.assert_close(terms["loss"], terms["mse"] + terms["transl_mse"] + terms["vel_mse"] + 10.0 * terms["foot_mse"])
+    with pytest.raises(ValueRangeError, match="loss weights"):
+        DiffusionConfig(lambda_foot=-1.0)
 
 
 def test_masked_mse():

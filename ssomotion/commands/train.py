@@ -66,6 +66,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", nargs="?", const="auto", default=None, metavar="CKPT",
                    help="continue a run (default: OUT/last.pt)")
     p.add_argument("--lambda-vel", type=float, default=1.0, help="weight of the joint-velocity loss")
+    p.add_argument("--lambda-foot", type=float, default=0.0,
+                   help="weight of MDM's foot-contact loss (planted feet of the data stay planted; default 0, as the paper)")
     p.add_argument("--table", type=Path, default=None, help="label table (default: the shipped MiniLM table)")
     p.add_argument("--smplx", type=Path, default=None, help="SMPL-X folder (default: $SSOMOTION_SMPLX_DIR, else the mannequin)")
     p.add_argument("--device", default="cpu")
@@ -111,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         model_cfg = replace(base_cfg, control=True, control_init=args.control_init, table_dim=table.dim, num_classes=len(table))
     print(f"training {args.stage} ({model_cfg.preset if model_cfg else 'resumed'} preset) on {len(dataset)} clips; body: {body.describe()}; checkpoints in {out}")
     result = train(
-        dataset, out, cfg, table, body, model_cfg=model_cfg, diffusion_cfg=DiffusionConfig(lambda_vel=args.lambda_vel),
+        dataset, out, cfg, table, body, model_cfg=model_cfg, diffusion_cfg=DiffusionConfig(lambda_vel=args.lambda_vel, lambda_foot=args.lambda_foot),
         base_checkpoint=args.base if args.stage == "control" else None, resume=resume,
         corpus_dir=None if str(args.corpus).startswith("synthetic") else args.corpus, progress=not args.quiet,
     )  # fmt: skip

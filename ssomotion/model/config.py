@@ -135,6 +135,11 @@ class DiffusionConfig:
         steps: T; schedule: ``cosine`` (Nichol & Dhariwal, s = 0.008) or ``linear``.
         lambda_vel: weight of the joint-velocity MSE (joints by forward kinematics).
         lambda_transl: weight of the extra translation MSE.
+        lambda_foot: weight of MDM's foot-contact loss (0 = off, the official setting):
+            the predicted velocity of each foot joint (SMPL-X 7, 8, 10, 11) on the frames
+            where that joint stands still in the data (slower than ``foot_contact_speed``),
+            so a planted foot stays planted instead of sliding.
+        foot_contact_speed: a data foot joint slower than this is in contact, m/s.
         max_beta: clip of the cosine schedule's betas.
     """
 
@@ -144,8 +149,12 @@ class DiffusionConfig:
     max_beta: float = 0.999
     lambda_vel: float = 1.0
     lambda_transl: float = 1.0
+    lambda_foot: float = 0.0
+    foot_contact_speed: float = 0.2
 
     def __post_init__(self) -> None:
+        if self.lambda_vel < 0 or self.lambda_transl < 0 or self.lambda_foot < 0:
+            raise ValueRangeError(f"loss weights must be >= 0, got vel {self.lambda_vel}, transl {self.lambda_transl}, foot {self.lambda_foot}")
         if self.schedule not in ("cosine", "linear"):
             raise ValueRangeError(f"noise schedule must be 'cosine' or 'linear', got {self.schedule!r}")
 

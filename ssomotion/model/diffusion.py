@@ -5,8 +5,9 @@ x0 and the reverse step samples the posterior ``q(x_{t-1} | x_t, x0_hat)`` with 
 (fixed, small) variance ``beta~_t = beta_t (1 - abar_{t-1}) / (1 - abar_t)``.
 
 Training loss per sample (frame-masked means): MSE over the 69 numbers + MSE over the
-translation + ``lambda_vel`` x MSE of the joint velocities, joints from the differentiable
-forward kinematics of the body model.
+translation + ``lambda_vel`` x MSE of the joint velocities + ``lambda_foot`` x MDM's foot-contact
+loss (predicted foot-joint velocities where the data's feet are planted), joints from the
+differentiable forward kinematics of the body model.
 
 Sampling (:meth:`GaussianDiffusion.denoise`) runs on a respaced chain of K timesteps
 (K = 1000, 100, 50, 20, ...; ``ddpm`` ancestral or ``ddim``) and is an iterator: each step
@@ -27,7 +28,7 @@ import torch
 from torch import Tensor
 
 from ssomotion.errors import ValueRangeError
-from ssomotion.model.config import NUM_JOINTS, TRANSL, DiffusionConfig, SamplerConfig
+from ssomotion.model.config import FOOT_JOINTS, FPS, NUM_JOINTS, TRANSL, DiffusionConfig, SamplerConfig
 from ssomotion.model.denoiser import Conditions, SSOMotionModel
 
 if TYPE_CHECKING:
@@ -189,7 +190,10 @@ class GaussianDiffusion:
         noise: Tensor | None = None,
     ) -> dict[str, Tensor]:
         """Per-sample loss terms ``(B,)``: ``mse`` (69 numbers), ``transl_mse``, ``vel_mse``
-        (joint velocities, m/frame) and their weighted sum ``loss``.
+        (joint velocities, m/frame), ``foot_mse`` (predicted foot-joint velocities, m/frame,
+        on the frames where the data's foot joint moves slower than
+        ``cfg.foot_contact_speed``; summed over the 4 foot joints) and their weighted sum
+        ``loss``.
 
         x0: ``(B, T, 69)`` clean motion; t: ``(B,)`` timesteps; joints_fn: differentiable
         ``(N, 69) -> (N, 22, 3)`` forward kinematics; frame_mask: ``(B, T)`` valid frames.
@@ -199,15 +203,24 @@ class GaussianDiffusion:
         x_t = self.q_sample(x0, t, noise)
         pred = model(x_t, t, cond)
         terms = {"mse": masked_mse(pred, x0, mask), "transl_mse": masked_mse(pred[..., TRANSL], x0[..., TRANSL], mask)}
-        if self.cfg.lambda_vel > 0:
+        zero = torch.zeros_like(terms["mse"])
+        terms["vel_mse"], terms["foot_mse"] = zero, zero
+        if self.cfg.lambda_vel > 0 or self.cfg.lambda_foot > 0:
             j_pred = joints_fn(pred.reshape(-1, pred.shape[-1])).reshape(b, frames, NUM_JOINTS, 3)
             with torch.no_grad():
                 j_true = joints_fn(x0.reshape(-1, x0.shape[-1])).reshape(b, frames, NUM_JOINTS, 3)
             pair = mask[:, 1:] & mask[:, :-1]
-            terms["vel_mse"] = masked_mse(j_pred[:, 1:] - j_pred[:, :-1], j_true[:, 1:] - j_true[:, :-1], pair)
-        else:
-            terms["vel_mse"] = torch.zeros_like(terms["mse"])
-        terms["loss"] = terms["mse"] + self.cfg.lambda_transl * terms["transl_mse"] + self.cfg.lambda_vel * terms["vel_mse"]
+            v_pred, v_true = j_pred[:, 1:] - j_pred[:, :-1], j_true[:, 1:] - j_true[:, :-1]  # (B, T-1, J, 3) m/frame
+            if self.cfg.lambda_vel > 0:
+                terms["vel_mse"] = masked_mse(v_pred, v_true, pair)
+            if self.cfg.lambda_foot > 0:
+                feet = list(FOOT_JOINTS)
+                planted = v_true[:, :, feet].norm(dim=-1) * FPS < self.cfg.foot_contact_speed  # (B, T-1, 4)
+                err = (v_pred[:, :, feet].pow(2).sum(-1) * planted).sum(-1)  # (B, T-1)
+                m = pair.to(err.dtype)
+                terms["foot_mse"] = (err * m).sum(1) / m.sum(1).clamp_min(1)
+        terms["loss"] = (terms["mse"] + self.cfg.lambda_transl * terms["transl_mse"] + self.cfg.lambda_vel * terms["vel_mse"]
+                         + self.cfg.lambda_foot * terms["foot_mse"])
         return terms
 
     def sample_timesteps(self, batch_size: int, generator: torch.Generator | None = None, device="cpu") -> Tensor:
