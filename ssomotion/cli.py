@@ -54,7 +54,14 @@ class _OneLineFormatter(logging.Formatter):
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        # argparse gives a positional list that follows options nothing (`evaluate merge -o
+        # OUT a b`): sub-commands with such a list (``trailing_positionals``) take the rest.
+        dest = getattr(args, "trailing_positionals", None)
+        if dest is None or any(e.startswith("-") for e in extra):
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        setattr(args, dest, list(getattr(args, dest) or []) + extra)
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(_OneLineFormatter())
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, handlers=[handler], force=True)

@@ -95,6 +95,7 @@ def test_locomotion_with_ablations_writes_the_report(checkpoint, tmp_path, capsy
     md = (out / "results.md").read_text()
     assert "| SSOMotion | paper" in md and "| DIMOS | paper" in md and "| ours | this run (best" in md
     assert "ours: no_control [mean]" in md and "quoted from the paper" in md
+    assert "| ours [mean] | this run (mean" in md and "ours: ours" not in md  # the full model's mean row is no ablation
     plots = sorted((out / "plots").glob("*.png"))
     assert {p.name for p in plots} >= {"bars_locomotion_min_dist.png", "bars_locomotion_time.png",
                                        "loco_locomotion_cluttered_90000_00.png"}

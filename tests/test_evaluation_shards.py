@@ -126,6 +126,10 @@ def test_merged_shards_give_the_report_of_one_run(runs, tmp_path, capsys):
     assert sorted(p.name for p in (out / "plots").iterdir()) == plots
     assert all((out / "plots" / n).read_bytes() == (whole / "plots" / n).read_bytes() for n in plots)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["merged"]  # no staging folder left
+    # the options may come first, as in most commands
+    first = tmp_path / "options_first"
+    assert main(["evaluate", "merge", "-o", str(first), str(runs / "shard0"), str(runs / "shard1")]) == 0
+    assert _results(first) == _results(whole)
 
 
 def test_ctrl_c_with_workers_stops_cleanly(checkpoint, tmp_path, monkeypatch, capsys):

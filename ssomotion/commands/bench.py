@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     y.add_argument("--checkpoint", type=Path, help="control checkpoint (default: the shipped one)")
     y.add_argument("--repeats", type=int, default=3)
     y.add_argument("--long-steps", type=int, default=1000, help="the long run's steps (official sampler: 1000)")
-    y.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1: batch-1 sampling is many small ops)")
+    y.add_argument("--threads", type=int, default=None,
+                   help="torch intra-op threads (default: torch's, one per core, as `ssomotion synthesize` runs)")
     y.add_argument("--json", action="store_true", help="print only the JSON line")
     y.set_defaults(func=run_synthesis)
     v = bs.add_parser("viewer", help="the viewer window at 1280x800 on the demo room: playback fps, map-panel refresh ms")
@@ -70,7 +71,8 @@ def run_synthesis(args: argparse.Namespace) -> int:
 
     import torch
 
-    torch.set_num_threads(max(1, args.threads))
+    if args.threads is not None:
+        torch.set_num_threads(max(1, args.threads))
     res = run_synthesis_bench(args.checkpoint, args.repeats, args.long_steps)
     res["threads"] = torch.get_num_threads()
     if not args.json:

@@ -87,7 +87,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="gates only: seeded cluttered rooms besides the demo room (default 20; a walk and a sit in each)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
-    p.set_defaults(func=run, _defaults={dest: p.get_default(dest) for dest, _ in RUN_ONLY})
+    p.set_defaults(func=run, _defaults={dest: p.get_default(dest) for dest, _ in RUN_ONLY}, trailing_positionals="shards")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -163,7 +163,10 @@ def _header(task: str) -> tuple[str, str]:
 
 
 def _our_rows(results: Mapping[str, Any], task: str) -> list[str]:
-    blocks = [("ours", "this run", results)] + [(f"ours: {n}", "ablation", b) for n, b in results.get("ablations", {}).items()]
+    blocks = [("ours", "this run", results)] + [
+        ("ours [mean]", "this run", b) if n == "ours [mean]" else (f"ours: {n}", "ablation", b)
+        for n, b in results.get("ablations", {}).items()
+    ]
     rows = []
     for name, source, block in blocks:
         if task not in block:
