@@ -147,6 +147,27 @@ def test_guided_batched_round_matches_the_single_sample_round(synth, demo):
         np.testing.assert_allclose(both[k], first_round(replace(cfg, num_samples=1, seed=seed))[0], atol=1e-4)
 
 
+def test_the_guidance_form_comes_from_the_guidance_config_unless_overridden(synth, demo):
+    """``RolloutConfig.guidance_via`` None keeps the :class:`GuidanceConfig`'s ``via``; set,
+    it overrides it: a rollout given ``GuidanceConfig(via="model")`` samples exactly as one
+    told ``guidance_via="model"``, and not as the default ``x0`` form."""
+    from ssomotion.model.config import GuidanceConfig
+
+    def first_round(cfg, gcfg=GuidanceConfig()):
+        rollout, _ = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
+        rollout.guidance_config = gcfg
+        events = iter(rollout)
+        params = next(e.params for e in events if isinstance(e, RoundDone))
+        events.close()
+        return params
+
+    cfg = RolloutConfig(steps=3, seed=2)
+    via_config = first_round(cfg, GuidanceConfig(via="model"))
+    np.testing.assert_array_equal(via_config, first_round(replace(cfg, guidance_via="model")))
+    assert not np.allclose(via_config, first_round(cfg), atol=1e-5)
+    np.testing.assert_array_equal(first_round(cfg), first_round(replace(cfg, guidance_via="x0"), GuidanceConfig(via="model")))
+
+
 def test_sample_seeds_and_their_checks(synth, demo):
     assert RolloutConfig(seed=9).seeds == (9,)
     assert RolloutConfig(num_samples=2, seed=9, sample_seeds=(3, 4)).seeds == (3, 4)

@@ -7,12 +7,13 @@ import statistics
 import time
 from pathlib import Path
 
+from ssomotion.model.config import GuidanceConfig
 from ssomotion.synthesis.rollout import RolloutConfig, RoundDone
 
 BENCH_INSTRUCTION = "walk to the sofa, then sit on it"
 
 
-def time_round(synth, ctx, steps: int, guidance: bool = True, seed: int = 0, via: str = RolloutConfig.guidance_via) -> float:
+def time_round(synth, ctx, steps: int, guidance: bool = True, seed: int = 0, via: str | None = None) -> float:
     """Seconds from planning to the first finished round."""
     t0 = time.perf_counter()
     cfg = RolloutConfig(steps=steps, guidance=guidance, seed=seed, guidance_via=via)
@@ -45,7 +46,7 @@ def run_synthesis_bench(checkpoint: Path | None = None, repeats: int = 3, long_s
     # side by side at 50 steps: the official guidance (extra denoiser pass) and none
     out["round_ms_50_via_model"] = round(1e3 * statistics.median(time_round(synth, ctx, 50, seed=i, via="model") for i in range(repeats)), 1)
     out["round_ms_50_unguided"] = round(1e3 * statistics.median(time_round(synth, ctx, 50, guidance=False, seed=i) for i in range(repeats)), 1)
-    out["guidance_via"] = RolloutConfig.guidance_via
+    out["guidance_via"] = GuidanceConfig.via
     motion_s, wall_s = time_rollout(synth, ctx, 50)
     out["rollout_motion_s"] = round(motion_s, 2)
     out["rollout_wall_s"] = round(wall_s, 2)

@@ -55,8 +55,9 @@ class RolloutConfig:
         hint_clip: direction hints are clipped to this norm (official: 1 m).
         steps: denoising steps per round (respaced).
         guidance: scene guidance on (DIP) or off.
-        guidance_via: where its gradient is taken (:attr:`GuidanceConfig.via`): ``x0`` (this
-            step's prediction; default) or ``model`` (the official extra denoiser pass).
+        guidance_via: where its gradient is taken, overriding the guidance config's
+            :attr:`GuidanceConfig.via` (``x0``: this step's prediction, the default there;
+            ``model``: the official extra denoiser pass); None keeps the config's.
         num_samples: K, samples rolled out side by side (best-of-k evaluation); each runs
             through the plan on its own (see the module docstring).
         seed: seeds the sampler's noise (of sample 0, and of the others unless
@@ -76,7 +77,7 @@ class RolloutConfig:
     hint_clip: float = 1.0
     steps: int = 50
     guidance: bool = True
-    guidance_via: str = GuidanceConfig.via
+    guidance_via: str | None = None
     num_samples: int = 1
     seed: int = 0
     use_control: bool = True
@@ -458,7 +459,7 @@ class Rollout:
             sdf=self.sdf, to_world=(rs, ts), floor_z=torch.full((b,), float(self.floor_z)),
         )
         cfg = self.guidance_config
-        if cfg.via != self.config.guidance_via:
+        if self.config.guidance_via is not None and cfg.via != self.config.guidance_via:
             cfg = dataclasses.replace(cfg, via=self.config.guidance_via)
         return SceneGuidance(cfg, body_points(self.body), targets)
 
