@@ -252,3 +252,36 @@ def test_bad_input_is_one_line_exit_2_and_no_output(case, checkpoint, tmp_path, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("ssomotion evaluate: error:")
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_evaluate_on_a_scene_file_with_and_without_instances(checkpoint, tmp_path, capsys):
+    """`evaluate all --scene FILE`: walks on the scene's walkable map and sits / lie-downs on
+    its seats, from a scene file; with its object annotations stripped, the seats come from
+    its SSO and are still planned and scored (an SSO object and the labelled faces in its box)."""
+    import dataclasses
+
+    from ssomotion.scene.loaders import save_scene
+    from ssomotion.scene.rooms import demo_room
+
+    scene = demo_room()
+    files = {"annotated": save_scene(scene, tmp_path / "room.ply"),
+             "labels_only": save_scene(dataclasses.replace(scene, objects=(), name="bare_room"), tmp_path / "bare_room.ply")}
+    for kind, path in files.items():
+        out = tmp_path / kind
+        assert main(["evaluate", "all", "--scene", str(path), "--checkpoint", str(checkpoint), "--report", "mean",
+                     "--pairs", "2", *SMOKE, "--out", str(out)]) == 0
+        res = json.loads((out / "results.json").read_text())
+        assert set(res["samples"]) == {"locomotion", "sit", "lie"} and "prediction" not in res
+        for task in ("locomotion", "sit", "lie"):
+            assert res["samples"][task] == {"episodes": 1, "samples": 2}, (kind, task)  # none skipped
+        assert res["sit"]["pene_mean"] >= 0 and res["sit"]["surface_dist" if kind == "annotated" else "time"] >= 0
+        assert 0 <= res["locomotion"]["pene"] <= 1
+    # a scene with nothing to sit on is one clear error for the interaction benchmark
+    empty = save_scene(dataclasses.replace(scene, objects=(), labels=np.where(np.isin(scene.vertex_labels(), [
+        scene.vocabulary.id_of(n) for n in ("sofa", "chair", "bed")]), scene.vocabulary.id_of("cabinet"),
+        scene.vertex_labels()), face_labels=None, name="no_seats"), tmp_path / "no_seats.ply")
+    capsys.readouterr()
+    assert main(["evaluate", "interaction", "--scene", str(empty), "--checkpoint", str(checkpoint), *SMOKE,
+                 "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no_seats.ply: no sit / lie episodes" in err and len(err.splitlines()) == 1 and not (tmp_path / "x").exists()

@@ -60,3 +60,23 @@ def test_scene_object_and_cache():
     assert d[0] == pytest.approx(-0.01, abs=1e-6) and d[1] > 0.04 and d[2] > 1.0
     with pytest.raises(ValueRangeError):
         object_mesh(scene, 99)
+
+
+def test_labelled_faces_in_a_box_isolate_an_object_of_a_scene_without_instances():
+    """A scan with labels but no instances: the faces of one label inside an SSO object's
+    box are that object, and their SDF is negative inside it like the object's own."""
+    from ssomotion.evaluation.object_sdf import ObjectSDF, labelled_mesh_in_box
+    from ssomotion.errors import ValueRangeError
+    from ssomotion.scene.rooms import demo_room
+
+    scene = demo_room()
+    chair = next(o for o in scene.objects if o.category == "chair")
+    label = scene.vocabulary.id_of("chair")
+    v, f = labelled_mesh_in_box(scene, label, np.asarray(chair.bbox))
+    own_v, own_f = object_mesh(scene, chair.instance)
+    assert len(f) == len(own_f) and np.allclose(np.sort(v, axis=0), np.sort(own_v, axis=0))  # exactly that chair
+    seat = np.asarray(chair.surfaces[0]["polygon"], float).mean(0)
+    inside = np.array([[seat[0], seat[1], chair.surfaces[0]["height"] - 0.02]])
+    assert ObjectSDF.from_mesh(v, f)(inside)[0] < 0
+    with pytest.raises(ValueRangeError, match="no faces labelled"):
+        labelled_mesh_in_box(scene, label, np.array([[9.0, 9.0, 0.0], [9.5, 9.5, 1.0]]))

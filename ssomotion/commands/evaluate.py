@@ -21,7 +21,8 @@ MERGE_DESCRIPTION = (
 RUN_ONLY = (("checkpoint", "--checkpoint"), ("smplx_dir", "--body-model"), ("samples", "--samples"), ("report", "--report"),
             ("episodes", "--episodes"), ("ablations", "--ablations"), ("steps", "--steps"),
             ("extra_rounds", "--extra-rounds"), ("corpus", "--corpus"), ("benchmark_dir", "--benchmark-dir"),
-            ("seed", "--seed"), ("workers", "--workers"), ("shard", "--shard"), ("rooms", "--rooms"))
+            ("seed", "--seed"), ("workers", "--workers"), ("shard", "--shard"), ("rooms", "--rooms"),
+            ("scene", "--scene"), ("scene_format", "--scene-format"), ("pairs", "--pairs"))
 
 
 class _Help(argparse.Action):
@@ -76,6 +77,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--corpus", type=Path, help="corpus folder for the prediction benchmark (its test split)")
     p.add_argument("--benchmark-dir", type=Path, help="read the episode lists (<task>.json) from here instead of "
                                                        "generating the procedural benchmark")
+    p.add_argument("--scene", type=Path, metavar="SCENE",
+                   help="evaluate on this scene file instead (PROX, PROX-E, Replica folder, any mesh): walks between "
+                        "points of its walkable map, sits / lie-downs on the seats and beds it annotates or its SSO has "
+                        "(locomotion | interaction | all without prediction)")
+    p.add_argument("--scene-format", default="auto", help="the scene's loader format (default: detected)")
+    p.add_argument("--pairs", type=int, default=10, metavar="N", help="--scene only: walks to draw (default 10)")
     p.add_argument("--seed", type=int, default=0, help="seeds the samples (the episodes are the benchmark's own)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="run the episodes in N worker processes (each loads the checkpoint once; one torch thread "
@@ -108,6 +115,14 @@ def run_benchmark(args: argparse.Namespace) -> int:
 
     gates = args.benchmark == GATES
     tasks = ("locomotion", "sit") if gates else tasks_of(args.benchmark)
+    if args.scene is not None:
+        if gates:
+            raise ValueRangeError("--scene: the gates run on their own rooms; give locomotion, interaction or all")
+        if args.pairs < 1:
+            raise ValueRangeError(f"--pairs must be >= 1, got {args.pairs}")
+        tasks = tuple(t for t in tasks if t != "prediction")  # a scene file has no held-out motion windows
+        if not tasks:
+            raise ValueRangeError("--scene: prediction runs on a corpus (--corpus), not on a scene file")
     if gates:
         if args.rooms < 0:
             raise ValueRangeError(f"--rooms must be >= 0, got {args.rooms}")
@@ -133,6 +148,10 @@ def run_benchmark(args: argparse.Namespace) -> int:
         from ssomotion.evaluation.runner import first_episodes
 
         sets = {t: first_episodes(s, args.episodes) for t, s in gate_episodes(GATE_ROOM_SEEDS[: args.rooms]).items()}
+    elif args.scene is not None:
+        from ssomotion.evaluation.runner import scene_sets
+
+        sets = scene_sets(args.scene, tasks, args.scene_format, args.pairs, args.seed, args.episodes)
     else:
         sets = benchmark_sets(config, corpus)
     items = episode_items(sets, shard.keeps if shard is not None else None)

@@ -187,6 +187,23 @@ def object_mesh(scene: Scene, instance: int) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(scene.vertices, float)[used], inverse.reshape(-1, 3).astype(np.int64)
 
 
+def labelled_mesh_in_box(scene: Scene, label: int, bbox: np.ndarray, margin: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
+    """``(V', 3)`` vertices and ``(F', 3)`` faces of ``scene`` labelled ``label`` whose three
+    vertices lie in ``bbox (2, 3)`` grown by ``margin`` (metres): one object of a scene that
+    has semantic labels but no instances (a PROX-E scan), isolated by its SSO component's box.
+    Raises :class:`ValueRangeError` when no face qualifies."""
+    faces = np.asarray(scene.faces)
+    verts = np.asarray(scene.vertices, float)
+    box = np.asarray(bbox, float)
+    inside = np.all((verts >= box[0] - margin) & (verts <= box[1] + margin), axis=1)
+    keep = (scene.face_label_array() == int(label)) & np.all(inside[faces], axis=1)
+    if not keep.any():
+        raise ValueRangeError(f"scene {scene.name!r} has no faces labelled {label} in the box {box.round(2).tolist()}")
+    sub = faces[keep]
+    used, inverse = np.unique(sub, return_inverse=True)
+    return verts[used], inverse.reshape(-1, 3).astype(np.int64)
+
+
 @dataclass
 class ObjectSDFCache:
     """Builds each object's :class:`ObjectSDF` once per scene (keeps the scenes it saw alive so
@@ -199,6 +216,16 @@ class ObjectSDFCache:
         key = (id(scene), int(instance))
         if key not in self._store:
             self._store[key] = (scene, ObjectSDF.from_scene(scene, instance, self.pitch))
+        return self._store[key][1]
+
+    def get_in_box(self, scene: Scene, label: int, bbox: np.ndarray) -> ObjectSDF:
+        """The SDF of the faces labelled ``label`` in ``bbox`` (:func:`labelled_mesh_in_box`):
+        an object found in the SSO of a scene without instance ids."""
+        box = np.asarray(bbox, float)
+        key = (id(scene), "box", int(label), tuple(box.round(4).reshape(-1)))
+        if key not in self._store:
+            v, f = labelled_mesh_in_box(scene, label, box)
+            self._store[key] = (scene, ObjectSDF.from_mesh(v, f, name=f"{scene.name}:{label}@{box.round(2).tolist()}", pitch=self.pitch))
         return self._store[key][1]
 
     def __len__(self) -> int:

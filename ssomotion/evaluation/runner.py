@@ -269,6 +269,30 @@ def benchmark_sets(config: EvalConfig, corpus=None) -> dict[str, EpisodeSet]:
     return {t: first_episodes(saved[t], config.episodes) for t in config.tasks}
 
 
+def scene_sets(path: str | Path, tasks: Sequence[str], fmt: str = "auto", pairs: int = 10, seed: int = 0,
+               limit: int | None = None) -> dict[str, EpisodeSet]:
+    """Episodes of a scene file the user passes (PROX, PROX-E, Replica, any mesh; ``fmt`` as
+    :func:`~ssomotion.scene.loaders.load_scene`): ``pairs`` walks between points of its
+    loose walkable map (its SSO's) on opposite sides of its objects, and a sit / lie on each
+    seat / bed (annotated surfaces, else found in its SSO); the ``tasks`` among locomotion,
+    sit and lie, the first ``limit`` of each. A task the scene offers nothing for is an
+    error naming the file."""
+    from ssomotion.evaluation.episodes import scene_episodes
+    from ssomotion.occupancy import voxelize
+    from ssomotion.synthesis.navigation import WalkableMap
+
+    spec = SceneSpec("file", path=str(Path(path).resolve()), format=fmt)
+    scene = spec.build()
+    occ = voxelize(scene)
+    sets = scene_episodes(scene, spec, WalkableMap.from_occupancy(occ, "loose"), occupancy=occ, pairs=pairs, seed=seed)
+    missing = [t for t in tasks if t not in sets or not sets[t].episodes]
+    if missing:
+        raise SSOMotionError(f"{path}: no {' / '.join(missing)} episodes: the scene has no "
+                             f"{'walkable floor' if 'locomotion' in missing else 'seat or bed'} for them "
+                             f"(annotated or found in its SSO)")
+    return {t: first_episodes(sets[t], limit) for t in tasks}
+
+
 # =========================================================================== scenes
 def prepare_scene_object(scene: Scene, body) -> SceneContext:
     """A :class:`SceneContext` of an in-memory scene: voxelised, then prepared by
@@ -432,19 +456,38 @@ def locomotion_job(synth: Synthesizer, ctx: SceneContext, episode: LocomotionEpi
 def interaction_job(synth: Synthesizer, ctx: SceneContext, episode: InteractionEpisode, sdfs: ObjectSDFCache,
                     config: MetricConfig) -> RolloutJob:
     """Sit / lie on the episode's seat / surface of its object from its start (the planner
-    walks there first); scored against that surface (``surface_dist``) and the object's SDF."""
-    if episode.instance < 0:
-        raise SSOMotionError(f"{episode.id}: the object has no instance id; its own SDF cannot be built")
+    walks there first); scored against that surface (``surface_dist``) and the object's SDF.
+
+    A seat found in the SSO of a scene without instance ids (``instance`` -1) is the
+    planner's SSO object of its label nearest the episode's target, and its SDF is that of
+    the scene's faces of the label inside the object's box."""
     x, y, h = _start(episode)
     part = (float(episode.target[0]), float(episode.target[1]))  # the episode's seat, not the one nearest the start
-    task = Task(episode.action, ObjectRef(int(episode.instance), episode.category, part), f"{episode.action} on #{episode.instance}")
+    if episode.instance >= 0:
+        instance, category = int(episode.instance), episode.category
+        sdf = InsideBounds(sdfs.get(ctx.scene, instance))
+    else:
+        obj = sso_object(ctx, episode)
+        instance, category = obj.instance, obj.category
+        sdf = InsideBounds(sdfs.get_in_box(ctx.scene, ctx.scene.vocabulary.id_of(episode.category), obj.bbox))
+    task = Task(episode.action, ObjectRef(instance, category, part), f"{episode.action} on #{instance}")
     plan = ctx.planner.plan([task], (x, y, h))
     start = ctx.planner.standing((x, y), h)
-    sdf = InsideBounds(sdfs.get(ctx.scene, episode.instance))
     return RolloutJob(synth, ctx, plan, start,
                       partial(score_interaction, synth.body, sdf=sdf, goal=episode.target, config=config,
                               surface=episode_surface(ctx.scene, episode)),
                       partial(baselines.straight_interaction, start, plan, fps=config.fps))
+
+
+def sso_object(ctx: SceneContext, episode: InteractionEpisode):
+    """The planner's object (found in the SSO) that an SSO seat episode sits / lies on: of
+    the episode's label, the one whose box is nearest its target in the plane."""
+    from ssomotion.synthesis.objects import point_gap
+
+    found = [o for o in ctx.planner.catalog if o.category == episode.category]
+    if not found:
+        raise SSOMotionError(f"{episode.id}: the scene has no {episode.category} object to {episode.action} on")
+    return min(found, key=lambda o: point_gap(np.asarray(o.bbox, float), episode.target[:2]))
 
 
 @dataclass
