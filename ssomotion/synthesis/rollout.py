@@ -308,11 +308,10 @@ class Rollout:
 
     @staticmethod
     def _result(tracks: Sequence["_Track"], rounds: int) -> RolloutResult:
-        longest = max(len(tr.motion) for tr in tracks)
         return RolloutResult(
             params=_padded([tr.motion for tr in tracks]).astype(np.float32),
             lengths=np.array([len(tr.motion) for tr in tracks], np.int64),
-            sample_actions=tuple(tuple(tr.actions + tr.actions[-1:] * (longest - len(tr.actions))) for tr in tracks),
+            sample_actions=tuple(tuple(str(a) for a in row) for row in _padded([np.asarray(tr.actions) for tr in tracks])),
             sample_tasks=_padded([np.asarray(tr.tasks, np.int64) for tr in tracks]),
             sample_timeouts=tuple(tuple(tr.timeouts) for tr in tracks),
             rounds=rounds,
@@ -364,7 +363,8 @@ class Rollout:
             hist_joints = hist_j[i]  # (H, 22, 3) canonical
             hint[i, :h] = hist_joints
             hint_mask[i, :h] = True
-            goal_c = self._goal_joints(task, r, t, hist_joints[0])  # (22, 3) canonical
+            carrot = self._walk_carrot(task, r, t, hist_joints[0]) if task.action == "walk" else None
+            goal_c = self._goal_joints(task, r, t, hist_joints[0], carrot)  # (22, 3) canonical
             d = goal_c - hist_joints[0]
             dir_hint[i] = clip_norm(d, cfg.hint_clip).reshape(-1)
             pelvis_xy = last[i][66:68]  # rough current position (translation)
@@ -377,7 +377,7 @@ class Rollout:
                     hint[i, s - 1] = tgt.joints(self.body)[0]
                     hint_mask[i, s - 1] = True
             elif task.action == "walk":
-                hint[i, s - 1, 0] = self._walk_carrot(task, r, t, hist_joints[0])
+                hint[i, s - 1, 0] = carrot
                 hint_mask[i, s - 1, 0] = True
         batch = {
             "action": torch.tensor([ACTIONS.index(task.action) for task in tasks], dtype=torch.int64),
@@ -395,19 +395,20 @@ class Rollout:
             batch[f"{p}_label"] = torch.as_tensor(labels if cfg.semantics else np.zeros_like(labels))
         return batch
 
-    def _goal_joints(self, task: PlannedTask, r: np.ndarray, t: np.ndarray, current: np.ndarray) -> np.ndarray:
+    def _goal_joints(self, task: PlannedTask, r: np.ndarray, t: np.ndarray, current: np.ndarray,
+                     carrot: np.ndarray | None) -> np.ndarray:
         """``(22, 3)`` the task's goal in the canonical frame: the target pose's joints for a
-        sit / lie / stand-up with a known end pose; for a walk the pelvis goal of this round
-        (:meth:`_walk_carrot`: the point of the planned path one round ahead, so the hint
-        follows the path around furniture the way the official rollout steers by its
-        waypoints, instead of pointing through it at the final goal), repeated for every
-        joint (official: pelvis only for walking); else the pelvis goal (xy at the current
-        height)."""
+        sit / lie / stand-up with a known end pose; for a walk this round's pelvis goal
+        ``carrot`` (:meth:`_walk_carrot`, None for other actions: the point of the planned path
+        one round ahead, so the hint follows the path around furniture the way the official
+        rollout steers by its waypoints, instead of pointing through it at the final goal),
+        repeated for every joint (official: pelvis only for walking); else the pelvis goal
+        (xy at the current height)."""
         if task.goal_params is not None and task.action != "walk":
             g = Motion(task.goal_params[None].astype(np.float32)).transformed(r, t, self.body).joints(self.body)[0]
             return g.astype(np.float64)
         if task.action == "walk":
-            goal = self._walk_carrot(task, r, t, current)
+            goal = carrot
         else:
             goal = np.array([task.goal_xy[0], task.goal_xy[1], 0.0]) @ r.T + t
             goal[2] = current[0, 2]
