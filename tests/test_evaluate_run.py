@@ -162,8 +162,8 @@ def test_straight_line_locomotion_metrics(synth):
 
 
 def test_a_systems_samples_are_one_batched_call_that_matches_single_sample_calls(synth):
-    """``synthesize(config, seeds)`` rolls all K samples out in one batched call; sample k
-    is what the one-seed call gives for seed k (each sample its own length) -- for a
+    """``synthesize(config)`` rolls all K samples of ``config`` out in one batched call;
+    sample k is what the one-seed call gives for seed k (each sample its own length) -- for a
     rollout job and for a prediction round."""
     from ssomotion.evaluation.runner import PredictionJob, Room, seeded
     from ssomotion.model.guidance import body_points
@@ -176,20 +176,20 @@ def test_a_systems_samples_are_one_batched_call_that_matches_single_sample_calls
     base = RolloutConfig(steps=2, extra_rounds=1, guidance=False, walk_tolerance=0.8)
     config = FULL_MODEL.rollout_config(base, seeds)
     assert config.num_samples == 3 and config.sample_seeds == tuple(seeds) and config.seed == seeds[0]
-    together = job.synthesize(config, seeds)
+    together = job.synthesize(config)
     assert len(together) == 3 and len({p.shape for p in together}) > 1  # the loose tolerance: some stop early
     for seed, params in zip(seeds, together):
-        (alone,) = job.synthesize(seeded(base, [seed]), [seed])
+        (alone,) = job.synthesize(seeded(base, [seed]))
         assert params.shape == alone.shape
         np.testing.assert_allclose(params, alone, atol=1e-3)
 
     item = {k: v[0].numpy() for k, v in random_batch(1, seed=3).items()}
     pred = PredictionJob(synth, item, Room(None, None, 0.0), (np.eye(3), np.zeros(3)), 2, 30, body_points(synth.body))
     config = RolloutConfig(steps=3, guidance=True)
-    together = pred.synthesize(config, seeds)
+    together = pred.synthesize(seeded(config, seeds))
     assert len(together) == 3 and all(p.shape == (30, 69) for p in together)
     for seed, params in zip(seeds, together):
-        np.testing.assert_allclose(params, pred.synthesize(config, [seed])[0], atol=1e-4)
+        np.testing.assert_allclose(params, pred.synthesize(seeded(config, [seed]))[0], atol=1e-4)
     assert not np.allclose(together[0], together[1])
 
 

@@ -78,9 +78,9 @@ from ssomotion.evaluation.episodes import (
     LocomotionEpisode,
     PredictionEpisode,
     SceneSpec,
+    episode_surface,
     interaction_episodes,
     load_benchmark,
-    episode_surface,
     locomotion_episodes,
     prediction_episodes_from_indices,
 )
@@ -390,11 +390,11 @@ def score_prediction(body, params, gt: tuple[np.ndarray, np.ndarray]) -> Scored:
 
 # =========================================================================== jobs
 class Job(Protocol):
-    """One episode, ready for any system: ``synthesize(config, seeds) -> [(T_k, 69)]`` (one
-    motion per seed: a system's samples, in one batched call), ``baseline() -> (T, 69)`` and
-    ``score(params) -> Scored``."""
+    """One episode, ready for any system: ``synthesize(config) -> [(T_k, 69)]`` (one motion
+    per sample of ``config``, seeded by ``config.seeds``: a system's samples, in one batched
+    call), ``baseline() -> (T, 69)`` and ``score(params) -> Scored``."""
 
-    def synthesize(self, config: RolloutConfig, seeds: Sequence[int]) -> list[np.ndarray]: ...
+    def synthesize(self, config: RolloutConfig) -> list[np.ndarray]: ...
 
     def baseline(self) -> np.ndarray: ...
 
@@ -419,11 +419,11 @@ class RolloutJob:
     scorer: Callable[[np.ndarray], Scored]
     straight: Callable[[], np.ndarray]
 
-    def synthesize(self, config: RolloutConfig, seeds: Sequence[int]) -> list[np.ndarray]:
-        """``[(T_k, 69)]`` one rollout sample per seed (one batched :class:`Rollout`; each
-        sample as long as it itself ran)."""
-        result = new_rollout(self.synth, self.ctx, self.plan, self.start_params, seeded(config, seeds)).run()
-        return [result.sample(k) for k in range(len(seeds))]
+    def synthesize(self, config: RolloutConfig) -> list[np.ndarray]:
+        """``[(T_k, 69)]`` one rollout sample per sample of ``config`` (one batched
+        :class:`Rollout`; each sample as long as it itself ran)."""
+        result = new_rollout(self.synth, self.ctx, self.plan, self.start_params, config).run()
+        return [result.sample(k) for k in range(config.num_samples)]
 
     def baseline(self) -> np.ndarray:
         return self.straight()
@@ -547,9 +547,10 @@ class PredictionJob:
                                   floor_z=torch.full((b,), float(self.room.floor_z)))
         return SceneGuidance(GuidanceConfig(), self.points, targets)
 
-    def synthesize(self, config: RolloutConfig, seeds: Sequence[int]) -> list[np.ndarray]:
-        """``[(30, 69)]`` one sampled round (canonical frame) per seed, all in one batch: row
-        k's noise comes from its own generator, seeded by ``seeds[k]``."""
+    def synthesize(self, config: RolloutConfig) -> list[np.ndarray]:
+        """``[(30, 69)]`` one sampled round (canonical frame) per sample of ``config``, all in
+        one batch: row k's noise comes from its own generator, seeded by ``config.seeds[k]``."""
+        seeds = config.seeds
         k = len(seeds)
         batch = self.batch(config.semantics, k)
         known = torch.zeros(k, NUM_FRAMES, self.item["motion"].shape[-1])
@@ -722,7 +723,6 @@ class Evaluation:
             self._rooms[seed] = Room(occ, SceneSDF.from_occupancy(occ), floor_height(occ))
         return self._rooms[seed]
 
-
     # ------------------------------------------------------------------ samples
     def samples(self, job: Job, system: System, episode_index: int) -> Iterator[np.ndarray]:
         """The motions of ``system`` on one episode: ``samples`` seeded samples (synthesized
@@ -731,7 +731,7 @@ class Evaluation:
             yield job.baseline()
             return
         seeds = [sample_seed(self.config.seed, episode_index, k) for k in range(self.config.samples)]
-        yield from job.synthesize(system.rollout_config(self.config.rollout, seeds), seeds)
+        yield from job.synthesize(system.rollout_config(self.config.rollout, seeds))
 
     def run_episode(self, task: str, index: int, episode, on_sample: Callable[[str], None] | None = None) -> EpisodeRecord:
         """Every system on one episode (``index``: its place in its set, which seeds its
