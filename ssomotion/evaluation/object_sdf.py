@@ -182,8 +182,13 @@ def object_mesh(scene: Scene, instance: int) -> tuple[np.ndarray, np.ndarray]:
         raise ValueRangeError(f"scene {scene.name!r}: {len(ids)} instance ids match neither vertices nor faces")
     if not keep.any():
         raise ValueRangeError(f"scene {scene.name!r} has no faces of object {instance}")
-    sub = faces[keep]
-    used, inverse = np.unique(sub, return_inverse=True)
+    return _submesh(scene, keep)
+
+
+def _submesh(scene: Scene, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(V', 3) float64`` vertices and ``(F', 3) int64`` faces of the faces ``keep (F,) bool``
+    of ``scene``, re-indexed to the vertices they use."""
+    used, inverse = np.unique(np.asarray(scene.faces)[keep], return_inverse=True)
     return np.asarray(scene.vertices, float)[used], inverse.reshape(-1, 3).astype(np.int64)
 
 
@@ -199,9 +204,7 @@ def labelled_mesh_in_box(scene: Scene, label: int, bbox: np.ndarray, margin: flo
     keep = (scene.face_label_array() == int(label)) & np.all(inside[faces], axis=1)
     if not keep.any():
         raise ValueRangeError(f"scene {scene.name!r} has no faces labelled {label} in the box {box.round(2).tolist()}")
-    sub = faces[keep]
-    used, inverse = np.unique(sub, return_inverse=True)
-    return verts[used], inverse.reshape(-1, 3).astype(np.int64)
+    return _submesh(scene, keep)
 
 
 @dataclass
