@@ -274,7 +274,9 @@ def test_evaluate_on_a_scene_file_with_and_without_instances(checkpoint, tmp_pat
         assert set(res["samples"]) == {"locomotion", "sit", "lie"} and "prediction" not in res
         for task in ("locomotion", "sit", "lie"):
             assert res["samples"][task] == {"episodes": 1, "samples": 2}, (kind, task)  # none skipped
-        assert res["sit"]["pene_mean"] >= 0 and res["sit"]["surface_dist" if kind == "annotated" else "time"] >= 0
+        assert np.isfinite(res["sit"]["pene_mean"]) and res["sit"]["pene_mean"] >= 0
+        # the seat polygon exists only where the scene annotates its seats
+        assert ("surface_dist" in res["sit"]) == (kind == "annotated")
         assert 0 <= res["locomotion"]["pene"] <= 1
     # a scene with nothing to sit on is one clear error for the interaction benchmark
     empty = save_scene(dataclasses.replace(scene, objects=(), labels=np.where(np.isin(scene.vertex_labels(), [
