@@ -228,7 +228,8 @@ def test_ablation_switches_and_seeds():
     configs = {s.name: s.rollout_config(base, 5) for s in ABLATIONS if not s.is_baseline}
     assert not configs["no_control"].use_control and configs["no_control"].semantics and configs["no_control"].guidance
     assert not configs["no_semantics"].semantics and configs["no_semantics"].use_control
-    assert not configs["no_guidance"].guidance
+    assert not configs["no_guidance"].guidance and configs["no_guidance"].foot_lock
+    assert not configs["no_foot_lock"].foot_lock and configs["no_foot_lock"].guidance and configs["no_foot_lock"].use_control
     assert all(c.steps == 7 and c.extra_rounds == 1 and c.seed == 5 and c.num_samples == 1 for c in configs.values())
     three = ABLATIONS[0].rollout_config(base, [5, 6, 7])
     assert three.num_samples == 3 and three.seeds == (5, 6, 7) and not three.use_control

@@ -49,6 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--body-model", "--smplx-dir", dest="body_model", metavar="PATH",
                    help="licensed SMPL-X folder or .npz (default: the checkpoint's body, the built-in mannequin)")
     p.add_argument("--no-guidance", action="store_true", help="switch scene guidance off")
+    p.add_argument("--no-foot-lock", action="store_true",
+                   help="keep the model's feet as sampled (default: plant the stance feet, leg angles only)")
     p.add_argument("-o", "--out", type=Path, default=Path("motion.npz"), help="motion .npz (default: motion.npz)")
     p.add_argument("--video", "--mp4", dest="video", type=Path, metavar="OUT.mp4",
                    help="also render an mp4 (scene + body, camera following the body)")
@@ -112,7 +114,8 @@ def run(args: argparse.Namespace) -> int:
         if start_xy is not None:
             (x, y), h = start_xy, 0.0
         start = (x, y, heading if heading is not None else h)
-    cfg = RolloutConfig(steps=args.steps, guidance=not args.no_guidance, num_samples=args.samples, seed=args.seed)
+    cfg = RolloutConfig(steps=args.steps, guidance=not args.no_guidance, foot_lock=not args.no_foot_lock,
+                        num_samples=args.samples, seed=args.seed)
     rollout, plan = synth.rollout(ctx, text, start, cfg)
     for i, t in enumerate(plan):
         print(f"task {i}: {t.action:8s} -> ({t.goal_xy[0]:.2f}, {t.goal_xy[1]:.2f})  ~{t.duration:.1f} s")

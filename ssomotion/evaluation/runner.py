@@ -38,8 +38,8 @@ from the same records, bit for bit. torch runs one thread per process in each ca
 (:func:`run_records`), so the arithmetic is the same too.
 
 Systems (:data:`FULL_MODEL`, :data:`ABLATIONS`): the full model, then with ``ablations``
-the base model alone, the control branch without semantic maps, no scene guidance and the
-straight-line baseline (:mod:`ssomotion.evaluation.baselines`, one deterministic sample per
+the base model alone, the control branch without semantic maps, no scene guidance, no foot
+lock and the straight-line baseline (:mod:`ssomotion.evaluation.baselines`, one deterministic sample per
 episode).
 
 Aggregation per episode over samples (:func:`aggregate_logs`): ``mean`` (every sample, as
@@ -156,6 +156,7 @@ ABLATIONS: tuple[System, ...] = (
            {"use_control": False}),
     System("no_semantics", "control branch with the semantic label maps zeroed (semantics=False)", {"semantics": False}),
     System("no_guidance", "full model without scene guidance (guidance=False)", {"guidance": False}),
+    System("no_foot_lock", "full model without the foot-lock clean-up (foot_lock=False)", {"foot_lock": False}),
     System("straight_line", "baseline: the start pose slid straight to the goal at constant speed (locomotion, "
            "prediction) / interpolated to the planner's target pose (sit, lie); one sample per episode", None),
 )

@@ -5,7 +5,8 @@ maps there, the direction hint and joint hints, samples with the control branch 
 scene guidance), and blends the overlap into the history (translation linearly,
 rotations by slerp, weights ``linspace(0, 1, H + 2)[1:-1]``). Sub-tasks switch when done
 (walk: pelvis within 0.05 m of the goal in xy; sit / lie: pelvis within tolerance of the
-target pose), with a cap on rounds per task.
+target pose), with a cap on rounds per task. When every task is done, each sample's stance
+feet are planted (:mod:`ssomotion.synthesis.footlock`, ours; ``RolloutConfig.foot_lock``).
 
 With ``num_samples = K > 1`` each sample goes through the plan on its own (its own task,
 rounds against that task's cap, reached / timeout decided from its own motion, its own
@@ -36,6 +37,7 @@ from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, HINT_DIM, GuidanceConfig, SamplerConfig
 from ssomotion.model.diffusion import GaussianDiffusion
 from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, TriPlaneMaps, triplane_fast
+from ssomotion.synthesis.footlock import FootLockConfig, lock_feet
 from ssomotion.synthesis.plan import PlannedTask
 
 
@@ -66,6 +68,13 @@ class RolloutConfig:
         semantics: feed the semantic maps (off: label maps zeroed, the paper's appendix
             ablation "without spatial semantic information").
         sample_seeds: one seed per sample (K of them), or None: see :attr:`seeds`.
+        inpaint_min_t: the history (and a target pose given as the last frame) is written into
+            the predicted x0 while t >= this (official: 50). Ours: 0, every step -- the
+            shipped, briefly trained model does not reproduce known frames from a nearly
+            clean input, and blending its version of the history into the real one slid the
+            feet (foot contact of the overlap frames 0.35, of the others 0.8; 0.74 with 0).
+        foot_lock: plant the stance feet of each finished sample (*ours*,
+            :mod:`ssomotion.synthesis.footlock`; leg angles only, the path is unchanged).
     """
 
     round_frames: int = 30
@@ -83,6 +92,8 @@ class RolloutConfig:
     use_control: bool = True
     semantics: bool = True
     sample_seeds: tuple[int, ...] | None = None
+    inpaint_min_t: int = 0
+    foot_lock: bool = True
 
     @property
     def seeds(self) -> tuple[int, ...]:
@@ -224,7 +235,9 @@ class Rollout:
         plan: planned tasks (:func:`~ssomotion.synthesis.plan.plan_tasks`).
         start_params: ``(69,)`` the start pose in the world.
         sdf: scene SDF for the penetration guidance (None: no penetration term).
-        floor_z: floor height for the foot-contact guidance.
+        floor_z: floor height for the foot-contact guidance and the foot lock.
+        guidance_config: the scene guidance's terms and steps.
+        foot_lock_config: the foot lock's settings (used when ``config.foot_lock``).
     """
 
     model: object
@@ -237,6 +250,7 @@ class Rollout:
     sdf: object | None = None
     floor_z: float = 0.0
     guidance_config: GuidanceConfig = field(default_factory=GuidanceConfig)
+    foot_lock_config: FootLockConfig = field(default_factory=FootLockConfig)
 
     def __post_init__(self) -> None:
         if not self.plan:
@@ -284,6 +298,9 @@ class Rollout:
             rnd += 1
             for tr in running:
                 yield from self._advance(tr)
+        if cfg.foot_lock:
+            for tr in tracks:
+                tr.motion = lock_feet(self.body, tr.motion, self.floor_z, self.foot_lock_config).astype(np.float64)
         yield Finished(self._result(tracks, rnd))
 
     def _advance(self, tr: "_Track") -> Iterator[TaskSwitched]:
@@ -432,7 +449,7 @@ class Rollout:
         with torch.no_grad():
             cond = self.model.encode_conditions(batch)
         guidance = self._guidance(batch, to_can) if cfg.guidance else None
-        sampler = SamplerConfig(steps=cfg.steps)
+        sampler = SamplerConfig(steps=cfg.steps, inpaint_min_t=cfg.inpaint_min_t)
         steps = self.diffusion.denoise(self.model, cond, sampler, known=known, known_mask=known_mask,
                                        guidance=guidance, generator=generators, use_control=cfg.use_control)
         to_world = functools.partial(self._to_world, to_can=to_can)

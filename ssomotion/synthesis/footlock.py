@@ -1,0 +1,168 @@
+"""Foot-lock clean-up of a synthesised motion (*ours*; not in the paper or its code).
+
+A diffusion model trained as briefly as the shipped one slides its stance foot over the
+floor. This pass plants it, the way animation pipelines clean up foot skate, without
+touching the path:
+
+1. **Stance.** Per frame the stance foot is the lower foot (SMPL-X foot joint 10 left,
+   11 right) while it is within ``height`` of the floor; the other foot takes over only when
+   it is ``switch`` lower (hysteresis), and runs shorter than ``min_frames`` join the run
+   before them. Above ``height`` (a foot on a bed, a jump) no foot stands.
+2. **Targets.** Each stance run locks its foot's ankle and foot joints at their mean
+   position over the run. Between a foot's runs its correction (lock - synthesised position)
+   is interpolated linearly, so the foot leaves its lock smoothly during the swing.
+3. **Fit.** The leg rotations (hips, knees, ankles: joints 1, 2, 4, 5, 7, 8) are fitted by
+   Adam through forward kinematics to put the foot joints on their targets, close to the
+   synthesised angles and smooth over time. The root, spine, arms and translation are left
+   as they are, so the pelvis path -- the goal distance, the time, the floor-plan
+   penetration of the trunk -- stays as synthesised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ssomotion.errors import ValueRangeError
+
+#: Leg joints whose rotations the fit changes (SMPL-X hips, knees, ankles).
+LEG_JOINTS: tuple[int, ...] = (1, 2, 4, 5, 7, 8)
+#: Per side (left, right): the (ankle, foot) joints that are locked.
+FOOT_PAIRS: tuple[tuple[int, int], ...] = ((7, 10), (8, 11))
+
+
+@dataclass(frozen=True)
+class FootLockConfig:
+    """Foot-lock settings (ours).
+
+    Attributes:
+        height: m; a foot joint this close to the floor can be the stance foot.
+        switch: m; the other foot must be this much lower to become the stance foot.
+        min_frames: shorter stance runs join the run before them.
+        overlap: frames a lock is held before and after its run (double support, so one foot
+            stands still while the stance passes from one foot to the other).
+        iterations, lr: Adam iterations and learning rate (rad) of the leg fit.
+        pose_weight: weight of the squared change of the leg angles (per rad^2) against the
+            squared foot-joint error (per m^2).
+        smooth_weight: weight of the squared second difference of that change over frames.
+    """
+
+    height: float = 0.08
+    switch: float = 0.01
+    min_frames: int = 4
+    overlap: int = 2
+    iterations: int = 80
+    lr: float = 0.02
+    pose_weight: float = 1e-3
+    smooth_weight: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.height <= 0 or self.switch < 0 or self.min_frames < 1 or self.iterations < 0 or self.lr <= 0:
+            raise ValueRangeError(f"foot lock needs height > 0, switch >= 0, min_frames >= 1, iterations >= 0 and "
+                                  f"lr > 0, got {self.height}, {self.switch}, {self.min_frames}, {self.iterations}, {self.lr}")
+
+
+def runs(labels: np.ndarray) -> list[tuple[int, int, int]]:
+    """``[(start, end, value)]``: the maximal runs of equal values of ``labels (T,)``."""
+    labels = np.asarray(labels)
+    if labels.size == 0:
+        return []
+    cut = np.flatnonzero(np.diff(labels)) + 1
+    starts = np.concatenate([[0], cut])
+    ends = np.concatenate([cut, [labels.size]])
+    return [(int(s), int(e), int(labels[s])) for s, e in zip(starts, ends)]
+
+
+def stance_feet(foot_z: np.ndarray, floor_z: float = 0.0, config: FootLockConfig = FootLockConfig()) -> np.ndarray:
+    """``(T,) int``: the stance foot per frame (0 left, 1 right, -1 none).
+
+    foot_z: ``(T, 2)`` height of the left / right foot joint, metres.
+    """
+    h = np.asarray(foot_z, np.float64) - floor_z
+    if h.ndim != 2 or h.shape[1] != 2:
+        raise ValueRangeError(f"foot heights must be (T, 2), got {h.shape}")
+    out = np.full(len(h), -1, np.int64)
+    cur = -1
+    for t, (hl, hr) in enumerate(h):
+        low = 0 if hl <= hr else 1
+        if h[t, low] > config.height:
+            cur = -1
+        elif cur == -1 or h[t, cur] > config.height or h[t, low] < h[t, cur] - config.switch:
+            cur = low
+        out[t] = cur
+    merged = out.copy()
+    prev = None
+    for s, e, v in runs(out):
+        if v != -1 and e - s < config.min_frames and prev is not None:
+            merged[s:e] = prev
+        else:
+            prev = v
+    return merged
+
+
+def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0) -> np.ndarray:
+    """``(T, 2, 2, 3)`` targets of the (ankle, foot) joints of both sides.
+
+    feet: ``(T, 2, 2, 3)`` their synthesised positions (side, joint); stance: ``(T,)`` from
+    :func:`stance_feet`. A stance run holds its side at the run's mean position (from
+    ``overlap`` frames before the run to ``overlap`` frames after it); between a
+    side's runs its offset from the synthesised position is interpolated linearly (held
+    before the first and after the last run; zero for a side that never stands).
+    """
+    feet = np.asarray(feet, np.float64)
+    frames = len(feet)
+    offsets = np.zeros_like(feet)
+    for side in (0, 1):
+        known = np.zeros(frames, bool)
+        off = np.zeros((frames, 2, 3))
+        for s, e, v in runs(stance):
+            if v == side:
+                a, b = max(s - overlap, 0), min(e + overlap, frames)
+                off[a:b] = feet[s:e, side].mean(0) - feet[a:b, side]
+                known[a:b] = True
+        if not known.any():
+            continue
+        idx = np.flatnonzero(known)
+        t = np.arange(frames)
+        flat = off.reshape(frames, -1)
+        offsets[:, side] = np.stack([np.interp(t, idx, flat[idx, k]) for k in range(flat.shape[1])], -1).reshape(frames, 2, 3)
+        offsets[known, side] = off[known]
+    return feet + offsets
+
+
+def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockConfig = FootLockConfig()) -> np.ndarray:
+    """``(T, 69)`` ``params`` with planted stance feet (see the module docstring).
+
+    body: a body model with a differentiable ``joints(params (N, 69)) -> (N, 22, 3)``;
+    params: ``(T, 69)`` world motion; floor_z: floor height, metres.
+    """
+    p = np.asarray(params, np.float32)
+    if p.ndim != 2 or p.shape[1] != 69:
+        raise ValueRangeError(f"foot lock needs a (T, 69) motion, got {p.shape}")
+    if len(p) < 3 or config.iterations == 0:
+        return p.copy()
+    x = torch.as_tensor(p)
+    pairs = torch.tensor(FOOT_PAIRS)  # (2, 2)
+    with torch.no_grad():
+        feet = body.joints(x)[:, pairs]  # (T, 2, 2, 3)
+    stance = stance_feet(feet[:, :, 1, 2].numpy(), floor_z, config)
+    if (stance < 0).all():
+        return p.copy()
+    target = torch.as_tensor(foot_targets(feet.numpy(), stance, config.overlap), dtype=x.dtype)
+    dims = torch.tensor([3 * j + k for j in LEG_JOINTS for k in range(3)])  # joint j's axis-angle: params[3j : 3j + 3]
+    delta = torch.zeros(len(p), len(dims), requires_grad=True)
+    opt = torch.optim.Adam([delta], lr=config.lr)
+    for _ in range(config.iterations):
+        with torch.enable_grad():
+            q = x.index_add(1, dims, delta)
+            err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
+            loss = err + config.pose_weight * delta.pow(2).sum(1).mean()
+            if len(p) >= 3:
+                loss = loss + config.smooth_weight * (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1).mean()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+        opt.step()
+    with torch.no_grad():
+        return x.index_add(1, dims, delta).numpy()

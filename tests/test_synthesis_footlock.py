@@ -1,0 +1,119 @@
+"""The foot-lock clean-up: stance detection, lock targets, and the leg fit on the real body."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from synth_helpers import tiny_checkpoint
+from ssomotion.body.model import BodyModel
+from ssomotion.body.poses import named_pose
+from ssomotion.errors import ValueRangeError
+from ssomotion.evaluation.metrics import contact_score
+from ssomotion.synthesis.api import Synthesizer
+from ssomotion.synthesis.footlock import (
+    FOOT_PAIRS, LEG_JOINTS, FootLockConfig, foot_targets, lock_feet, runs, stance_feet,
+)
+from ssomotion.synthesis.rollout import RolloutConfig
+
+
+@pytest.fixture(scope="module")
+def body():
+    return BodyModel(None)
+
+
+def test_runs():
+    assert runs(np.array([1, 1, -1, 0, 0, 0])) == [(0, 2, 1), (2, 3, -1), (3, 6, 0)]
+    assert runs(np.array([], int)) == []
+
+
+def test_stance_is_the_lower_foot_with_hysteresis_and_no_stance_in_the_air():
+    cfg = FootLockConfig(height=0.06, switch=0.01, min_frames=1)
+    z = np.array([[0.02, 0.05],   # left lower -> left
+                  [0.03, 0.025],  # right lower, but by less than the switch -> still left
+                  [0.05, 0.02],   # right lower by 0.03 -> right
+                  [0.09, 0.08],   # both above the height -> none
+                  [0.02, 0.10]])  # left
+    np.testing.assert_array_equal(stance_feet(z, 0.0, cfg), [0, 0, 1, -1, 0])
+    # the floor height is subtracted
+    np.testing.assert_array_equal(stance_feet(z + 1.0, 1.0, cfg), [0, 0, 1, -1, 0])
+    # runs shorter than min_frames join the run before them
+    z2 = np.array([[0.02, 0.05]] * 4 + [[0.05, 0.02]] * 2 + [[0.02, 0.05]] * 4)
+    assert stance_feet(z2, 0.0, FootLockConfig(min_frames=3)).tolist() == [0] * 10
+    assert stance_feet(z2, 0.0, FootLockConfig(min_frames=2)).tolist() == [0] * 4 + [1] * 2 + [0] * 4
+    with pytest.raises(ValueRangeError, match=r"\(T, 2\)"):
+        stance_feet(np.zeros((4, 3)))
+    with pytest.raises(ValueRangeError, match="foot lock needs"):
+        FootLockConfig(height=0.0)
+
+
+def test_targets_hold_each_run_and_interpolate_the_offset_between_runs():
+    frames = 12
+    feet = np.zeros((frames, 2, 2, 3))
+    feet[..., 0] = np.arange(frames)[:, None, None] * 0.1  # every foot joint slides along x
+    stance = np.array([0] * 4 + [1] * 4 + [0] * 4)
+    tg = foot_targets(feet, stance, overlap=0)
+    # left (side 0) stands in frames 0-3 and 8-11: held at the runs' mean x
+    np.testing.assert_allclose(tg[:4, 0, :, 0], 0.15)
+    np.testing.assert_allclose(tg[8:, 0, :, 0], 0.95)
+    # between them its offset goes linearly from the first run's last one (-0.15) to the
+    # second run's first one (+0.15)
+    off = tg[3:9, 0, 0, 0] - feet[3:9, 0, 0, 0]
+    np.testing.assert_allclose(off, np.linspace(-0.15, 0.15, 6), atol=1e-12)
+    # right (side 1) stands once: held there, its offset held before and after
+    np.testing.assert_allclose(tg[4:8, 1, :, 0], 0.55)
+    np.testing.assert_allclose(tg[:4, 1, 0, 0] - feet[:4, 1, 0, 0], 0.15)
+    # the overlap extends a lock into its neighbours' frames
+    tg2 = foot_targets(feet, stance, overlap=2)
+    np.testing.assert_allclose(tg2[2:10, 1, :, 0], 0.55)
+    # a side that never stands keeps its positions
+    np.testing.assert_array_equal(foot_targets(feet, np.zeros(frames, int))[:, 1], feet[:, 1])
+
+
+def _gliding_stand(body, speed: float = 0.3, frames: int = 20) -> np.ndarray:
+    """A standing pose slid forward at ``speed`` m/s: both feet skate."""
+    p = np.repeat(np.asarray(named_pose("stand", body), np.float32)[None], frames, 0)
+    p[:, 67] += speed * np.arange(frames) / 30.0
+    return p
+
+
+def test_lock_plants_a_sliding_foot_and_changes_only_the_legs(body):
+    p = _gliding_stand(body)
+    j0 = body.joints(torch.as_tensor(p)).numpy()
+    q = lock_feet(body, p, float(j0[:, [10, 11], 2].min()) - 0.01)
+    j1 = body.joints(torch.as_tensor(q)).numpy()
+    before, after = contact_score(j0), contact_score(j1)
+    assert before < 0.85 and after > 0.95, (before, after)
+    leg = sorted(3 * j + k for j in LEG_JOINTS for k in range(3))
+    other = [d for d in range(69) if d not in leg]
+    np.testing.assert_array_equal(q[:, other], p[:, other])  # root, spine, arms, translation untouched
+    np.testing.assert_allclose(j1[:, 0], j0[:, 0], atol=1e-6)  # so the pelvis path is the same
+    # the stance foot stands still: its joints move less than 2 cm over the clip
+    side = int(np.argmin(j0[0, [10, 11], 2]))
+    assert np.ptp(j1[:, list(FOOT_PAIRS[side])], axis=0).max() < 0.02
+
+
+def test_lock_leaves_a_motion_without_stance_alone(body):
+    p = _gliding_stand(body)
+    p[:, 68] += 0.5  # half a metre above the floor: no foot stands
+    np.testing.assert_array_equal(lock_feet(body, p, 0.0), p)
+    np.testing.assert_array_equal(lock_feet(body, p, 0.0, FootLockConfig(iterations=0)), p)
+    with pytest.raises(ValueRangeError, match=r"\(T, 69\)"):
+        lock_feet(body, p[:, :60])
+
+
+def test_rollout_locks_feet_at_the_end_unless_switched_off(tmp_path):
+    synth = Synthesizer(tiny_checkpoint(tmp_path / "tiny.pt"))
+    ctx = synth.prepare(None)
+    runs_ = {}
+    for lock in (False, True):
+        cfg = RolloutConfig(steps=2, extra_rounds=0, guidance=False, seed=3, foot_lock=lock)
+        ro, _ = synth.rollout(ctx, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
+        runs_[lock] = ro.run().params[0]
+    off, on = runs_[False], runs_[True]
+    assert off.shape == on.shape
+    leg = sorted(3 * j + k for j in LEG_JOINTS for k in range(3))
+    other = [d for d in range(69) if d not in leg]
+    np.testing.assert_allclose(on[:, other], off[:, other], atol=1e-6)
+    assert not np.allclose(on[:, leg], off[:, leg])
