@@ -46,6 +46,9 @@ class FootLockConfig:
         iterations, lr: Adam iterations and learning rate (rad) of the leg fit.
         pose_weight: weight of the squared change of the leg angles (per rad^2) against the
             squared foot-joint error (per m^2).
+        ankle_weight: the same for the ankles on top of ``pose_weight`` (> 0: the hips and
+            knees carry more of the fit and the foot keeps more of its angle to the shin; 1
+            cost 0.025 of gate foot contact on our check, so the default is 0).
         smooth_weight: weight of the squared second difference of that change over frames.
     """
 
@@ -56,6 +59,7 @@ class FootLockConfig:
     iterations: int = 80
     lr: float = 0.02
     pose_weight: float = 1e-3
+    ankle_weight: float = 0.0
     smooth_weight: float = 0.01
 
     def __post_init__(self) -> None:
@@ -153,12 +157,14 @@ def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockCo
     target = torch.as_tensor(foot_targets(feet.numpy(), stance, config.overlap), dtype=x.dtype)
     dims = torch.tensor([3 * j + k for j in LEG_JOINTS for k in range(3)])  # joint j's axis-angle: params[3j : 3j + 3]
     delta = torch.zeros(len(p), len(dims), requires_grad=True)
+    weight = torch.full((len(dims),), config.pose_weight)
+    weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in (7, 8)]] += config.ankle_weight
     opt = torch.optim.Adam([delta], lr=config.lr)
     for _ in range(config.iterations):
         with torch.enable_grad():
             q = x.index_add(1, dims, delta)
             err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
-            loss = err + config.pose_weight * delta.pow(2).sum(1).mean()
+            loss = err + (weight * delta.pow(2)).sum(1).mean()
             if len(p) >= 3:
                 loss = loss + config.smooth_weight * (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1).mean()
             opt.zero_grad(set_to_none=True)
