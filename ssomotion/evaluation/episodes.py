@@ -43,6 +43,7 @@ from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES
 from ssomotion.scene.scene import Scene
 from ssomotion.semantics.vocab import GLOBAL
+from ssomotion.synthesis.surfaces import surface_kind
 
 #: Bump whenever a generator, its defaults or the scenes it builds change.
 BENCHMARK_VERSION = "ssomotion-bench-1"
@@ -652,7 +653,7 @@ def episode_surface(scene: Scene, episode: "InteractionEpisode") -> np.ndarray |
     """``(K, 2)`` polygon of the surface an interaction episode names (the object's seat /
     lying surface whose centre is its ``target``), or None when the scene has no annotated
     surfaces for it (SSO seats)."""
-    kind = "seat" if episode.action == "sit" else "lie"
+    kind = surface_kind(episode.action)
     obj = next((o for o in scene.objects if o.instance == episode.instance), None)
     polys = [np.asarray(s["polygon"], float) for s in (obj.surfaces if obj is not None else ()) if s.get("kind") == kind]
     if not polys:
@@ -700,7 +701,7 @@ def interaction_episodes(action: str, objects: Sequence[tuple[str, int]] | None 
     if action not in ("sit", "lie"):
         raise ValueRangeError(f"interaction action must be 'sit' or 'lie', got {action!r}")
     objects = tuple(objects if objects is not None else (SIT_OBJECTS if action == "sit" else LIE_OBJECTS))
-    kind = "seat" if action == "sit" else "lie"
+    kind = surface_kind(action)
     episodes = []
     for k, (category, build_seed) in enumerate(objects):
         rng = np.random.default_rng([seed, k, int(build_seed), 1 if action == "sit" else 2])

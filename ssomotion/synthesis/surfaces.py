@@ -216,6 +216,17 @@ def _short_side(surface: Surface) -> float:
     return float(2 * rectangle(np.asarray(surface["polygon"], float))[3].min())
 
 
+#: The surface kind each interaction action uses (``Scene`` object surfaces' ``kind``).
+SURFACE_KINDS: dict[str, str] = {"sit": "seat", "lie": "lie"}
+
+
+def surface_kind(action: str) -> str:
+    """The surface kind (``seat`` / ``lie``) that ``action`` (``sit`` / ``lie``) uses."""
+    if action not in SURFACE_KINDS:
+        raise SSOMotionError(f"target poses exist for sit and lie, not {action!r}")
+    return SURFACE_KINDS[action]
+
+
 def choose_surface(obj: SceneObject, action: str, occ: SceneOccupancy, floor_z: float, near_xy: Sequence[float] | None,
                    bed_edge_depth: float, config: SurfaceConfig = SurfaceConfig()) -> Surface:
     """The surface ``action`` (``sit`` / ``lie``) uses on ``obj``: the seat (or lying
@@ -225,9 +236,7 @@ def choose_surface(obj: SceneObject, action: str, occ: SceneOccupancy, floor_z: 
 
     Raises :class:`SSOMotionError` when the object offers nothing to sit / lie on.
     """
-    kind = {"sit": "seat", "lie": "lie"}.get(action)
-    if kind is None:
-        raise SSOMotionError(f"target poses exist for sit and lie, not {action!r}")
+    kind = surface_kind(action)
     surfaces = object_surfaces(obj, kind, occ, floor_z, config)
     if kind == "seat" and not obj.surfaces and surfaces and _short_side(surfaces[0]) > config.max_seat_depth:
         surfaces = []  # a bed-sized top found in the SSO: sit on its edge
