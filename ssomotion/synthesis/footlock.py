@@ -9,7 +9,8 @@ touching the path:
    it is ``switch`` lower (hysteresis), and runs shorter than ``min_frames`` join the run
    before them. Above ``height`` (a foot on a bed, a jump) no foot stands.
 2. **Targets.** Each stance run locks its foot's ankle and foot joints at their mean
-   position over the run. Between a foot's runs its correction (lock - synthesised position)
+   position over the run, held ``overlap`` frames into its neighbours (double support, so
+   one foot stands still while the stance passes to the other). Between a foot's runs its correction (lock - synthesised position)
    is interpolated linearly, so the foot leaves its lock smoothly during the swing.
 3. **Fit.** The leg rotations (hips, knees, ankles: joints 1, 2, 4, 5, 7, 8) are fitted by
    Adam through forward kinematics to put the foot joints on their targets, close to the
@@ -31,6 +32,7 @@ from ssomotion.errors import ValueRangeError
 LEG_JOINTS: tuple[int, ...] = (1, 2, 4, 5, 7, 8)
 #: Per side (left, right): the (ankle, foot) joints that are locked.
 FOOT_PAIRS: tuple[tuple[int, int], ...] = ((7, 10), (8, 11))
+ANKLES: tuple[int, ...] = tuple(ankle for ankle, _ in FOOT_PAIRS)
 
 
 @dataclass(frozen=True)
@@ -158,15 +160,14 @@ def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockCo
     dims = torch.tensor([3 * j + k for j in LEG_JOINTS for k in range(3)])  # joint j's axis-angle: params[3j : 3j + 3]
     delta = torch.zeros(len(p), len(dims), requires_grad=True)
     weight = torch.full((len(dims),), config.pose_weight)
-    weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in (7, 8)]] += config.ankle_weight
+    weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in ANKLES]] += config.ankle_weight
     opt = torch.optim.Adam([delta], lr=config.lr)
     for _ in range(config.iterations):
         with torch.enable_grad():
             q = x.index_add(1, dims, delta)
             err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
             loss = err + (weight * delta.pow(2)).sum(1).mean()
-            if len(p) >= 3:
-                loss = loss + config.smooth_weight * (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1).mean()
+            loss = loss + config.smooth_weight * (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1).mean()
             opt.zero_grad(set_to_none=True)
             loss.backward()
         opt.step()
