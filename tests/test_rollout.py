@@ -238,3 +238,22 @@ def test_video_renders_and_leaves_pyvista_on_screen(synth, demo, tmp_path):
     reader = imageio.get_reader(str(out))
     assert reader.count_frames() == 3 and reader.get_data(0).std() > 5
     assert pv.OFF_SCREEN == before  # the viewer opened after a video must still get a window
+
+
+def test_history_is_in_painted_down_to_inpaint_min_t(synth, demo):
+    """With ``inpaint_min_t = 0`` (the default) a round's history frames come out as they
+    went in, so blending them changes nothing; with in-painting stopped early the
+    (untrained) model's own version of them is blended in."""
+    start = None
+    out = {}
+    for min_t in (0, 1000):
+        cfg = RolloutConfig(steps=2, extra_rounds=0, guidance=False, foot_lock=False, seed=2, inpaint_min_t=min_t)
+        ro, _ = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
+        start = ro.start_params
+        first = next(e for e in ro if isinstance(e, RoundDone))
+        out[min_t] = first.params[0, :5]
+    joints = {k: Motion(v.astype(np.float32)).joints(synth.body) for k, v in out.items()}  # (the root's axis-angle
+    ref = Motion(np.repeat(start[None], 5, 0).astype(np.float32)).joints(synth.body)  # may flip sign near pi)
+    np.testing.assert_allclose(joints[0], ref, atol=1e-4)
+    assert np.abs(joints[1000] - ref).max() > 1e-2
+    assert RolloutConfig().inpaint_min_t == 0 and RolloutConfig().foot_lock
