@@ -49,7 +49,7 @@ def assert_collision_free(walk: WalkableMap, path: Path) -> None:
 # --------------------------------------------------------------------------- the map
 def test_config_holds_the_official_radii_and_speeds():
     assert dict(DEFAULT_NAVIGATION.radii) == {"loose": 0.2, "middle": 0.12, "tight": 0.06}
-    assert DEFAULT_TIMING.speeds["walk"] == (0.7, 1.1) and DEFAULT_TIMING.speed("walk") == pytest.approx(0.7)
+    assert DEFAULT_TIMING.speeds["walk"] == (0.7, 1.1) and DEFAULT_TIMING.speed("walk") == pytest.approx(0.9)
     assert DEFAULT_TIMING.speeds["sit"] == (0.45, 0.6) and DEFAULT_TIMING.speeds["lie"] == (0.45, 0.65)
     assert DEFAULT_TIMING.speeds["stand_up"] == (0.75, 0.85) and DEFAULT_TIMING.hold_frames == (5, 10)
     assert 0.7 <= DEFAULT_TIMING.speed("walk", np.random.default_rng(0)) <= 1.1
@@ -114,7 +114,7 @@ def test_plan_in_the_demo_room_is_collision_free_and_timed():
     np.testing.assert_allclose(path.goal, goal)
     assert_collision_free(walk, path)
     assert path.length >= np.linalg.norm(goal - start) - 1e-9
-    assert path.speed == pytest.approx(0.7) and path.duration == pytest.approx(path.length / 0.7)
+    assert path.speed == pytest.approx(0.9) and path.duration == pytest.approx(path.length / 0.9)
     assert np.all(np.diff(path.times) > 0) and path.times[-1] == pytest.approx(path.duration)
     frames = path.sample(30)
     np.testing.assert_allclose(frames[0], start)

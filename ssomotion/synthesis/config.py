@@ -78,27 +78,19 @@ class TimingConfig:
 
     Attributes:
         speeds: action -> ``(low, high)`` speed range, m/s (walk 0.7-1.1, sit 0.45-0.6,
-            stand_up 0.75-0.85, lie 0.45-0.65); an rng draws from them.
-        without_rng: action -> the speed used without an rng (default: the range's middle).
-            Ours: walks at 0.7 m/s, the low end of the range -- the shipped model, asked for
-            0.9 m/s, walks slower, and the scene guidance that then pulls its pelvis along
-            the path slides its feet (gate foot contact 0.86 at 0.9 m/s, 0.92 at 0.7 m/s,
-            both after the foot lock).
+            stand_up 0.75-0.85, lie 0.45-0.65); the middle is used unless an rng is given.
         hold_frames: ``(low, high)`` frames a sit / lie target pose is held.
         fps: frames per second of the motion.
     """
 
     speeds: Mapping[str, Range] = field(default_factory=lambda: MappingProxyType(
         {"walk": (0.7, 1.1), "sit": (0.45, 0.6), "stand_up": (0.75, 0.85), "lie": (0.45, 0.65)}))
-    without_rng: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({"walk": 0.7}))
     hold_frames: tuple[int, int] = (5, 10)
     fps: float = 30.0
 
     def speed(self, action: str, rng: np.random.Generator | None = None) -> float:
         if action not in self.speeds:
             raise ValueRangeError(f"no speed for action {action!r}; expected one of {', '.join(self.speeds)}")
-        if rng is None and action in self.without_rng:
-            return float(self.without_rng[action])
         return pick(self.speeds[action], rng)
 
     def hold(self, action: str, rng: np.random.Generator | None = None) -> int:
