@@ -241,9 +241,9 @@ def test_video_renders_and_leaves_pyvista_on_screen(synth, demo, tmp_path):
 
 
 def test_history_is_in_painted_down_to_inpaint_min_t(synth, demo):
-    """With ``inpaint_min_t = 0`` (the default) a round's history frames come out as they
-    went in, so blending them changes nothing; with in-painting stopped early the
-    (untrained) model's own version of them is blended in."""
+    """With ``inpaint_min_t = 0`` a round's history frames come out as they went in, so
+    blending them changes nothing; with in-painting stopped early (the official 50, the
+    default) the (untrained) model's own version of them is blended in."""
     start = None
     out = {}
     for min_t in (0, 1000):
@@ -256,4 +256,4 @@ def test_history_is_in_painted_down_to_inpaint_min_t(synth, demo):
     ref = Motion(np.repeat(start[None], 5, 0).astype(np.float32)).joints(synth.body)  # may flip sign near pi)
     np.testing.assert_allclose(joints[0], ref, atol=1e-4)
     assert np.abs(joints[1000] - ref).max() > 1e-2
-    assert RolloutConfig().inpaint_min_t == 0 and RolloutConfig().foot_lock
+    assert RolloutConfig().inpaint_min_t == 50 and RolloutConfig().foot_lock

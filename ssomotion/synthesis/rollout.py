@@ -69,10 +69,10 @@ class RolloutConfig:
             ablation "without spatial semantic information").
         sample_seeds: one seed per sample (K of them), or None: see :attr:`seeds`.
         inpaint_min_t: the history (and a target pose given as the last frame) is written into
-            the predicted x0 while t >= this (official: 50). Ours: 0, every step -- the
-            shipped, briefly trained model does not reproduce known frames from a nearly
-            clean input, and blending its version of the history into the real one slid the
-            feet (foot contact of the overlap frames 0.35, of the others 0.8; 0.74 with 0).
+            the predicted x0 while t >= this (official: 50). In-painting down to 0 keeps the
+            history exact, but the shipped model's first new frame then jumps away from it
+            (up to 16 cm) and the gate foot contact was lower (0.943 against 0.959 with the
+            foot lock, 4 rooms x 2 samples), so the official value stays the default.
         foot_lock: plant the stance feet of each finished sample (*ours*,
             :mod:`ssomotion.synthesis.footlock`; leg angles only, the path is unchanged).
     """
@@ -92,7 +92,7 @@ class RolloutConfig:
     use_control: bool = True
     semantics: bool = True
     sample_seeds: tuple[int, ...] | None = None
-    inpaint_min_t: int = 0
+    inpaint_min_t: int = 50
     foot_lock: bool = True
 
     @property
