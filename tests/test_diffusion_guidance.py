@@ -216,3 +216,26 @@ def test_guidance_steps_are_clipped(points, standing):
     g = SceneGuidance(GuidanceConfig(max_step=0.05), points, targets)
     new, _ = g.apply(standing, torch.ones(1, 1, 1), None, None, None, x0=standing)
     assert (new - standing).abs().max().item() <= 0.05 + 1e-6
+
+
+def test_per_step_guidance_only_for_the_step_actions(points, standing):
+    """Walks get no per-step guidance by default (their samples are not moved, and a batch of
+    walks skips the computation); the other rows of a mixed batch still are."""
+    from ssomotion.errors import ValueRangeError
+
+    joints = points.joints(standing.reshape(-1, 69)).reshape(1, 30, 22, 3).repeat(2, 1, 1, 1)
+    mask = torch.zeros(2, 30, 22, dtype=torch.bool)
+    mask[:, -1] = True
+    x = standing.repeat(2, 1, 1)
+    walk, sit = ACTIONS.index("walk"), SIT
+    mixed = SceneGuidance(GuidanceConfig(), points, GuidanceTargets(action=torch.tensor([walk, sit]), hint=joints + 0.3, hint_mask=mask))
+    new, loss = mixed.apply(x, torch.ones(1, 1, 1), None, None, None, x0=x)
+    assert torch.equal(new[0], x[0]) and not torch.equal(new[1], x[1]) and loss.shape == (2,)
+    walks = SceneGuidance(GuidanceConfig(), points, GuidanceTargets(action=torch.tensor([walk, walk]), hint=joints + 0.3, hint_mask=mask))
+    new, loss = walks.apply(x, torch.ones(1, 1, 1), None, None, None, x0=x)
+    assert new is x and loss is None
+    official = SceneGuidance(GuidanceConfig(step_actions=ACTIONS), points, walks.targets)
+    new, loss = official.apply(x, torch.ones(1, 1, 1), None, None, None, x0=x)
+    assert not torch.equal(new, x) and loss is not None
+    with pytest.raises(ValueRangeError, match="step_actions"):
+        GuidanceConfig(step_actions=("run",))

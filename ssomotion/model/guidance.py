@@ -1,6 +1,7 @@
 """Scene guidance during denoising (DIP, as in the official ``SceneDiffusion``).
 
-At every reverse step with ``t >= min_t`` the posterior mean takes one gradient step,
+At every reverse step with ``t >= min_t`` the posterior mean of each sample whose action is
+in ``step_actions`` (ours: not walks, see :class:`GuidanceConfig`) takes one gradient step,
 ``mean -= scale * var * grad``, where ``var`` is the posterior variance floored at
 ``min_variance``, ``scale = scale_numerator / (most hinted frames of any joint)`` and
 ``grad`` the gradient of the guidance loss. The loss is evaluated on the body posed from
@@ -40,7 +41,7 @@ import torch
 from torch import Tensor
 
 from ssomotion.errors import ValueRangeError
-from ssomotion.model.config import FOOT_JOINTS, MOTION_DIM, NUM_JOINTS, GuidanceConfig, TermWeights
+from ssomotion.model.config import ACTIONS, FOOT_JOINTS, MOTION_DIM, NUM_JOINTS, GuidanceConfig, TermWeights
 from ssomotion.model.sdf import SceneSDF
 
 #: Vertex keypoints of the body model used as the lowest foot points (toes and heels).
@@ -343,12 +344,22 @@ class SceneGuidance:
         m = self.cfg.max_step
         return step if m <= 0 else step.clamp(-m, m)
 
+    @cached_property
+    def stepped(self) -> Tensor:
+        """``(B,) bool``: the samples whose action gets the per-step guidance
+        (:attr:`GuidanceConfig.step_actions`)."""
+        ids = [ACTIONS.index(a) for a in self.cfg.step_actions]
+        return torch.isin(self.targets.action.cpu(), torch.tensor(ids, dtype=torch.int64))
+
     def apply(self, mean: Tensor, var: Tensor, t_next: int | None, model, cond, use_control: bool = True,
-              x0: Tensor | None = None) -> tuple[Tensor, Tensor]:
+              x0: Tensor | None = None) -> tuple[Tensor, Tensor | None]:
         """One guidance step on the posterior mean ``(B, T, 69)``; returns the new mean and
-        the loss ``(B,)`` before the step. ``var`` broadcasts to ``mean``; ``t_next`` is the
-        timestep the mean belongs to (None at the last step); ``x0`` is this step's x0
-        prediction (used by ``via = "x0"``)."""
+        the loss ``(B,)`` before the step (None, and the mean as it is, when no sample's
+        action is in ``step_actions``; the other samples of a mixed batch are not moved).
+        ``var`` broadcasts to ``mean``; ``t_next`` is the timestep the mean belongs to (None
+        at the last step); ``x0`` is this step's x0 prediction (used by ``via = "x0"``)."""
+        if not self.stepped.any():
+            return mean, None
         via = self.cfg.via
         with torch.enable_grad():
             if via == "x0" and x0 is not None:
@@ -367,4 +378,5 @@ class SceneGuidance:
             (grad,) = torch.autograd.grad(loss.sum(), x)
         var = var.clamp_min(self.cfg.min_variance)
         step = self.scale(mean.device).to(mean.dtype).reshape(-1, 1, 1) * var * grad
-        return (mean - self._clip(step)).detach(), loss.detach()
+        step = self._clip(step) * self.stepped.to(mean.device, mean.dtype).reshape(-1, 1, 1)
+        return (mean - step).detach(), loss.detach()
