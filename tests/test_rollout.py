@@ -150,10 +150,11 @@ def test_guided_batched_round_matches_the_single_sample_round(synth, demo):
 def test_the_guidance_form_comes_from_the_guidance_config_unless_overridden(synth, demo):
     """``RolloutConfig.guidance_via`` None keeps the :class:`GuidanceConfig`'s ``via``; set,
     it overrides it: a rollout given ``GuidanceConfig(via="model")`` samples exactly as one
-    told ``guidance_via="model"``, and not as the default ``x0`` form."""
-    from ssomotion.model.config import GuidanceConfig
+    told ``guidance_via="model"``, and not as the default ``x0`` form (walks get the
+    per-step guidance here, as in the official code)."""
+    from ssomotion.model.config import ACTIONS, GuidanceConfig
 
-    def first_round(cfg, gcfg=GuidanceConfig()):
+    def first_round(cfg, gcfg=GuidanceConfig(step_actions=ACTIONS)):
         rollout, _ = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
         rollout.guidance_config = gcfg
         events = iter(rollout)
@@ -162,10 +163,10 @@ def test_the_guidance_form_comes_from_the_guidance_config_unless_overridden(synt
         return params
 
     cfg = RolloutConfig(steps=3, seed=2)
-    via_config = first_round(cfg, GuidanceConfig(via="model"))
+    via_config = first_round(cfg, GuidanceConfig(via="model", step_actions=ACTIONS))
     np.testing.assert_array_equal(via_config, first_round(replace(cfg, guidance_via="model")))
     assert not np.allclose(via_config, first_round(cfg), atol=1e-5)
-    np.testing.assert_array_equal(first_round(cfg), first_round(replace(cfg, guidance_via="x0"), GuidanceConfig(via="model")))
+    np.testing.assert_array_equal(first_round(cfg), first_round(replace(cfg, guidance_via="x0"), GuidanceConfig(via="model", step_actions=ACTIONS)))
 
 
 def test_sample_seeds_and_their_checks(synth, demo):
