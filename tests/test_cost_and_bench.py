@@ -25,5 +25,5 @@ def test_bench_synthesis_json(tmp_path, capsys):
     ckpt = tiny_checkpoint(tmp_path / "tiny.pt")
     assert main(["bench", "synthesis", "--checkpoint", str(ckpt), "--repeats", "1", "--long-steps", "3", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert set(res) >= {"round_ms_3", "round_ms_50", "round_ms_20", "rtf_50", "round_ms_50_via_model", "round_ms_50_unguided"}
+    assert set(res) >= {"round_ms_3", "round_ms_50", "round_ms_20", "rtf_50", "round_ms_50_via_model", "round_ms_50_unguided", "round_ms_50_walk"}
     assert res["round_ms_50"] > res["round_ms_3"] > 0 and res["rtf_50"] > 0

@@ -1,5 +1,10 @@
 """Synthesis speed: one 30-frame round end to end (maps, scene encoder, sampling, guidance)
-at 1000 / 50 / 20 steps, and the real-time factor of a whole rollout on the demo room."""
+at 1000 / 50 / 20 steps, and the real-time factor of a whole rollout on the demo room.
+
+The timed round is the instruction's first, a walk. Walks get no per-step guidance by
+default (:attr:`~ssomotion.model.config.GuidanceConfig.step_actions`), so the round timings
+give it the per-step guidance of every action -- what a sit, stand-up or lie round pays --
+and ``round_ms_50_walk`` times the default walk round beside them."""
 
 from __future__ import annotations
 
@@ -7,17 +12,21 @@ import statistics
 import time
 from pathlib import Path
 
-from ssomotion.model.config import GuidanceConfig
+from ssomotion.model.config import ACTIONS, GuidanceConfig
 from ssomotion.synthesis.rollout import RolloutConfig, RoundDone
 
 BENCH_INSTRUCTION = "walk to the sofa, then sit on it"
 
 
-def time_round(synth, ctx, steps: int, guidance: bool = True, seed: int = 0, via: str | None = None) -> float:
-    """Seconds from planning to the first finished round."""
+def time_round(synth, ctx, steps: int, guidance: bool = True, seed: int = 0, via: str | None = None,
+               every_action: bool = True) -> float:
+    """Seconds from planning to the first finished round (``every_action``: with the per-step
+    guidance of every action, as a sit / lie round pays it; else the default walk round)."""
     t0 = time.perf_counter()
     cfg = RolloutConfig(steps=steps, guidance=guidance, seed=seed, guidance_via=via)
     rollout, _ = synth.rollout(ctx, BENCH_INSTRUCTION, None, cfg)
+    if every_action:
+        rollout.guidance_config = GuidanceConfig(step_actions=ACTIONS)
     events = iter(rollout)
     for ev in events:
         if isinstance(ev, RoundDone):
@@ -46,6 +55,7 @@ def run_synthesis_bench(checkpoint: Path | None = None, repeats: int = 3, long_s
     # side by side at 50 steps: the official guidance (extra denoiser pass) and none
     out["round_ms_50_via_model"] = round(1e3 * statistics.median(time_round(synth, ctx, 50, seed=i, via="model") for i in range(repeats)), 1)
     out["round_ms_50_unguided"] = round(1e3 * statistics.median(time_round(synth, ctx, 50, guidance=False, seed=i) for i in range(repeats)), 1)
+    out["round_ms_50_walk"] = round(1e3 * statistics.median(time_round(synth, ctx, 50, seed=i, every_action=False) for i in range(repeats)), 1)
     out["guidance_via"] = GuidanceConfig.via
     motion_s, wall_s = time_rollout(synth, ctx, 50)
     out["rollout_motion_s"] = round(motion_s, 2)

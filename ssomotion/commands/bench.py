@@ -77,9 +77,10 @@ def run_synthesis(args: argparse.Namespace) -> int:
     res["threads"] = torch.get_num_threads()
     if not args.json:
         for k in (f"round_ms_{args.long_steps}", "round_ms_50", "round_ms_20"):
-            print(f"  {k:22s} {res[k]:10.1f} ms  (guided via {res['guidance_via']}, one 30-frame round incl. maps and planning)")
+            print(f"  {k:22s} {res[k]:10.1f} ms  (guided via {res['guidance_via']} at every step, one 30-frame round incl. maps and planning)")
         print(f"  {'round_ms_50_via_model':22s} {res['round_ms_50_via_model']:10.1f} ms  (the official guidance: an extra denoiser pass per step)")
         print(f"  {'round_ms_50_unguided':22s} {res['round_ms_50_unguided']:10.1f} ms  (target: round_ms_50 <= 1000)")
+        print(f"  {'round_ms_50_walk':22s} {res['round_ms_50_walk']:10.1f} ms  (the default walk round: final guidance iterations only)")
         print(f"  rollout \"walk to the sofa, then sit on it\": {res['rollout_motion_s']} s of motion in "
               f"{res['rollout_wall_s']} s -> rtf_50 = {res['rtf_50']}  (target >= 1.0)")
     print(json.dumps(res))
