@@ -117,3 +117,15 @@ def test_rollout_locks_feet_at_the_end_unless_switched_off(tmp_path):
     other = [d for d in range(69) if d not in leg]
     np.testing.assert_allclose(on[:, other], off[:, other], atol=1e-6)
     assert not np.allclose(on[:, leg], off[:, leg])
+
+
+def test_inactive_frames_come_back_exactly(body):
+    p = _gliding_stand(body, frames=24)
+    floor = float(body.joints(torch.as_tensor(p))[:, [10, 11], 2].min()) - 0.01
+    active = np.arange(24) < 12
+    q = lock_feet(body, p, floor, active=active)
+    np.testing.assert_array_equal(q[12:], p[12:])  # e.g. the sit after a walk is left as sampled
+    assert not np.allclose(q[:12], p[:12])
+    assert FootLockConfig().actions == ("walk",)
+    with pytest.raises(ValueRangeError, match="one flag per frame"):
+        lock_feet(body, p, floor, active=active[:5])

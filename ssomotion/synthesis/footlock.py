@@ -52,6 +52,9 @@ class FootLockConfig:
             knees carry more of the fit and the foot keeps more of its angle to the shin; 1
             cost 0.025 of gate foot contact on our check, so the default is 0).
         smooth_weight: weight of the squared second difference of that change over frames.
+        actions: the rollout locks the frames of these actions only. Ours: walks -- locked
+            sits pressed the legs into the seat's front (gate sit penetration mean 2.21 with
+            the sit frames locked).
     """
 
     height: float = 0.08
@@ -63,6 +66,7 @@ class FootLockConfig:
     pose_weight: float = 1e-3
     ankle_weight: float = 0.0
     smooth_weight: float = 0.01
+    actions: tuple[str, ...] = ("walk",)
 
     def __post_init__(self) -> None:
         if self.height <= 0 or self.switch < 0 or self.min_frames < 1 or self.iterations < 0 or self.lr <= 0:
@@ -108,14 +112,16 @@ def stance_feet(foot_z: np.ndarray, floor_z: float = 0.0, config: FootLockConfig
     return merged
 
 
-def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0) -> np.ndarray:
+def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: np.ndarray | None = None) -> np.ndarray:
     """``(T, 2, 2, 3)`` targets of the (ankle, foot) joints of both sides.
 
     feet: ``(T, 2, 2, 3)`` their synthesised positions (side, joint); stance: ``(T,)`` from
     :func:`stance_feet`. A stance run holds its side at the run's mean position (from
     ``overlap`` frames before the run to ``overlap`` frames after it); between a
     side's runs its offset from the synthesised position is interpolated linearly (held
-    before the first and after the last run; zero for a side that never stands).
+    before the first and after the last run; zero for a side that never stands). Frames
+    where ``free (T,) bool`` is False keep their positions (offset zero), and the offsets
+    next to them are interpolated towards zero.
     """
     feet = np.asarray(feet, np.float64)
     frames = len(feet)
@@ -128,6 +134,9 @@ def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0) -> np.n
                 a, b = max(s - overlap, 0), min(e + overlap, frames)
                 off[a:b] = feet[s:e, side].mean(0) - feet[a:b, side]
                 known[a:b] = True
+        if free is not None:
+            fixed = ~np.asarray(free, bool)
+            off[fixed], known[fixed] = 0.0, True
         if not known.any():
             continue
         idx = np.flatnonzero(known)
@@ -138,11 +147,13 @@ def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0) -> np.n
     return feet + offsets
 
 
-def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockConfig = FootLockConfig()) -> np.ndarray:
+def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockConfig = FootLockConfig(),
+              active: np.ndarray | None = None) -> np.ndarray:
     """``(T, 69)`` ``params`` with planted stance feet (see the module docstring).
 
     body: a body model with a differentiable ``joints(params (N, 69)) -> (N, 22, 3)``;
-    params: ``(T, 69)`` world motion; floor_z: floor height, metres.
+    params: ``(T, 69)`` world motion; floor_z: floor height, metres; active: ``(T,) bool``
+    the frames that may change (default: all); the others come back exactly as given.
     """
     p = np.asarray(params, np.float32)
     if p.ndim != 2 or p.shape[1] != 69:
@@ -153,10 +164,14 @@ def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockCo
     pairs = torch.tensor(FOOT_PAIRS)  # (2, 2)
     with torch.no_grad():
         feet = body.joints(x)[:, pairs]  # (T, 2, 2, 3)
-    stance = stance_feet(feet[:, :, 1, 2].numpy(), floor_z, config)
+    free = np.ones(len(p), bool) if active is None else np.asarray(active, bool).reshape(-1)
+    if free.shape != (len(p),):
+        raise ValueRangeError(f"foot lock: active must have one flag per frame ({len(p)}), got {free.shape}")
+    stance = np.where(free, stance_feet(feet[:, :, 1, 2].numpy(), floor_z, config), -1)
     if (stance < 0).all():
         return p.copy()
-    target = torch.as_tensor(foot_targets(feet.numpy(), stance, config.overlap), dtype=x.dtype)
+    target = torch.as_tensor(foot_targets(feet.numpy(), stance, config.overlap, free), dtype=x.dtype)
+    gate = torch.as_tensor(free, dtype=x.dtype)[:, None]  # (T, 1): inactive frames keep their angles
     dims = torch.tensor([3 * j + k for j in LEG_JOINTS for k in range(3)])  # joint j's axis-angle: params[3j : 3j + 3]
     delta = torch.zeros(len(p), len(dims), requires_grad=True)
     weight = torch.full((len(dims),), config.pose_weight)
@@ -164,7 +179,7 @@ def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockCo
     opt = torch.optim.Adam([delta], lr=config.lr)
     for _ in range(config.iterations):
         with torch.enable_grad():
-            q = x.index_add(1, dims, delta)
+            q = x.index_add(1, dims, delta * gate)
             err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
             loss = err + (weight * delta.pow(2)).sum(1).mean()
             loss = loss + config.smooth_weight * (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1).mean()
@@ -172,4 +187,4 @@ def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockCo
             loss.backward()
         opt.step()
     with torch.no_grad():
-        return x.index_add(1, dims, delta).numpy()
+        return x.index_add(1, dims, delta * gate).numpy()

@@ -73,7 +73,7 @@ class RolloutConfig:
             history exact, but the shipped model's first new frame then jumps away from it
             (up to 16 cm) and the gate foot contact was lower (0.943 against 0.959 with the
             foot lock, 4 rooms x 2 samples), so the official value stays the default.
-        foot_lock: plant the stance feet of each finished sample (*ours*,
+        foot_lock: plant the stance feet of each finished sample in its walk frames (*ours*,
             :mod:`ssomotion.synthesis.footlock`; leg angles only, the path is unchanged).
     """
 
@@ -300,7 +300,8 @@ class Rollout:
                 yield from self._advance(tr)
         if cfg.foot_lock:
             for tr in tracks:
-                tr.motion = lock_feet(self.body, tr.motion, self.floor_z, self.foot_lock_config).astype(np.float64)
+                active = np.isin(np.asarray(tr.actions), self.foot_lock_config.actions)
+                tr.motion = lock_feet(self.body, tr.motion, self.floor_z, self.foot_lock_config, active).astype(np.float64)
         yield Finished(self._result(tracks, rnd))
 
     def _advance(self, tr: "_Track") -> Iterator[TaskSwitched]:
