@@ -222,9 +222,9 @@ class GuidanceConfig:
             losses, and unclipped they can throw a body metres in one step.
         step_actions: the actions whose samples get the per-denoising-step guidance (official:
             all). Ours: not walks -- on the shipped model a walk's per-step guidance changed
-            nothing measurable (gate foot contact 0.690 vs 0.687, goal distance 0.012 vs
-            0.018 m, locomotion penetration 0.973 both; 4 rooms x 2 samples) and cost 45 % of
-            a walk round; walks keep the ``final_iterations`` on the finished sample.
+            nothing measurable (gate foot contact 0.958 without it vs 0.959 with it, goal
+            distance 0.024 m both, foot lock on; 4 rooms x 2 samples) and cost 45 % of a
+            walk round; walks keep the ``final_iterations`` on the finished sample.
     """
 
     weights: tuple[TermWeights, ...] = (

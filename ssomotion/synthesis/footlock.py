@@ -10,13 +10,16 @@ touching the path:
    before them. Above ``height`` (a foot on a bed, a jump) no foot stands.
 2. **Targets.** Each stance run locks its foot's ankle and foot joints at their mean
    position over the run, held ``overlap`` frames into its neighbours (double support, so
-   one foot stands still while the stance passes to the other). Between a foot's runs its correction (lock - synthesised position)
-   is interpolated linearly, so the foot leaves its lock smoothly during the swing.
+   one foot stands still while the stance passes to the other). Between a foot's runs its
+   correction (lock - synthesised position) is interpolated linearly, so the foot leaves
+   its lock smoothly during the swing.
 3. **Fit.** The leg rotations (hips, knees, ankles: joints 1, 2, 4, 5, 7, 8) are fitted by
    Adam through forward kinematics to put the foot joints on their targets, close to the
    synthesised angles and smooth over time. The root, spine, arms and translation are left
    as they are, so the pelvis path -- the goal distance, the time, the floor-plan
-   penetration of the trunk -- stays as synthesised.
+   penetration of the trunk -- stays as synthesised. Frames outside ``active`` (in a
+   rollout: those of actions other than ``FootLockConfig.actions``, i.e. not walks) come
+   back unchanged.
 """
 
 from __future__ import annotations
