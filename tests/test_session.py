@@ -15,7 +15,7 @@ from viewer.body import CapsulePoser, heading_of_orient
 from viewer.geometry import FLOOR_LABELS, display_mesh, free_spot, heading_toward, sensor_box_corners
 from viewer.maps import pixel_info, plane_image
 from viewer.motion import load_motion
-from viewer.picking import FLOOR, OBJECT, STRUCTURE
+from viewer.picking import FLOOR, OBJECT, STRUCTURE, floor_height
 from viewer.session import (
     NEEDS_CHECKPOINT,
     Change,
@@ -109,24 +109,35 @@ def test_body_frame_and_sensor_box_follow_the_start(session):
     assert np.linalg.norm(corners[1] - corners[0]) == pytest.approx(4.0)
 
 
-def test_penetration_from_the_sso(session):
+def test_penetration_of_the_start_pose(session):
     session.set_start(-0.3, -0.25, 0.0)  # free floor: soles rest on the floor, no penetration
-    assert session.body_state.penetrating.sum() == 0
+    st = session.body_state
+    assert st.penetrating.sum() == 0 and st.depths.count("objects") == st.depths.count("floor") == 0
     session.set_start(-1.70, 1.95, 0.0)  # standing in the sofa
     st = session.body_state
-    assert st.penetrating.sum() > 10
-    assert session.penetration_kind in ("SSO voxels", "scene SDF")
-    if session.penetration_kind == "scene SDF":  # depth-coloured
-        assert st.depth is not None and (st.depth[st.penetrating] > 0).all() and (st.depth[~st.penetrating] == 0).all()
+    assert st.depths.count("objects") > 10 and st.depths.count("floor") == 0
+    assert st.penetrating.sum() == st.depths.count("objects")
+    assert session.penetration_kind == "mesh distance" and session.penetration_note == ""
+    assert (st.depth[st.penetrating] > 0.01).all() and (st.depth[~st.penetrating] <= 0.01).all()
+    assert "furniture" in st.depths.summary() and "floor 0" in st.depths.summary()
 
 
-def test_occupancy_probe_counts_contact_as_no_penetration(session):
-    from viewer.penetration import OccupancyProbe
-
-    probe = OccupancyProbe(session.occupancy)
-    pts = np.array([[0.0, 1.2, 0.0], [0.0, 1.2, -0.04], [-1.7, 0.88, 0.43], [0.0, 1.2, 1.0]])
-    inside, depth = probe(pts)
-    assert inside.tolist() == [False, True, True, False] and depth is None
+def test_the_start_stands_on_the_measure_floor_in_an_sso_only_scene(tmp_path, session):
+    """An SSO's floor voxels are 4 cm thick: the picker finds their top, the measure's floor
+    is their centre. The start stands on the measure's floor, so it reads clean, and a body
+    2 cm lower (on the voxel bottom) reads as in the floor."""
+    sso = tmp_path / "room_sso.npz"
+    session.occupancy.save(sso)
+    assert session.load_scene(sso), session.status
+    floor = session.prepared.measure.floor
+    assert floor.source == "floor voxels" and session.penetration_kind == "SSO voxels"
+    assert session.start.floor_z == pytest.approx(floor.height, abs=1e-6)
+    top = floor_height(session.prepared.picker, session.start.x, session.start.y, 3.0, 0.0)
+    assert top == pytest.approx(floor.height + session.occupancy.voxel_size / 2, abs=1e-6)  # the picker's floor
+    assert session.body_state.penetrating.sum() == 0
+    session.set_start(session.start.x + 0.3, session.start.y)  # moving keeps it on the measure's floor
+    assert session.start.floor_z == pytest.approx(floor.height, abs=1e-6)
+    assert session.body_state.penetrating.sum() == 0
 
 
 def test_sso_only_scene(tmp_path, session):
@@ -223,8 +234,11 @@ def test_motion_with_the_body_model(tmp_path, demo_prepared):
     assert st.vertices[:, 2].min() == pytest.approx(0.0, abs=0.01)  # soles on the floor
     assert st.frame.heading_deg == pytest.approx(DEMO_STAND_POSE[2], abs=0.5)
     assert st.penetrating.sum() == 0
-    s.set_start(-1.17, 0.93, 35.0)  # legs through the thin coffee table top
-    assert s.body_state.penetrating.sum() > 50
+    s.set_start(-1.17, 0.93, 35.0)  # legs through the thin coffee table top: a few vertices, at most half its thickness deep
+    st = s.body_state
+    assert st.penetrating.sum() > 0 and st.depth.max() <= 0.025
+    s.set_start(-1.70, 1.95, 0.0)  # standing in the sofa
+    assert s.body_state.depths.count("objects") > 50 and s.body_state.depths.count("floor") == 0
     xs = write_walk(tmp_path / "walk.npz", body, n=12, joints=False)  # joints computed on load
     assert s.load_motion(tmp_path / "walk.npz")
     s.seek(6)
@@ -499,16 +513,39 @@ def test_penetration_profile_lists_the_worst_frame(tmp_path, session):
     assert session.load_motion(tmp_path / "bed.npz")
     p = session.penetration
     assert p is session.penetration  # cached
-    assert list(np.flatnonzero(p.counts)) == [8, 20] and p.counts[20] > p.counts[8] > 0
-    assert p.worst == 20 and p.penetrating_frames == 2
-    assert p.describe().startswith(f"frame 21: {p.counts[20]} vertices")
-    if p.depth is not None:  # the SDF probe measures depths
-        assert p.depth[20] > p.depth[8] > 0
+    assert list(np.flatnonzero(p.objects.count)) == [8, 20] and p.objects.count[20] > p.objects.count[8] > 0
+    assert not p.floor.count.any() and p.floor.worst == -1  # standing on the floor: clean
+    assert p.worst == p.objects.worst == 20 and p.penetrating_frames == 2
+    assert p.objects.depth[20] > p.objects.depth[8] > 0.01
+    assert p.objects.describe().startswith(f"furniture: frame 21, {p.objects.count[20]} vertices")
     # seeking shows the worst frame, with exactly the vertices the profile counted
     session.seek(0)
     assert session.seek_worst_penetration() and session.frame_index == 20
-    assert session.body_state.penetrating.sum() == p.counts[20]
-    assert "worst penetration: frame 21" in session.status.text
+    assert session.body_state.penetrating.sum() == p.objects.count[20]
+    assert "worst penetration: furniture: frame 21" in session.status.text
+    session.seek(0)
+    assert session.seek_worst_penetration("objects") and session.frame_index == 20
+    assert not session.seek_worst_penetration("floor") and session.frame_index == 20
+    assert session.status.text == "no floor penetration in the motion"
+    assert not session.seek_worst_penetration("ceiling") and session.status.is_error
+
+
+def test_floor_and_furniture_have_their_own_worst_frames(tmp_path, session):
+    """Frame 8 stands in the bed, frame 20 stands 0.30 m under the floor (on free floor):
+    each channel finds its own worst frame, and the overall worst is the deeper one."""
+    params = bed_motion(session.body, grazing=3, worst=8)
+    params[20] = session.body.stand_params(0.3, 1.4, -0.30, -90.0)
+    np.savez(tmp_path / "two.npz", params=params, fps=np.float64(30))
+    assert session.load_motion(tmp_path / "two.npz")
+    p = session.penetration
+    assert p.objects.worst == 8 and p.floor.worst == 20
+    assert p.floor.depth[20] == pytest.approx(0.30, abs=1e-3) and p.objects.count[20] == 0
+    assert list(np.flatnonzero(p.floor.count)) == [20]
+    assert session.seek_worst_penetration("floor") and session.frame_index == 20
+    assert session.status.text.startswith("worst floor penetration: floor: frame 21,") and "30.0 cm" in session.status.text
+    assert session.seek_worst_penetration("objects") and session.frame_index == 8
+    assert session.seek_worst_penetration() and session.frame_index == p.worst
+    assert p.worst == (20 if p.floor.depth[20] > p.objects.depth[8] else 8)
 
 
 def test_big_scenes_get_a_playback_preview():

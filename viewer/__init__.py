@@ -4,7 +4,7 @@ Layers, bottom up (each imports only the ones above it in this list):
 
 * :mod:`viewer.geometry`, :mod:`viewer.picking`, :mod:`viewer.body`, :mod:`viewer.motion`,
   :mod:`viewer.maps`, :mod:`viewer.penetration` - numpy helpers: display meshes, ray
-  picking, posed bodies, motion files, map images, penetration probes. No window, no Qt.
+  picking, posed bodies, motion files, map images, penetration adapters. No window, no Qt.
 * :mod:`viewer.session` - :class:`~viewer.session.Session`: all state and commands, change
   notifications, the rollout event protocol. Tested without Qt.
 * :mod:`viewer.renderables` - pyvista actors drawn from a session; works on any

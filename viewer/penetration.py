@@ -1,127 +1,91 @@
-"""Which body vertices are inside the scene: from the scene SDF when it exists, else from
-the SSO voxels. A probe maps ``vertices (V, 3)`` to ``(inside (V,) bool, depth (V,) float32
-metres or None)``; ``kind`` names it for the overlay."""
+"""The viewer's side of the project's penetration measure (:mod:`ssomotion.penetration`).
+
+Adapters only, no measuring of its own:
+
+* :func:`build_measure` - :meth:`PenetrationMeasure.of_scene` with its surface BVH built
+  now (on the viewer's worker thread), not on the first frame that comes near a surface.
+* :class:`BodyDepths` - the per-vertex depths of the one body the view shows now (the
+  overlay's red vertices), the furniture and the floor apart, with the measure's tolerance.
+* :func:`standing_floor` - where a standing start pose puts its soles: on the measure's
+  floor, so that it reads clean in the floor channel before and after synthesis.
+"""
 
 from __future__ import annotations
 
-import importlib
-import logging
-from typing import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from ssomotion.occupancy.sso import SceneOccupancy
+from ssomotion.penetration import CHANNELS, PenetrationMeasure
+from ssomotion.penetration.profile import CHANNEL_TITLES
+from ssomotion.scene.scene import Scene
 
-log = logging.getLogger(__name__)
 
-Probe = Callable[[np.ndarray], "tuple[np.ndarray, np.ndarray | None]"]
+def build_measure(occ: SceneOccupancy, scene: Scene | None) -> PenetrationMeasure:
+    """The measure of a scene (``scene`` None for SSO-only files), ready to query: its lazy
+    surface BVH (open3d, seconds for a room) is built here."""
+    measure = PenetrationMeasure.of_scene(occ, scene)
+    if measure.bvh is not None:
+        measure.bvh.closest(np.zeros((1, 3)))
+    return measure
 
 
-class OccupancyProbe:
-    """Penetration from the SSO: a vertex whose voxel is occupied is inside the scene.
+@dataclass(frozen=True, eq=False)
+class BodyDepths:
+    """How deep each vertex of one posed body is in the scene.
 
-    Surfaces are voxels of 4 cm, so a sole resting on the floor would sit in the floor's
-    voxel; vertices are tested ``lift`` metres higher (default half a voxel) so that
-    contact within that band does not count as penetration.
+    Attributes:
+        objects: ``(V,) float32`` metres into furniture and walls (0 outside).
+        floor: ``(V,) float32`` metres under the floor (0 above, or no floor).
+        tolerance: metres; a vertex deeper than this penetrates (the measure's 1 cm).
     """
 
-    kind = "SSO voxels"
+    objects: np.ndarray
+    floor: np.ndarray
+    tolerance: float
 
-    def __init__(self, occ: SceneOccupancy, lift: float | None = None):
-        self.occ = occ
-        self.lift = occ.voxel_size / 2 if lift is None else float(lift)
+    @classmethod
+    def of(cls, measure: PenetrationMeasure, vertices: np.ndarray) -> "BodyDepths":
+        """Measure ``vertices (V, 3)`` (world, metres)."""
+        objects, floor = measure.depths(vertices)
+        return cls(objects, floor, measure.config.tolerance)
 
-    def __call__(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        pts = np.asarray(vertices, np.float64) + (0.0, 0.0, self.lift)
-        return self.occ.lookup(self.occ.voxel_of(pts)) >= 0, None
+    @classmethod
+    def none(cls, n: int) -> "BodyDepths":
+        """``n`` vertices outside everything (no scene loaded)."""
+        zero = np.zeros(n, np.float32)
+        return cls(zero, zero, 0.01)
 
-
-class SdfProbe:
-    """Penetration depth from the scene's signed distance field
-    (:class:`ssomotion.model.sdf.SceneSDF`, negative inside).
-
-    The SDF's zero level lies on voxel faces, up to a voxel from the true surface (a sole on
-    the demo floor reads -1 cm), so a band of ``tolerance`` metres (default 0.3 voxel)
-    counts as contact. It must stay well under half a voxel: thin parts (a 4 cm table top)
-    are never deeper than that inside.
-    """
-
-    kind = "scene SDF"
-
-    def __init__(self, sdf, tolerance: float | None = None):
-        self.sdf = sdf
-        self.tolerance = 0.3 * sdf.voxel_size if tolerance is None else float(tolerance)
-
-    def __call__(self, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        d = np.asarray(self.sdf.query_np(np.asarray(vertices, np.float64)), np.float32).reshape(-1)
-        inside = d < -self.tolerance
-        return inside, np.where(inside, -d, 0.0).astype(np.float32)
-
-
-def make_penetration_probe(occ: SceneOccupancy):
-    """A :class:`SdfProbe` when ``ssomotion.model.sdf.SceneSDF`` is available (built from
-    the SSO, about half a second for a room), else the :class:`OccupancyProbe`."""
-    try:
-        module = importlib.import_module("ssomotion.model.sdf")
-        return SdfProbe(module.SceneSDF.from_occupancy(occ))
-    except ModuleNotFoundError as e:
-        log.debug("no scene SDF module (%s); penetration from the SSO voxels", e)
-    except Exception as e:  # another API, a failed build: fall back, but say so
-        log.warning("viewer: scene SDF unavailable (%s: %s); penetration from the SSO voxels", type(e).__name__, e)
-    return OccupancyProbe(occ)
-
-
-# --------------------------------------------------------------------------- per-frame profile
-class PenetrationProfile:
-    """Penetration of every frame of a motion: ``counts (T,)`` penetrating vertices and, when
-    the probe measures it, ``depth (T,)`` the deepest one (metres; None for the SSO probe)."""
-
-    def __init__(self, counts: np.ndarray, depth: np.ndarray | None, kind: str = ""):
-        self.counts = np.asarray(counts, np.int64)
-        self.depth = None if depth is None else np.asarray(depth, np.float32)
-        self.kind = kind
-
-    def __len__(self) -> int:
-        return len(self.counts)
+    def channel(self, name: str) -> np.ndarray:
+        """``(V,)`` depths of channel ``name`` (``"objects"`` or ``"floor"``)."""
+        return {"objects": self.objects, "floor": self.floor}[name]
 
     @property
-    def worst(self) -> int:
-        """The worst frame (deepest vertex, else most vertices inside), -1 when none penetrates."""
-        if not len(self.counts) or not self.counts.any():
-            return -1
-        score = self.depth if self.depth is not None else self.counts
-        return int(np.argmax(score))
+    def depth(self) -> np.ndarray:
+        """``(V,) float32`` the deeper of the two channels, metres."""
+        return np.maximum(self.objects, self.floor)
 
     @property
-    def penetrating_frames(self) -> int:
-        return int((self.counts > 0).sum())
+    def penetrating(self) -> np.ndarray:
+        """``(V,) bool`` vertices deeper than the tolerance in either channel."""
+        return self.depth > self.tolerance
 
-    def describe(self, index: int | None = None) -> str:
-        """``"frame 38: 152 vertices, 4.1 cm deep"`` for ``index`` (default: the worst frame)."""
-        i = self.worst if index is None else int(index)
-        if i < 0:
-            return "no penetration in any frame"
-        deep = f", {100 * float(self.depth[i]):.1f} cm deep" if self.depth is not None else ""
-        return f"frame {i + 1}: {int(self.counts[i])} vertices{deep}"
+    def count(self, name: str) -> int:
+        """Vertices deeper than the tolerance in channel ``name``."""
+        return int((self.channel(name) > self.tolerance).sum())
+
+    def summary(self) -> str:
+        """``"furniture 0 · floor 152 vertices"`` (the overlay's line)."""
+        return " · ".join(f"{CHANNEL_TITLES[c]} {self.count(c)}" for c in CHANNELS) + " vertices"
 
 
-def penetration_profile(params: np.ndarray, body, probe: Probe, batch: int = 32,
-                        cancelled: Callable[[], bool] | None = None) -> PenetrationProfile | None:
-    """Pose ``params (T, 69)`` with ``body`` in batches and probe every frame's vertices
-    (None when ``cancelled()`` says so between batches)."""
-    params = np.asarray(params, np.float32).reshape(-1, 69)
-    counts = np.zeros(len(params), np.int64)
-    depth: np.ndarray | None = np.zeros(len(params), np.float32)
-    for a in range(0, len(params), batch):
-        if cancelled is not None and cancelled():
-            return None
-        verts, _ = body.pose(params[a : a + batch])
-        n, v = verts.shape[:2]
-        inside, d = probe(verts.reshape(-1, 3))
-        inside = np.asarray(inside, bool).reshape(n, v)
-        counts[a : a + n] = inside.sum(1)
-        if d is None:
-            depth = None
-        elif depth is not None:
-            depth[a : a + n] = np.where(inside, np.asarray(d, np.float32).reshape(n, v), 0.0).max(1)
-    return PenetrationProfile(counts, depth, getattr(probe, "kind", ""))
+def standing_floor(picked: float, measure: PenetrationMeasure | None, snap: float) -> float:
+    """Height (metres) for the soles of a standing body whose picker found the floor at
+    ``picked``: the measure's floor when it lies within ``snap`` metres of ``picked`` (an
+    SSO floor's voxel top is half a voxel above the measure's floor, a rug lies on it),
+    else ``picked`` (a platform or stairs, or no floor found)."""
+    floor = None if measure is None else measure.floor.height
+    if floor is not None and abs(picked - floor) <= snap:
+        return float(floor)
+    return float(picked)

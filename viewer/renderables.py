@@ -422,9 +422,24 @@ class SensorPoints(Renderable):
 
 
 # =========================================================================== body
+#: Depth (metres) at which a penetrating vertex is drawn full red; shallower ones are blended.
+FULL_RED_DEPTH = 0.05
+
+
+def penetration_colors(colors: np.ndarray, penetrating: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """``colors (V, 3) uint8`` with the ``penetrating (V,)`` vertices blended toward red by
+    ``depth (V,)`` metres (at least 30 %, full red from :data:`FULL_RED_DEPTH`)."""
+    if not penetrating.any():
+        return colors
+    out = colors.copy()
+    w = np.clip(depth[penetrating] / FULL_RED_DEPTH, 0.3, 1.0)[:, None]
+    out[penetrating] = ((1 - w) * colors[penetrating] + w * PENETRATION_RGB).astype(np.uint8)
+    return out
+
+
 class Body(Renderable):
-    """The posed body mesh with penetrating vertices in red (by depth when the probe gives
-    one), and its skeleton. Updated in place every frame: the same VTK arrays (points,
+    """The posed body mesh with penetrating vertices (deeper than the measure's tolerance
+    in the furniture or under the floor) in red, by depth, and its skeleton. Updated in place every frame: the same VTK arrays (points,
     normals; colours when the penetration changed), no new actors."""
 
     layer = "body"
@@ -447,12 +462,8 @@ class Body(Renderable):
             st = session.body_state
             base = STANDIN_RGB if st.standin else BODY_RGB
             colors = np.tile(base, (len(st.vertices), 1))
-            if session.layers["penetration"] and st.penetrating.any():
-                if st.depth is None:
-                    colors[st.penetrating] = PENETRATION_RGB
-                else:
-                    w = np.clip(st.depth[st.penetrating] / 0.05, 0.3, 1.0)[:, None]
-                    colors[st.penetrating] = ((1 - w) * base + w * PENETRATION_RGB).astype(np.uint8)
+            if session.layers["penetration"]:
+                colors = penetration_colors(colors, st.penetrating, st.depth)
             bones = np.stack([st.joints[1:], st.joints[BODY_PARENTS[1:]]], 1)
             if "mesh" not in self.actors or self._n_verts != len(st.vertices):
                 self._remove(plotter)
@@ -666,9 +677,9 @@ class Overlay(Renderable):
         else:
             s = session.start
             where = f"start pose ({s.x:.2f}, {s.y:.2f}) m, heading {s.heading_deg:.0f} deg"
-        pen = int(st.penetrating.sum())
+        note = f" ({session.penetration_note})" if session.penetration_note else ""
         lines = [session.scene_name, where, f"body: {session.body.describe()}",
-                 f"penetration ({session.penetration_kind}): {pen} vertices" if session.layers["penetration"] else ""]
+                 f"penetration ({session.penetration_kind}): {st.depths.summary()}{note}" if session.layers["penetration"] else ""]
         text = "\n".join(line for line in lines if line)
         color = "#b5179e" if st.standin else "#222222"
         actor = self.actors.get("text")

@@ -40,12 +40,13 @@ from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame
 from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.occupancy.triplane import PLANES, TriPlaneMaps, compute_triplanes
+from ssomotion.penetration import CHANNELS, PenetrationMeasure, PenetrationProfile, motion_penetration
 from ssomotion.scene.scene import Scene, SceneObject
 from viewer.body import BodyPoser, load_body_poser
 from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, free_spot, heading_toward, playback_preview, wrap_degrees
 from viewer.maps import MAP_MODES
 from viewer.motion import DEFAULT_HISTORY, DEFAULT_ROUND_FRAMES, MotionTrack, load_motion
-from viewer.penetration import OccupancyProbe, PenetrationProfile, Probe, make_penetration_probe, penetration_profile
+from viewer.penetration import BodyDepths, build_measure, standing_floor
 from viewer.picking import FLOOR, OBJECT, Hit, MeshPicker, OccupancyPicker, Picker, floor_height
 
 log = logging.getLogger(__name__)
@@ -341,7 +342,7 @@ class PreparedScene:
         mesh: what the view draws and picks on (None for SSO-only scenes).
         picker: ray picker over ``mesh`` (or the voxels).
         start: a suggested start pose.
-        probe: penetration test of body vertices (``probe(vertices) -> (inside, depth)``).
+        measure: the scene's penetration measure (furniture and floor apart).
         playback_mesh: a coarser copy of a big ``mesh`` drawn while a motion plays (None
             for meshes of at most :data:`~viewer.geometry.PLAYBACK_FACES` faces).
     """
@@ -353,7 +354,7 @@ class PreparedScene:
     mesh: DisplayMesh | None
     picker: Picker
     start: StartPose
-    probe: Probe | None = None
+    measure: PenetrationMeasure | None = None
     playback_mesh: DisplayMesh | None = None
 
 
@@ -422,17 +423,27 @@ def prepare_scene(source: str | Path | None, progress: ProgressFn | None = None,
     picker: Picker = MeshPicker(mesh) if mesh is not None else OccupancyPicker(occ)
     picker.warm()
     check()
-    report(0.85, "building the penetration probe")
-    probe = make_penetration_probe(occ)
+    report(0.85, "building the penetration measure")
+    measure = build_measure(occ, scene)
     check()
-    start = suggested_start(scene, occ, picker)
+    start = suggested_start(scene, occ, picker, measure)
     name = scene.name if scene is not None else (occ.name or path.stem)
     report(1.0, "done")
-    return PreparedScene(path, name, scene, occ, mesh, picker, start, probe, playback)
+    return PreparedScene(path, name, scene, occ, mesh, picker, start, measure, playback)
 
 
-def suggested_start(scene: Scene | None, occ: SceneOccupancy, picker: Picker) -> StartPose:
-    """The demo room's standing spot, else a free floor spot near the middle, else the centre."""
+def start_floor(picker: Picker, occ: SceneOccupancy, measure: PenetrationMeasure | None, x: float, y: float) -> float:
+    """Height (metres) of the soles of a body standing at ``(x, y)``: the floor the picker
+    finds there, on the measure's floor when that is the same floor
+    (:func:`~viewer.penetration.standing_floor`)."""
+    picked = floor_height(picker, x, y, float(occ.max_bound[2]), float(occ.min_bound[2]))
+    return standing_floor(picked, measure, occ.voxel_size)
+
+
+def suggested_start(scene: Scene | None, occ: SceneOccupancy, picker: Picker,
+                    measure: PenetrationMeasure | None = None) -> StartPose:
+    """The demo room's standing spot, else a free floor spot near the middle, else the
+    centre; standing on the measure's floor (:func:`start_floor`)."""
     if scene is not None and scene.meta.get("generator") == "demo_room":
         from ssomotion.scene.rooms import DEMO_STAND_POSE
 
@@ -442,8 +453,7 @@ def suggested_start(scene: Scene | None, occ: SceneOccupancy, picker: Picker) ->
         centre = (occ.min_bound + occ.max_bound) / 2
         x, y = spot if spot is not None else (float(centre[0]), float(centre[1]))
         h = 0.0
-    top = float(occ.max_bound[2])
-    return StartPose(float(x), float(y), float(h), floor_height(picker, x, y, top, float(occ.min_bound[2])))
+    return StartPose(float(x), float(y), float(h), start_floor(picker, occ, measure, x, y))
 
 
 def prepare_motion(path: str | Path, body: BodyPoser) -> MotionTrack:
@@ -465,9 +475,8 @@ class BodyState:
         faces: ``(F, 3) int64``.
         joints: ``(22, 3) float32`` world.
         frame: the body frame (pelvis, heading) the maps are computed in.
-        penetrating: ``(V,) bool`` vertices inside the scene.
-        depth: ``(V,) float32`` penetration depth, metres (0 outside), or None when the
-            probe only knows inside/outside (the SSO probe).
+        depths: how deep each vertex is in the furniture and under the floor
+            (:class:`~viewer.penetration.BodyDepths`).
         standin: True when there is no body model (capsule stand-in).
     """
 
@@ -476,9 +485,18 @@ class BodyState:
     faces: np.ndarray
     joints: np.ndarray
     frame: BodyFrame
-    penetrating: np.ndarray
-    depth: np.ndarray | None
+    depths: BodyDepths
     standin: bool
+
+    @property
+    def penetrating(self) -> np.ndarray:
+        """``(V,) bool`` vertices deeper than the tolerance in the furniture or the floor."""
+        return self.depths.penetrating
+
+    @property
+    def depth(self) -> np.ndarray:
+        """``(V,) float32`` penetration depth, metres (0 outside)."""
+        return self.depths.depth
 
 
 # =========================================================================== the session
@@ -521,7 +539,7 @@ class Session:
         self._observers: list[Observer] = []
         # scene
         self.prepared: PreparedScene | None = None
-        self._probe = None
+        self._measure: PenetrationMeasure | None = None
         # interaction state
         self.start = StartPose(0.0, 0.0, 0.0, 0.0)
         self.goal: tuple[float, float, float] | None = None
@@ -628,7 +646,7 @@ class Session:
         """Make ``prepared`` the current scene; the start moves to its suggested pose and
         goal, task, path and rollout are cleared (they belonged to the old scene)."""
         self.prepared = prepared
-        self._probe = prepared.probe if prepared.probe is not None else OccupancyProbe(prepared.occupancy)
+        self._measure = prepared.measure
         self.start = prepared.start
         self.goal, self.task, self.pending_pick, self.planned_path = None, None, None, None
         self.rollout = None
@@ -637,7 +655,7 @@ class Session:
         what = f"{prepared.mesh.decimated_from:,}-face scene drawn as a {len(prepared.mesh.faces):,}-face preview" \
             if prepared.mesh is not None and prepared.mesh.decimated_from else \
             (f"{len(prepared.scene.faces):,} faces" if prepared.scene is not None else "SSO only, no mesh")
-        self.info(f"loaded {prepared.name} ({what}; {len(prepared.occupancy):,} voxels)")
+        self.info(self._noted(f"loaded {prepared.name} ({what}; {len(prepared.occupancy):,} voxels)"))
         self._emit(Change.SCENE, Change.START, Change.GOAL, Change.TASK, Change.PATH, Change.ROLLOUT, Change.FRAME)
 
     def object_of(self, instance: int) -> SceneObject | None:
@@ -652,10 +670,10 @@ class Session:
         return hit.label_name + (f" #{hit.instance}" if hit.instance >= 0 else "")
 
     def floor_z_at(self, x: float, y: float) -> float:
+        """Where a body standing at ``(x, y)`` puts its soles (:func:`start_floor`), metres."""
         if self.prepared is None:
             return 0.0
-        occ = self.prepared.occupancy
-        return floor_height(self.prepared.picker, x, y, float(occ.max_bound[2]), float(occ.min_bound[2]))
+        return start_floor(self.prepared.picker, self.prepared.occupancy, self._measure, x, y)
 
     # ------------------------------------------------------------------ start, goal, tasks
     def set_start(self, x: float | None = None, y: float | None = None, heading_deg: float | None = None) -> bool:
@@ -815,7 +833,7 @@ class Session:
         self.showing = "motion" if motion is not None else "start"
         if motion is not None:
             self.playback_fps = motion.fps
-            self.info(f"motion {motion.name}: {len(motion)} frames at {motion.fps:g} fps")
+            self.info(self._noted(f"motion {motion.name}: {len(motion)} frames at {motion.fps:g} fps"))
         self._body_cache = None
         self._emit(Change.MOTION, Change.PLAYBACK, Change.FRAME)
 
@@ -993,11 +1011,8 @@ class Session:
         if self.showing == "motion" and self.motion is not None and self.motion.joints is not None:
             joints = self.motion.joints[self.frame_index]
         frame = _frame_of(joints, params)
-        if self._probe is not None:
-            pen, depth = self._probe(verts)
-        else:
-            pen, depth = np.zeros(len(verts), bool), None
-        state = BodyState(params, verts, self.body.faces, joints, frame, pen, depth, self.body.is_standin)
+        depths = BodyDepths.of(self._measure, verts) if self._measure is not None else BodyDepths.none(len(verts))
+        state = BodyState(params, verts, self.body.faces, joints, frame, depths, self.body.is_standin)
         self._body_cache = (key, state)
         return state
 
@@ -1032,14 +1047,24 @@ class Session:
 
     @property
     def penetration_kind(self) -> str:
-        return getattr(self._probe, "kind", "none")
+        """How the measure finds depth into furniture (``"mesh distance"``, ``"SSO voxels"``), or ``"none"``."""
+        return self._measure.kind if self._measure is not None else "none"
+
+    @property
+    def penetration_note(self) -> str:
+        """The measure's remark (``"no floor found; floor penetration off"``), or ""."""
+        return self._measure.note if self._measure is not None else ""
+
+    def _noted(self, text: str) -> str:
+        """``text`` with the measure's note appended (``"...; no floor found; floor penetration off"``)."""
+        return f"{text}; {self.penetration_note}" if self.penetration_note else text
 
     def _profile_key(self, motion: MotionTrack | None = None) -> tuple | None:
         """What a penetration profile depends on (the objects themselves: compared by ``is``)."""
         motion = motion if motion is not None else self.motion
-        if motion is None or self._probe is None:
+        if motion is None or self._measure is None:
             return None
-        return (motion, self._probe, self.body)
+        return (motion, self._measure, self.body)
 
     def _profile_cached(self, key: tuple) -> PenetrationProfile | None:
         c = self._profile_cache
@@ -1050,11 +1075,12 @@ class Session:
     def compute_penetration_profile(self, motion: MotionTrack | None = None,
                                     cancelled: Callable[[], bool] | None = None) -> PenetrationProfile | None:
         """Penetration of every frame of ``motion`` (default: the loaded one) in the current
-        scene, without storing it (worker-safe; raises :class:`Cancelled`)."""
+        scene, the furniture and the floor apart, without storing it (worker-safe; raises
+        :class:`Cancelled`)."""
         motion = motion if motion is not None else self.motion
-        if motion is None or self._probe is None:
+        if motion is None or self._measure is None:
             return None
-        profile = penetration_profile(motion.params, self.body, self._probe, cancelled=cancelled)
+        profile = motion_penetration(motion.params, self.body, self._measure, cancelled=cancelled)
         if profile is None:
             raise Cancelled()
         return profile
@@ -1067,8 +1093,9 @@ class Session:
 
     @property
     def penetration(self) -> PenetrationProfile | None:
-        """Penetration of every frame of the loaded motion in this scene (computed on first
-        use and cached; None without a motion). The worst frame is ``penetration.worst``."""
+        """Penetration of every frame of the loaded motion in this scene
+        (:class:`ssomotion.penetration.PenetrationProfile`: ``objects`` and ``floor``
+        channels; computed on first use and cached; None without a motion)."""
         key = self._profile_key()
         if key is None:
             return None
@@ -1078,15 +1105,27 @@ class Session:
             self._profile_cache = (key, profile)
         return profile
 
-    def seek_worst_penetration(self) -> bool:
-        """Show the frame of the loaded motion that penetrates the scene most."""
+    def seek_worst_penetration(self, channel: str | None = None) -> bool:
+        """Show the frame of the loaded motion that penetrates the scene deepest: in
+        ``channel`` (``"objects"``: furniture and walls, ``"floor"``) or in either (None)."""
+        if channel is not None and channel not in CHANNELS:
+            self.error(f"penetration channel must be one of {', '.join(CHANNELS)}, got {channel!r}")
+            return False
         p = self.penetration
-        if p is None or p.worst < 0:
-            self.info("no penetration in the motion" if p is not None else "load a motion first")
+        if p is None:
+            self.info("load a motion first")
+            return False
+        if channel == "floor" and p.note:
+            self.info(p.note)
+            return False
+        chan = p if channel is None else p.channel(channel)
+        what = "penetration" if channel is None else f"{p.channel(channel).title} penetration"
+        if chan.worst < 0:
+            self.info(f"no {what} in the motion")
             return False
         self.pause()
-        self.seek(p.worst)
-        self.info(f"worst penetration: {p.describe()}")
+        self.seek(chan.worst)
+        self.info(f"worst {what}: {chan.describe() if channel is not None else p.describe(p.worst)}")
         return True
 
     # ------------------------------------------------------------------ rollouts

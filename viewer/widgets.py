@@ -27,6 +27,8 @@ from PySide6.QtWidgets import (
 )
 
 from ssomotion.occupancy.triplane import PLANES
+from ssomotion.penetration import CHANNELS
+from ssomotion.penetration.profile import CHANNEL_TITLES
 from ssomotion.semantics.palette import label_palette
 from ssomotion.semantics.vocab import GLOBAL
 from viewer.maps import MAP_MODES, MODE_TITLES, PLANE_TITLES, depth_lut, is_model_plane, max_depth, pixel_info, plane_image
@@ -522,15 +524,34 @@ class TimelinePanel(QWidget):
 
 
 # =========================================================================== penetration
+#: Bar colours of the penetration plot per channel: (bars, the channel's worst frame).
+CHANNEL_COLORS = {"objects": ((225, 30, 30), (130, 0, 0)), "floor": ((40, 100, 210), (10, 35, 120))}
+#: Button text of each channel's worst frame.
+WORST_BUTTONS = {"objects": "Worst furniture frame", "floor": "Worst floor frame"}
+
+
+def channel_bars(depth: np.ndarray, count: np.ndarray, columns: np.ndarray, top: float, height: int) -> np.ndarray:
+    """``(W,) int64`` bar heights in pixels of one channel over ``columns (W,)`` (the frame
+    of each pixel column): ``depth (T,)`` metres scaled so that ``top`` metres fill
+    ``height`` pixels; a penetrating frame (``count (T,) > 0``) gets at least 2 pixels, a
+    frame within the tolerance none."""
+    d = np.where(count > 0, depth, 0.0)[columns]
+    bar = np.round(d / top * height).astype(np.int64) if top > 0 else np.zeros(len(columns), np.int64)
+    bar[(count[columns] > 0) & (bar < 2)] = 2
+    return np.minimum(bar, height)
+
+
 class PenetrationPlot(QWidget):
-    """Penetrating vertices per frame of the motion (red bars, the worst frame darker), the
-    frame shown now as a line; a click seeks to the frame under the pointer."""
+    """The deepest vertex of each frame of the motion, one lane per channel (furniture on
+    top in red, the floor below in blue; one depth scale for both, the channel's worst frame
+    darker), the frame shown now as a line; a click seeks to the frame under the pointer."""
 
     seek = Signal(int)
+    lane_gap = 3
 
     def __init__(self, parent=None):
         super().__init__(parent)
-        self.setMinimumHeight(40)
+        self.setMinimumHeight(64)
         self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Fixed)
         self.setCursor(Qt.CursorShape.PointingHandCursor)
         self.profile = None
@@ -554,39 +575,68 @@ class PenetrationPlot(QWidget):
         n = len(self.profile) if self.profile is not None else 0
         return int((frame + 0.5) / max(n, 1) * self.width())
 
+    def lane(self, name: str) -> tuple[int, int]:
+        """Rows ``[y0, y1)`` of channel ``name``'s lane (``"objects"`` above ``"floor"``)."""
+        h = max(self.height(), 1)
+        half = (h - self.lane_gap) // 2
+        return (0, half) if name == CHANNELS[0] else (h - half, h)
+
     def _bars(self) -> QImage:
-        """The bars as an image of the widget's size (rebuilt on a new profile or size)."""
+        """The two lanes' bars as an image of the widget's size (rebuilt on a new profile or size)."""
         w, h = max(self.width(), 1), max(self.height(), 1)
         key = (id(self.profile), w, h)
         if self._img_key != key:
             img = np.full((h, w, 3), 246, np.uint8)
             p = self.profile
             if p is not None and len(p):
-                score = p.depth if p.depth is not None else p.counts.astype(np.float64)
                 col = np.minimum((np.arange(w) + 0.5) / w * len(p), len(p) - 1).astype(np.int64)
-                top = float(score.max())
-                if top > 0:
-                    bar = np.round(score[col] / top * (h - 4)).astype(np.int64)
-                    bar[(p.counts[col] > 0) & (bar < 2)] = 2  # any penetration stays visible
-                    rows = np.arange(h)[:, None]
-                    on = rows >= (h - bar)[None, :]
-                    img[on] = (225, 30, 30)
-                    worst = (col == p.worst)[None, :] & on
-                    img[worst] = (130, 0, 0)
+                top = max(p.objects.max_depth, p.floor.max_depth)
+                for name in CHANNELS:
+                    self._paint_lane(img, p.channel(name), col, top)
             self._buf = np.ascontiguousarray(img)
             self._img = QImage(self._buf.data, w, h, 3 * w, QImage.Format.Format_RGB888)
             self._img_key = key
         return self._img
 
+    def _paint_lane(self, img: np.ndarray, chan, col: np.ndarray, top: float) -> None:
+        """Draw ``chan``'s bars into its lane of ``img (H, W, 3)``, bottom up."""
+        y0, y1 = self.lane(chan.name)
+        bar = channel_bars(chan.depth, chan.count, col, top, y1 - y0 - 2)
+        on = np.arange(y1 - y0)[:, None] >= (y1 - y0 - bar)[None, :]
+        lane = img[y0:y1]
+        color, worst_color = CHANNEL_COLORS[chan.name]
+        lane[on] = color
+        lane[on & (col == chan.worst)[None, :]] = worst_color
+
+    def _lane_texts(self, painter: QPainter) -> None:
+        """Each lane's name (and the no-floor note), the depth scale in the corner."""
+        p = self.profile
+        font = painter.font()
+        font.setPointSizeF(max(font.pointSizeF() - 1.5, 6.0))
+        painter.setFont(font)
+        painter.setPen(QColor("#555b66"))
+        for name in CHANNELS:
+            y0, _ = self.lane(name)
+            text = CHANNEL_TITLES[name] + (f" ({p.note})" if name == "floor" and p is not None and p.note else "")
+            painter.drawText(4, y0 + painter.fontMetrics().ascent() + 1, text)
+        if p is not None and len(p):
+            top = max(p.objects.max_depth, p.floor.max_depth)
+            scale = f"full bar {100 * top:.1f} cm" if top > 0 else "clean"
+            painter.drawText(self.width() - painter.fontMetrics().horizontalAdvance(scale) - 4,
+                             painter.fontMetrics().ascent() + 1, scale)
+
     def paintEvent(self, ev) -> None:
         painter = QPainter(self)
         painter.drawImage(0, 0, self._bars())
+        self._lane_texts(painter)
         if self.profile is not None and 0 <= self.current < len(self.profile):
             painter.setPen(QColor("#1d3557"))
             x = self.x_of(self.current)
             painter.drawLine(x, 0, x, self.height())
         painter.setPen(QColor("#c9ced6"))
         painter.drawRect(0, 0, self.width() - 1, self.height() - 1)
+        y = self.lane(CHANNELS[1])[0] - self.lane_gap // 2 - 1
+        painter.drawLine(0, y, self.width(), y)
         painter.end()
 
     def mousePressEvent(self, ev) -> None:
@@ -595,9 +645,28 @@ class PenetrationPlot(QWidget):
             self.seek.emit(i)
 
 
+def channel_line(profile, name: str) -> str:
+    """One read-out line of channel ``name``: its worst frame and how many frames penetrate
+    (``"floor: frame 21, 152 vertices 30.0 cm deep · 1/31 frames"``), or the profile's note
+    for a floor that was not found."""
+    if name == "floor" and profile.note:
+        return f"{CHANNEL_TITLES[name]}: {profile.note}"
+    chan = profile.channel(name)
+    return f"{chan.describe()} · {chan.penetrating_frames}/{len(profile)} frames"
+
+
+def now_line(profile, index: int) -> str:
+    """The read-out line of frame ``index``: each measured channel
+    (``"now: furniture: frame 3 clean; floor: frame 3, 152 vertices 30.0 cm deep"``; the
+    floor left out when the profile's note says it is off)."""
+    names = [n for n in CHANNELS if not (n == "floor" and profile.note)]
+    return "now: " + "; ".join(profile.channel(name).describe(index) for name in names)
+
+
 class PenetrationPanel(QWidget):
-    """Per-frame penetration of the loaded motion into the scene: the plot, the worst frame
-    (listed, with a button to show it) and the frame shown now."""
+    """Per-frame penetration of the loaded motion into the scene, the furniture and the floor
+    apart: the plot, one read-out line per channel with a button to its worst frame, the
+    frame shown now, and a button to the worst frame of either."""
 
     def __init__(self, session: Session, parent=None):
         super().__init__(parent)
@@ -605,40 +674,52 @@ class PenetrationPanel(QWidget):
         self.title = QLabel("<b>Penetration</b>")
         self.plot = PenetrationPlot()
         self.plot.seek.connect(session.seek)
-        self.worst_label = QLabel("no motion")
-        self.worst_label.setMinimumWidth(260)
+        self.channel_labels = {name: QLabel("") for name in CHANNELS}
+        self.channel_btns = {name: QPushButton(WORST_BUTTONS[name]) for name in CHANNELS}
+        for name, btn in self.channel_btns.items():
+            btn.clicked.connect(lambda _=False, n=name: session.seek_worst_penetration(n))
         self.current_label = QLabel("")
-        self.current_label.setMinimumWidth(230)
-        self.worst_btn = QPushButton("Show worst frame")
-        self.worst_btn.clicked.connect(session.seek_worst_penetration)
-        _no_focus(self.worst_btn)
-        text = QVBoxLayout()
-        text.setSpacing(0)
-        text.addWidget(self.title)
-        text.addWidget(self.worst_label)
-        text.addWidget(self.current_label)
+        self.worst_btn = QPushButton("Worst frame")
+        self.worst_btn.setToolTip("the deepest vertex of the motion, furniture or floor")
+        self.worst_btn.clicked.connect(lambda: session.seek_worst_penetration())
+        _no_focus(self.worst_btn, *self.channel_btns.values())
+        grid = QGridLayout()
+        grid.setContentsMargins(0, 0, 0, 0)
+        grid.setVerticalSpacing(0)
+        grid.addWidget(self.title, 0, 0)
+        grid.addWidget(self.worst_btn, 0, 1)
+        for row, name in enumerate(CHANNELS, start=1):
+            self.channel_labels[name].setMinimumWidth(330)
+            grid.addWidget(self.channel_labels[name], row, 0)
+            grid.addWidget(self.channel_btns[name], row, 1)
+        grid.addWidget(self.current_label, len(CHANNELS) + 1, 0, 1, 2)
         lay = QHBoxLayout(self)
         lay.setContentsMargins(6, 0, 6, 2)
-        lay.addLayout(text)
+        lay.addLayout(grid)
         lay.addWidget(self.plot, 1)
-        lay.addWidget(self.worst_btn)
 
     def refresh(self, session: Session) -> None:
         running = session.rollout is not None and not session.rollout.finished
         profile = None if running or session.motion is None else session.penetration
         self.plot.set_state(profile, session.frame_index if session.showing == "motion" else -1)
         if profile is None:
-            _set_text(self.worst_label, "synthesising: computed when it finishes" if running else "no motion")
-            _set_text(self.current_label, "")
-            self.worst_btn.setEnabled(False)
+            self._show_empty("synthesising: computed when it finishes" if running else "no motion")
             return
-        kind = f" ({profile.kind})" if profile.kind else ""
-        _set_text(self.worst_label, (f"worst: {profile.describe()}" if profile.worst >= 0 else "no penetration in any frame")
-                  + f" · {profile.penetrating_frames}/{len(profile)} frames{kind}")
-        i = session.frame_index
-        _set_text(self.current_label, f"now: {profile.describe(i)}" if session.showing == "motion" and profile.counts[i] else
-                  ("now: none" if session.showing == "motion" else ""))
+        _set_text(self.title, f"<b>Penetration</b> ({profile.kind}, deeper than {100 * profile.tolerance:.0f} cm)")
+        for name in CHANNELS:
+            _set_text(self.channel_labels[name], channel_line(profile, name))
+            self.channel_btns[name].setEnabled(profile.channel(name).worst >= 0)
+        _set_text(self.current_label, now_line(profile, session.frame_index) if session.showing == "motion" else "")
         self.worst_btn.setEnabled(profile.worst >= 0)
+
+    def _show_empty(self, text: str) -> None:
+        _set_text(self.title, "<b>Penetration</b>")
+        _set_text(self.channel_labels[CHANNELS[0]], text)
+        for name in CHANNELS[1:]:
+            _set_text(self.channel_labels[name], "")
+        _set_text(self.current_label, "")
+        for btn in (self.worst_btn, *self.channel_btns.values()):
+            btn.setEnabled(False)
 
 
 def status_color(is_error: bool) -> QColor:

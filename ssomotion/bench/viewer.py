@@ -2,7 +2,7 @@
 
 * ``fps``: frames per second while playing a motion (a seeded synthetic walk placed in the
   demo room, posed with the body model), counting all the per-frame work of playback: the
-  body update (posing, penetration probe), the six tri-plane maps and their panels, the
+  body update (posing, penetration measure), the six tri-plane maps and their panels, the
   3D view's actors, one VTK render, the timeline / penetration / control widgets and Qt's
   event processing (painting). Frames are played back to back (what the play timer does
   for each frame: the session seeks, the window flushes once, Qt processes its events),
@@ -159,7 +159,7 @@ def _measure(cfg: ViewerBenchConfig, progress: bool) -> dict:
         def frame(i: int) -> dict[str, float]:
             t0 = time.perf_counter()
             session.seek(i % n)
-            session.body_state  # noqa: B018 - posing + penetration probe
+            session.body_state  # noqa: B018 - posing + penetration measure
             t1 = time.perf_counter()
             session.maps  # noqa: B018 - the six tri-plane maps
             t2 = time.perf_counter()
