@@ -20,6 +20,7 @@ from ssomotion.evaluation.runner import (
     ABLATIONS,
     FULL_MODEL,
     EvalConfig,
+    Sample,
     SampleLog,
     Scored,
     aggregate_logs,
@@ -152,7 +153,7 @@ def test_straight_line_locomotion_metrics(synth):
     episode = LocomotionEpisode("hand/00", spec, start, 0.3, goal)
     job = locomotion_job(synth, ctx, episode, DEFAULT_METRICS)
     params = job.baseline()
-    m = job.score(params).metrics
+    m = job.score(Sample(params)).metrics
     length, speed = 3.5, DEFAULT_TIMING.speed("walk")
     assert m["min_dist"] < 1e-6 and m["last_dist"] < 1e-6 and m["success"] == 1.0
     assert m["time"] == pytest.approx(length / speed, abs=0.5 / 30)
@@ -176,20 +177,20 @@ def test_a_systems_samples_are_one_batched_call_that_matches_single_sample_calls
     base = RolloutConfig(steps=2, extra_rounds=1, guidance=False, walk_tolerance=0.8)
     config = FULL_MODEL.rollout_config(base, seeds)
     assert config.num_samples == 3 and config.sample_seeds == tuple(seeds) and config.seed == seeds[0]
-    together = job.synthesize(config)
+    together = [s.params for s in job.synthesize(config)]
     assert len(together) == 3 and len({p.shape for p in together}) > 1  # the loose tolerance: some stop early
     for seed, params in zip(seeds, together):
         (alone,) = job.synthesize(seeded(base, [seed]))
-        assert params.shape == alone.shape
-        np.testing.assert_allclose(params, alone, atol=1e-3)
+        assert params.shape == alone.params.shape
+        np.testing.assert_allclose(params, alone.params, atol=1e-3)
 
     item = {k: v[0].numpy() for k, v in random_batch(1, seed=3).items()}
     pred = PredictionJob(synth, item, Room(None, None, 0.0), (np.eye(3), np.zeros(3)), 2, 30, body_points(synth.body))
     config = RolloutConfig(steps=3, guidance=True)
-    together = pred.synthesize(seeded(config, seeds))
+    together = [s.params for s in pred.synthesize(seeded(config, seeds))]
     assert len(together) == 3 and all(p.shape == (30, 69) for p in together)
     for seed, params in zip(seeds, together):
-        np.testing.assert_allclose(params, pred.synthesize(seeded(config, [seed]))[0], atol=1e-4)
+        np.testing.assert_allclose(params, pred.synthesize(seeded(config, [seed]))[0].params, atol=1e-4)
     assert not np.allclose(together[0], together[1])
 
 

@@ -22,6 +22,7 @@ RUN_ONLY = (("checkpoint", "--checkpoint"), ("smplx_dir", "--body-model"), ("sam
             ("episodes", "--episodes"), ("ablations", "--ablations"), ("steps", "--steps"),
             ("extra_rounds", "--extra-rounds"), ("corpus", "--corpus"), ("benchmark_dir", "--benchmark-dir"),
             ("seed", "--seed"), ("workers", "--workers"), ("shard", "--shard"), ("rooms", "--rooms"),
+            ("prox_rooms", "--prox-rooms"), ("whole_motion", "--whole-motion"),
             ("scene", "--scene"), ("scene_format", "--scene-format"), ("pairs", "--pairs"))
 
 
@@ -90,8 +91,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--shard", metavar="I/N",
                    help="run only the episodes with index %% N == I and write OUT/shard.json (per-episode records) "
                         "for `ssomotion evaluate merge`")
-    p.add_argument("--rooms", type=int, default=20, metavar="N",
-                   help="gates only: seeded cluttered rooms besides the demo room (default 20; a walk and a sit in each)")
+    p.add_argument("--rooms", type=int, default=16, metavar="N",
+                   help="gates only: seeded cluttered rooms besides the demo room and the 5 single-object rooms "
+                        "(default 16; a walk, up to 3 sits from the front, side and back, and a lie-down in each)")
+    p.add_argument("--prox-rooms", type=int, default=8, metavar="N",
+                   help="gates only: cluttered rooms written to PROX PLY with per-vertex labels only (seats found in "
+                        "the SSO) and loaded back (default 8; written under OUT/gate_rooms)")
+    p.add_argument("--whole-motion", action="store_true",
+                   help="also score every walk / sit / lie sample in every frame (penetration of furniture and floor, "
+                        "pelvis speed and acceleration, timeouts, final facing and seat); the gates always do")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
     p.set_defaults(func=run, _defaults={dest: p.get_default(dest) for dest, _ in RUN_ONLY}, trailing_positionals="shards")
@@ -114,7 +122,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
                                              open_test_corpus, run_records, tasks_of)
 
     gates = args.benchmark == GATES
-    tasks = ("locomotion", "sit") if gates else tasks_of(args.benchmark)
+    tasks = ("locomotion", "sit", "lie") if gates else tasks_of(args.benchmark)
     if args.scene is not None:
         if gates:
             raise ValueRangeError("--scene: the gates run on their own rooms; give locomotion, interaction or all")
@@ -124,9 +132,9 @@ def run_benchmark(args: argparse.Namespace) -> int:
         if not tasks:
             raise ValueRangeError("--scene: prediction runs on a corpus (--corpus), not on a scene file")
     if gates:
-        if args.rooms < 0:
-            raise ValueRangeError(f"--rooms must be >= 0, got {args.rooms}")
-        args.report = "mean"  # the gates are on the mean over all samples
+        if args.rooms < 0 or args.prox_rooms < 0:
+            raise ValueRangeError(f"--rooms and --prox-rooms must be >= 0, got {args.rooms}, {args.prox_rooms}")
+        args.report = "mean"  # the gates read every sample
     shard = None
     if args.shard is not None:
         from ssomotion.evaluation.shards import parse_shard
@@ -136,7 +144,8 @@ def run_benchmark(args: argparse.Namespace) -> int:
         raise ValueRangeError(f"--workers must be >= 1, got {args.workers}")
     config = EvalConfig(tasks=tasks, samples=args.samples, report=args.report, episodes=args.episodes,
                         ablations=args.ablations, seed=args.seed, corpus=args.corpus, benchmark_dir=args.benchmark_dir,
-                        rollout=_rollout_config(args), progress=not args.quiet)
+                        rollout=_rollout_config(args), progress=not args.quiet,
+                        whole_motion=gates or args.whole_motion)
     check_out(args.out)
     from ssomotion.synthesis.api import Synthesizer
 
@@ -144,10 +153,11 @@ def run_benchmark(args: argparse.Namespace) -> int:
     synth = Synthesizer(args.checkpoint, args.smplx_dir)
     print(f"model: {synth.describe()}")
     if gates:
-        from ssomotion.evaluation.gates import GATE_ROOM_SEEDS, gate_episodes
+        from ssomotion.evaluation.gates import gate_episodes
         from ssomotion.evaluation.runner import first_episodes
 
-        sets = {t: first_episodes(s, args.episodes) for t, s in gate_episodes(GATE_ROOM_SEEDS[: args.rooms]).items()}
+        sets = {t: first_episodes(s, args.episodes)
+                for t, s in gate_episodes(args.rooms, args.prox_rooms, args.out / "gate_rooms").items()}
     elif args.scene is not None:
         from ssomotion.evaluation.runner import scene_sets
 
@@ -173,21 +183,29 @@ def run_benchmark(args: argparse.Namespace) -> int:
     result.scenes = evaluation.scenes if evaluation is not None else None
     _write(result, args.out)
     if gates:
-        return _write_gates(result, args.out, args.rooms)
+        return _write_gates(result, args.out, args)
     return 0
 
 
-def _write_gates(result, out: Path, rooms: int) -> int:
-    """Score the run against the synthesis gates; write gates.json / gates.md beside it."""
-    from ssomotion.evaluation.gates import check_gates, gates_markdown
+def _write_gates(result, out: Path, args: argparse.Namespace) -> int:
+    """Score every sample of the full model against the gates; write gates.json / gates.md."""
+    from ssomotion.evaluation.gates import GATE_SINGLE, check_gates, gates_markdown
+    from ssomotion.evaluation.runner import FULL_MODEL
     from ssomotion.io import save_json, save_text
 
-    rows = check_gates(result.results)
-    md = gates_markdown(rows, f"## Synthesis gates: demo room + {rooms} seeded cluttered rooms (mean over samples)")
-    save_json(out / "gates.json", {"rooms": rooms, "gates": rows, "passed": all(r["passed"] for r in rows)})
+    samples = {task: logs[FULL_MODEL.name].metrics for task, logs in result.logs.items() if FULL_MODEL.name in logs}
+    rows = check_gates(samples)
+    n_rooms = 1 + args.rooms + len(GATE_SINGLE) + args.prox_rooms
+    counts = ", ".join(f"{len(s.episodes)} {t}" for t, s in result.episode_sets.items())
+    md = gates_markdown(rows, f"## Synthesis gates: {n_rooms} rooms (demo, {args.rooms} cluttered, {len(GATE_SINGLE)} "
+                              f"single-object, {args.prox_rooms} PROX files with labels only); {counts} episodes, "
+                              f"{args.samples} sample(s) each; every sample, every frame")
+    save_json(out / "gates.json", {"rooms": n_rooms, "episodes": {t: len(s.episodes) for t, s in result.episode_sets.items()},
+                                   "samples": args.samples, "gates": rows,
+                                   "passed": all(r["passed"] is not False for r in rows)})
     save_text(out / "gates.md", md)
     print(md, end="")
-    failed = [f"{r['task']} {r['metric']}" for r in rows if not r["passed"]]
+    failed = [f"{r['task']} {r['metric']}" for r in rows if r["passed"] is False]
     print("all gates pass" if not failed else f"gates not met: {', '.join(failed)}")
     return 0 if not failed else 1
 

@@ -324,6 +324,8 @@ class InteractionEpisode:
             (lie); ``None`` when unknown (SSO seats).
         start: ``(x, y)`` start pelvis floor position, metres.
         heading: start heading, radians.
+        polygon: ``((x, y), ...)`` the seat / lie surface's outline, metres, when the scene
+            itself does not annotate it (a PROX file written from a procedural room), else None.
     """
 
     id: str
@@ -335,6 +337,7 @@ class InteractionEpisode:
     facing: tuple[float, float] | None
     start: tuple[float, float]
     heading: float
+    polygon: tuple[tuple[float, float], ...] | None = None
 
     task: ClassVar[str] = "interaction"
 
@@ -375,6 +378,8 @@ EPISODE_TYPES: Mapping[str, type] = {
 def episode_to_json(e: Any) -> dict[str, Any]:
     """A JSON-ready dict of an episode (scene as its spec dict, tuples as lists)."""
     d = asdict(e)
+    if d.get("polygon", 0) is None:
+        del d["polygon"]  # episodes without one keep their JSON (and digests) of before
     if "scene" in d:
         d["scene"] = e.scene.to_json()
     return d
@@ -393,7 +398,7 @@ def episode_from_json(task: str, d: Mapping[str, Any]) -> Any:
         if f.name == "scene":
             v = SceneSpec.from_json(v)
         elif isinstance(v, list):
-            v = tuple(v)
+            v = tuple(tuple(x) if isinstance(x, list) else x for x in v)
         kw[f.name] = v
     return cls(**kw)
 
@@ -653,6 +658,8 @@ def episode_surface(scene: Scene, episode: "InteractionEpisode") -> np.ndarray |
     """``(K, 2)`` polygon of the surface an interaction episode names (the object's seat /
     lying surface whose centre is its ``target``), or None when the scene has no annotated
     surfaces for it (SSO seats)."""
+    if getattr(episode, "polygon", None) is not None:
+        return np.asarray(episode.polygon, float)
     kind = surface_kind(episode.action)
     obj = next((o for o in scene.objects if o.instance == episode.instance), None)
     polys = [np.asarray(s["polygon"], float) for s in (obj.surfaces if obj is not None else ()) if s.get("kind") == kind]

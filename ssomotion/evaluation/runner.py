@@ -94,6 +94,8 @@ from ssomotion.evaluation.metrics import (
     prediction_metrics,
 )
 from ssomotion.evaluation.object_sdf import ObjectSDF, ObjectSDFCache
+from ssomotion.evaluation import whole_motion
+from ssomotion.evaluation.whole_motion import SampleInfo
 from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
 from ssomotion.model.guidance import body_points
@@ -187,6 +189,10 @@ class EvalConfig:
             system and episode (:func:`seeded`).
         metrics: metric thresholds.
         progress: show tqdm bars.
+        whole_motion: also score every walk / sit / lie sample with the whole-motion figures
+            (:mod:`ssomotion.evaluation.whole_motion`: every frame's penetration, pelvis
+            speed and acceleration, timeouts, the final facing and seat), beside the paper's
+            metrics; the gates need them.
     """
 
     tasks: tuple[str, ...]
@@ -200,6 +206,7 @@ class EvalConfig:
     rollout: RolloutConfig = RolloutConfig()
     metrics: MetricConfig = DEFAULT_METRICS
     progress: bool = True
+    whole_motion: bool = False
 
     def __post_init__(self) -> None:
         bad = [t for t in self.tasks if t not in TASKS]
@@ -309,11 +316,21 @@ class SceneCache:
     def __init__(self, body):
         self.body = body
         self._contexts: dict[SceneSpec, SceneContext] = {}
+        self._measures: dict[SceneSpec, Any] = {}
 
     def get(self, spec: SceneSpec) -> SceneContext:
         if spec not in self._contexts:
             self._contexts[spec] = prepare_scene_object(spec.build(), self.body)
         return self._contexts[spec]
+
+    def measure(self, spec: SceneSpec):
+        """The :class:`~ssomotion.penetration.PenetrationMeasure` of the scene of ``spec``."""
+        if spec not in self._measures:
+            from ssomotion.penetration import PenetrationMeasure
+
+            ctx = self.get(spec)
+            self._measures[spec] = PenetrationMeasure.of_scene(ctx.occ, ctx.scene)
+        return self._measures[spec]
 
     @property
     def scenes(self) -> dict[SceneSpec, Scene]:
@@ -349,6 +366,19 @@ def posed(body, params: np.ndarray, chunk: int = 128) -> tuple[np.ndarray, np.nd
 
 
 @dataclass(frozen=True)
+class Sample:
+    """One synthesised motion ``params (T, 69)`` and what the rollout said of it."""
+
+    params: np.ndarray
+    info: SampleInfo = SampleInfo()
+
+
+#: ``figures(joints (T, 55, 3), vertices (T, V, 3), info) -> {name: value}``: the
+#: whole-motion figures of a sample (:mod:`ssomotion.evaluation.whole_motion`), or None.
+Figures = Callable[[np.ndarray, np.ndarray, SampleInfo], Mapping[str, float]]
+
+
+@dataclass(frozen=True)
 class Scored:
     """One sample's metrics and its pelvis path ``(T, 2)`` (for the locomotion maps)."""
 
@@ -356,9 +386,14 @@ class Scored:
     pelvis_xy: np.ndarray | None
 
 
-def score_locomotion(body, params, goal, walkable, config: MetricConfig) -> Scored:
-    j, v = posed(body, params)
-    return Scored(locomotion_metrics(j, v, goal, walkable, config), j[:, 0, :2])
+def _with_figures(metrics: dict[str, float], figures: Figures | None, j, v, info: SampleInfo) -> dict[str, float]:
+    """The paper's metrics, then the whole-motion figures (when asked for) beside them."""
+    return metrics if figures is None else {**metrics, **figures(j, v, info)}
+
+
+def score_locomotion(body, sample: Sample, goal, walkable, config: MetricConfig, figures: Figures | None = None) -> Scored:
+    j, v = posed(body, sample.params)
+    return Scored(_with_figures(locomotion_metrics(j, v, goal, walkable, config), figures, j, v, sample.info), j[:, 0, :2])
 
 
 @dataclass(frozen=True)
@@ -379,27 +414,29 @@ class InsideBounds:
         return out
 
 
-def score_interaction(body, params, sdf, goal, config: MetricConfig, surface: np.ndarray | None = None) -> Scored:
-    j, v = posed(body, params)
-    return Scored(interaction_metrics(j, v, sdf, goal, config, surface), j[:, 0, :2])
+def score_interaction(body, sample: Sample, sdf, goal, config: MetricConfig, surface: np.ndarray | None = None,
+                      figures: Figures | None = None) -> Scored:
+    j, v = posed(body, sample.params)
+    return Scored(_with_figures(interaction_metrics(j, v, sdf, goal, config, surface), figures, j, v, sample.info),
+                  j[:, 0, :2])
 
 
-def score_prediction(body, params, gt: tuple[np.ndarray, np.ndarray]) -> Scored:
-    j, v = posed(body, params[: len(gt[0])])
+def score_prediction(body, sample: Sample, gt: tuple[np.ndarray, np.ndarray]) -> Scored:
+    j, v = posed(body, sample.params[: len(gt[0])])
     return Scored(prediction_metrics(j, gt[0], v, gt[1]), j[:, 0, :2])
 
 
 # =========================================================================== jobs
 class Job(Protocol):
-    """One episode, ready for any system: ``synthesize(config) -> [(T_k, 69)]`` (one motion
+    """One episode, ready for any system: ``synthesize(config) -> [Sample]`` (one motion
     per sample of ``config``, seeded by ``config.seeds``: a system's samples, in one batched
-    call), ``baseline() -> (T, 69)`` and ``score(params) -> Scored``."""
+    call), ``baseline() -> (T, 69)`` and ``score(sample) -> Scored``."""
 
-    def synthesize(self, config: RolloutConfig) -> list[np.ndarray]: ...
+    def synthesize(self, config: RolloutConfig) -> list[Sample]: ...
 
     def baseline(self) -> np.ndarray: ...
 
-    def score(self, params: np.ndarray) -> Scored: ...
+    def score(self, sample: Sample) -> Scored: ...
 
 
 def new_rollout(synth: Synthesizer, ctx: SceneContext, plan: Sequence[PlannedTask], start_params: np.ndarray,
@@ -417,20 +454,22 @@ class RolloutJob:
     ctx: SceneContext
     plan: list[PlannedTask]
     start_params: np.ndarray
-    scorer: Callable[[np.ndarray], Scored]
+    scorer: Callable[[Sample], Scored]
     straight: Callable[[], np.ndarray]
 
-    def synthesize(self, config: RolloutConfig) -> list[np.ndarray]:
-        """``[(T_k, 69)]`` one rollout sample per sample of ``config`` (one batched
-        :class:`Rollout`; each sample as long as it itself ran)."""
+    def synthesize(self, config: RolloutConfig) -> list[Sample]:
+        """One rollout sample ``(T_k, 69)`` per sample of ``config`` (one batched
+        :class:`Rollout`; each sample as long as it itself ran), with its timeouts and actions."""
         result = new_rollout(self.synth, self.ctx, self.plan, self.start_params, config).run()
-        return [result.sample(k) for k in range(config.num_samples)]
+        return [Sample(result.sample(k), SampleInfo(bool(result.sample_timeouts[k]),
+                                                    tuple(result.sample_actions[k][: int(result.lengths[k])])))
+                for k in range(config.num_samples)]
 
     def baseline(self) -> np.ndarray:
         return self.straight()
 
-    def score(self, params: np.ndarray) -> Scored:
-        return self.scorer(params)
+    def score(self, sample: Sample) -> Scored:
+        return self.scorer(sample)
 
 
 def _rows(x: torch.Tensor, n: int) -> torch.Tensor:
@@ -443,21 +482,26 @@ def _start(episode) -> tuple[float, float, float]:
     return float(episode.start[0]), float(episode.start[1]), math.degrees(episode.heading)
 
 
-def locomotion_job(synth: Synthesizer, ctx: SceneContext, episode: LocomotionEpisode, config: MetricConfig) -> RolloutJob:
-    """Walk from the episode's start to its goal point."""
+def locomotion_job(synth: Synthesizer, ctx: SceneContext, episode: LocomotionEpisode, config: MetricConfig,
+                   measure=None) -> RolloutJob:
+    """Walk from the episode's start to its goal point (with a penetration ``measure`` of the
+    scene, scored with the whole-motion figures too)."""
     x, y, h = _start(episode)
     goal = tuple(float(g) for g in episode.goal)
     plan = ctx.planner.plan([Task("walk", goal, f"walk to {goal[0]:.3f} {goal[1]:.3f}")], (x, y, h))
     walkable = ctx.planner.navigator.map(METRIC_MAP)
     return RolloutJob(synth, ctx, plan, ctx.planner.standing((x, y), h),
-                      partial(score_locomotion, synth.body, goal=goal, walkable=walkable, config=config),
+                      partial(score_locomotion, synth.body, goal=goal, walkable=walkable, config=config,
+                              figures=None if measure is None else partial(
+                                  whole_motion.locomotion_figures, measure=measure, fps=config.fps)),
                       partial(baselines.straight_walk, synth.body, (x, y), goal, ctx.floor_z, fps=config.fps))
 
 
 def interaction_job(synth: Synthesizer, ctx: SceneContext, episode: InteractionEpisode, sdfs: ObjectSDFCache,
-                    config: MetricConfig) -> RolloutJob:
+                    config: MetricConfig, measure=None) -> RolloutJob:
     """Sit / lie on the episode's seat / surface of its object from its start (the planner
-    walks there first); scored against that surface (``surface_dist``) and the object's SDF.
+    walks there first); scored against that surface (``surface_dist``) and the object's SDF
+    (with a penetration ``measure`` of the scene, with the whole-motion figures too).
 
     A seat found in the SSO of a scene without instance ids (``instance`` -1) is the
     planner's SSO object of its label nearest the episode's target, and its SDF is that of
@@ -474,9 +518,16 @@ def interaction_job(synth: Synthesizer, ctx: SceneContext, episode: InteractionE
     task = Task(episode.action, ObjectRef(instance, category, part), f"{episode.action} on #{instance}")
     plan = ctx.planner.plan([task], (x, y, h))
     start = ctx.planner.standing((x, y), h)
+    polygon = episode_surface(ctx.scene, episode)
+    figures = None
+    if measure is not None:
+        surface = whole_motion.Surface(polygon, float(episode.target[2]),
+                                       None if episode.facing is None else np.asarray(episode.facing, float))
+        figures = partial(whole_motion.interaction_figures, episode.action, measure=measure, fps=config.fps,
+                          surface=surface)
     return RolloutJob(synth, ctx, plan, start,
                       partial(score_interaction, synth.body, sdf=sdf, goal=episode.target, config=config,
-                              surface=episode_surface(ctx.scene, episode)),
+                              surface=polygon, figures=figures),
                       partial(baselines.straight_interaction, start, plan, fps=config.fps))
 
 
@@ -548,7 +599,7 @@ class PredictionJob:
                                   floor_z=torch.full((b,), float(self.room.floor_z)))
         return SceneGuidance(GuidanceConfig(), self.points, targets)
 
-    def synthesize(self, config: RolloutConfig) -> list[np.ndarray]:
+    def synthesize(self, config: RolloutConfig) -> list[Sample]:
         """``[(30, 69)]`` one sampled round (canonical frame) per sample of ``config``, all in
         one batch: row k's noise comes from its own generator, seeded by ``config.seeds[k]``."""
         seeds = config.seeds
@@ -568,14 +619,14 @@ class PredictionJob:
         last = None
         for last in steps:
             pass
-        return list(last.x_prev.detach().cpu().numpy())
+        return [Sample(x) for x in last.x_prev.detach().cpu().numpy()]
 
     def baseline(self) -> np.ndarray:
         pelvis = self.truth[0][0, 0, :2]
         return baselines.straight_prediction(self.item["motion"][0], pelvis, np.asarray(self.item["goal"])[:2], self.horizon)
 
-    def score(self, params: np.ndarray) -> Scored:
-        return score_prediction(self.synth.body, params, self.truth)
+    def score(self, sample: Sample) -> Scored:
+        return score_prediction(self.synth.body, sample, self.truth)
 
 
 # =========================================================================== the run
@@ -687,10 +738,11 @@ class Evaluation:
     def job(self, episode) -> Job:
         """The job of one episode (plans it; an unplannable episode raises SSOMotionError)."""
         cfg = self.config.metrics
-        if isinstance(episode, LocomotionEpisode):
-            return locomotion_job(self.synth, self.scenes.get(episode.scene), episode, cfg)
-        if isinstance(episode, InteractionEpisode):
-            return interaction_job(self.synth, self.scenes.get(episode.scene), episode, self.object_sdfs, cfg)
+        if isinstance(episode, (LocomotionEpisode, InteractionEpisode)):
+            measure = self.scenes.measure(episode.scene) if self.config.whole_motion else None
+            if isinstance(episode, LocomotionEpisode):
+                return locomotion_job(self.synth, self.scenes.get(episode.scene), episode, cfg, measure)
+            return interaction_job(self.synth, self.scenes.get(episode.scene), episode, self.object_sdfs, cfg, measure)
         if isinstance(episode, PredictionEpisode):
             return self._prediction_job(episode)
         raise ValueRangeError(f"unknown episode type {type(episode).__name__}")
@@ -725,11 +777,11 @@ class Evaluation:
         return self._rooms[seed]
 
     # ------------------------------------------------------------------ samples
-    def samples(self, job: Job, system: System, episode_index: int) -> Iterator[np.ndarray]:
+    def samples(self, job: Job, system: System, episode_index: int) -> Iterator[Sample]:
         """The motions of ``system`` on one episode: ``samples`` seeded samples (synthesized
         in one batched call), or the one baseline motion."""
         if system.is_baseline:
-            yield job.baseline()
+            yield Sample(job.baseline())
             return
         seeds = [sample_seed(self.config.seed, episode_index, k) for k in range(self.config.samples)]
         yield from job.synthesize(system.rollout_config(self.config.rollout, seeds))
@@ -746,8 +798,8 @@ class Evaluation:
         samples: dict[str, list[Scored]] = {}
         for system in self.config.systems:
             out = samples[system.name] = []
-            for params in self.samples(job, system, index):
-                scored = job.score(params)
+            for sample in self.samples(job, system, index):
+                scored = job.score(sample)
                 # plain Python numbers: what a shard's JSON gives back, so a merge aggregates the same values
                 out.append(Scored({k: v.item() if isinstance(v, np.generic) else v for k, v in scored.metrics.items()},
                                   scored.pelvis_xy))

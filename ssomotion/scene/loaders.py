@@ -685,3 +685,37 @@ def _native_instances(vertex: dict, face: dict, side: dict) -> np.ndarray | None
 _LOADERS: dict[str, Callable[[Path], Scene]] = {
     "prox": load_prox, "prox-e": load_prox_e, "replica": load_replica, "ssomotion": load_native,
 }
+
+
+# ============================================================================ PROX out
+def prox_class(name: str) -> str:
+    """The mpcat40 class a global class name is written as in a PROX file (``misc`` when
+    mpcat40 lacks it)."""
+    return name if name in MPCAT40.index else "misc"
+
+
+def save_prox(scene: Scene, root: str | Path, name: str | None = None) -> Path:
+    """Write ``scene`` in the PROX layout with per-vertex labels only (no instances, no
+    objects): ``root/scenes/{name}.ply`` (colours) and ``root/scenes_semantics/
+    {name}_withlabels.ply`` (red = 5 * mpcat40 id; a global class mpcat40 lacks is written
+    as ``misc``). Both atomically; returns the semantics file, which :func:`load_scene`
+    reads back as ``prox-e``."""
+    root, name = Path(root), name or scene.name
+    mp = {n: i for i, n in enumerate(MPCAT40.names)}
+    lut = np.array([mp[prox_class(n)] for n in GLOBAL.names], np.int64)
+    mpcat = lut[scene.vertex_labels()]
+    v = np.asarray(scene.vertices, np.float64)
+    face = PlyOutElement("face", {"vertex_indices": np.asarray(scene.faces, np.int32)})
+
+    def vertex(rgb: np.ndarray) -> PlyOutElement:
+        return PlyOutElement("vertex", {"x": v[:, 0], "y": v[:, 1], "z": v[:, 2], "red": rgb[:, 0], "green": rgb[:, 1],
+                                        "blue": rgb[:, 2]})
+
+    sem_rgb = np.zeros((len(v), 3), np.uint8)
+    sem_rgb[:, 0] = np.clip(mpcat * PROX_LABEL_STEP, 0, 255)
+    plain, sem = root / "scenes" / f"{name}.ply", root / "scenes_semantics" / f"{name}_withlabels.ply"
+    for path, rgb in ((plain, np.asarray(scene.colors, np.uint8)), (sem, sem_rgb)):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(encode_ply([vertex(rgb), face], comments=("written by ssomotion save_prox",)))
+    return sem

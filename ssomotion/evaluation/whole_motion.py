@@ -1,0 +1,144 @@
+"""Whole-motion figures of one synthesised sample: what a person watching it sees.
+
+The paper's metrics (:mod:`ssomotion.evaluation.metrics`) score means and end points; these
+figures score the whole body in every frame (ours, for the gates of
+:mod:`ssomotion.evaluation.gates`). Per sample, in metres, seconds and degrees:
+
+* every task: ``depth_objects`` / ``depth_floor``, the deepest vertex of the worst frame into
+  the furniture and walls / under the floor (:mod:`ssomotion.penetration`);
+  ``speed_max`` (m/s) and ``acc_max`` (m/s^2), the pelvis' fastest frame and its largest
+  acceleration (forward and second differences at the motion's fps); ``timeout`` 1.0 when a
+  task of the sample hit its round cap;
+* sit (with a seat: polygon, height, front): ``facing_err`` between the final body facing
+  and the seat's front; ``over_surface`` 1.0 when the final pelvis is over the seat polygon;
+  ``pelvis_height`` of the final pelvis above the seat surface; ``task_time``, the motion's
+  seconds from arrival at the approach pose (the first frame of the sit) to its end;
+* lie (with a bed polygon): ``over_surface``, ``task_time`` and ``final_depth``, the final
+  frame's deepest vertex into the furniture.
+
+The body's facing is horizontal and perpendicular to its hips: ``(left hip - right hip) x z``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ssomotion.body.skeleton import LEFT_HIP, PELVIS, RIGHT_HIP
+from ssomotion.evaluation.metrics import distance_to_polygon
+from ssomotion.penetration import PenetrationMeasure, vertex_penetration
+
+
+@dataclass(frozen=True)
+class Surface:
+    """The seat / bed an interaction ends on.
+
+    Attributes:
+        polygon: ``(K, 2)`` its outline in the plane, metres (None: unknown).
+        height: its surface height, metres.
+        front: ``(2,)`` unit vector a sitter faces (None: unknown, or a bed).
+    """
+
+    polygon: np.ndarray | None
+    height: float
+    front: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class SampleInfo:
+    """What the rollout says of one sample besides its motion.
+
+    Attributes:
+        timed_out: a task of the sample hit its round cap.
+        actions: ``(T,)`` the action of each frame ("walk", "sit", ...; empty: unknown).
+    """
+
+    timed_out: bool = False
+    actions: tuple[str, ...] = ()
+
+
+def pelvis_speed(pelvis: np.ndarray, fps: float) -> np.ndarray:
+    """``(T-1,)`` m/s of a pelvis track ``(T, 3)`` (forward differences)."""
+    p = np.asarray(pelvis, np.float64)
+    return np.linalg.norm(np.diff(p, axis=0), axis=-1) * fps
+
+
+def pelvis_acceleration(pelvis: np.ndarray, fps: float) -> np.ndarray:
+    """``(T-2,)`` m/s^2 of a pelvis track ``(T, 3)`` (second differences)."""
+    p = np.asarray(pelvis, np.float64)
+    return np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1) * fps**2
+
+
+def facing(joints: np.ndarray) -> np.ndarray:
+    """``(..., 2)`` unit horizontal facing of joints ``(..., J, 3)``: ``(left - right hip) x z``."""
+    across = joints[..., LEFT_HIP, :2] - joints[..., RIGHT_HIP, :2]
+    f = np.stack([across[..., 1], -across[..., 0]], axis=-1)
+    return f / np.maximum(np.linalg.norm(f, axis=-1, keepdims=True), 1e-9)
+
+
+def angle_between(a: Sequence[float], b: Sequence[float]) -> float:
+    """Degrees between two plane vectors, in [0, 180]."""
+    a, b = np.asarray(a, float)[:2], np.asarray(b, float)[:2]
+    c = float(np.dot(a, b) / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12))
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def arrival_frame(actions: Sequence[str], action: str) -> int:
+    """The first frame of ``action`` (0 when the actions are unknown or never it)."""
+    for i, a in enumerate(actions):
+        if a == action:
+            return i
+    return 0
+
+
+def motion_figures(joints: np.ndarray, vertices: np.ndarray, info: SampleInfo = SampleInfo(), *,
+                   measure: PenetrationMeasure, fps: float) -> dict[str, float]:
+    """The every-task figures (module docstring) of joints ``(T, J, 3)`` and vertices ``(T, V, 3)``."""
+    prof = vertex_penetration(vertices, measure)
+    pelvis = np.asarray(joints)[:, PELVIS]
+    speed = pelvis_speed(pelvis, fps)
+    acc = pelvis_acceleration(pelvis, fps)
+    return {
+        "depth_objects": prof.objects.max_depth,
+        "depth_floor": prof.floor.max_depth,
+        "speed_max": float(speed.max()) if len(speed) else 0.0,
+        "acc_max": float(acc.max()) if len(acc) else 0.0,
+        "timeout": 1.0 if info.timed_out else 0.0,
+        "_final_depth": float(prof.objects.depth[-1]),
+    }
+
+
+def interaction_figures(action: str, joints: np.ndarray, vertices: np.ndarray, info: SampleInfo = SampleInfo(), *,
+                        measure: PenetrationMeasure, fps: float, surface: Surface | None) -> dict[str, float]:
+    """The figures of a sit / lie sample (module docstring); ``surface`` None gives only the
+    every-task figures and ``task_time``."""
+    out = motion_figures(joints, vertices, info, measure=measure, fps=fps)
+    final_depth = out.pop("_final_depth")
+    out["task_time"] = (len(joints) - arrival_frame(info.actions, action)) / fps
+    if surface is None:
+        return out
+    pelvis = np.asarray(joints)[-1, PELVIS]
+    if surface.polygon is not None:
+        out["over_surface"] = 1.0 if distance_to_polygon(pelvis[:2], surface.polygon) <= 0.0 else 0.0
+    if action == "sit":
+        out["pelvis_height"] = float(pelvis[2] - surface.height)
+        if surface.front is not None:
+            out["facing_err"] = angle_between(facing(np.asarray(joints)[-1]), surface.front)
+    else:
+        out["final_depth"] = final_depth
+    return out
+
+
+def locomotion_figures(joints: np.ndarray, vertices: np.ndarray, info: SampleInfo = SampleInfo(), *,
+                       measure: PenetrationMeasure, fps: float) -> dict[str, float]:
+    """The figures of a walk sample."""
+    out = motion_figures(joints, vertices, info, measure=measure, fps=fps)
+    out.pop("_final_depth")
+    return out
+
+
+__all__ = ["Surface", "SampleInfo", "pelvis_speed", "pelvis_acceleration", "facing", "angle_between", "arrival_frame",
+           "motion_figures", "interaction_figures", "locomotion_figures"]
