@@ -462,22 +462,28 @@ def test_known_penetration_shows_red_vertices_and_the_worst_frame(window, tmp_pa
     panel = window.penetration_panel
     assert window.penetration_dock.isVisible() and panel.isVisible()
     p = s.penetration
-    assert p.worst == 20 and list(np.flatnonzero(p.counts)) == [8, 20]
-    assert f"worst: frame 21: {p.counts[20]} vertices" in panel.worst_label.text()
-    assert "2/31 frames" in panel.worst_label.text() and panel.worst_btn.isEnabled()
-    # the plot: bars at the two penetrating frames only, the worst one darker
+    assert p.worst == 20 and list(np.flatnonzero(p.objects.count)) == [8, 20] and not p.floor.count.any()
+    furniture = panel.channel_labels["objects"].text()
+    assert furniture.startswith(f"furniture: frame 21, {p.objects.count[20]} vertices") and "2/31 frames" in furniture
+    assert panel.channel_labels["floor"].text() == "floor: clean · 0/31 frames"
+    assert panel.worst_btn.isEnabled() and panel.channel_btns["objects"].isEnabled()
+    assert not panel.channel_btns["floor"].isEnabled()
+    # the plot: furniture bars at the two penetrating frames only, none in the floor lane
     plot = grab_array(panel.plot)
-    bar_cols = np.flatnonzero(((plot[:, :, 0] > 100) & (plot[:, :, 1] < 60)).any(0))
+    y0, y1 = panel.plot.lane("objects")
+    bar_cols = np.flatnonzero(((plot[y0:y1, :, 0] > 100) & (plot[y0:y1, :, 1] < 60)).any(0))
     assert {panel.plot.frame_at(x) for x in bar_cols} == {8, 20}
-    # frame 0: no red vertex; "Show worst frame": frame 20, red vertices, listed as "now"
+    f0, f1 = panel.plot.lane("floor")
+    assert not ((plot[f0:f1, :, 2] > 150) & (plot[f0:f1, :, 0] < 100)).any()
+    # frame 0: no red vertex; "Worst frame": frame 20, red vertices, listed as "now"
     colors0 = window.view.body.vertex_colors
     assert not (colors0 == PENETRATION_RGB).all(1).any()
     QTest.mouseClick(panel.worst_btn, Qt.MouseButton.LeftButton)
     settle(window)
-    assert s.frame_index == 20 and "frame 21" in panel.current_label.text()
+    assert s.frame_index == 20 and "now: furniture: frame 21," in panel.current_label.text()
     colors = window.view.body.vertex_colors
     red = (colors[:, 0] > 200) & (colors[:, 1] < 140) & (colors[:, 2] < 140)
-    assert red.sum() == p.counts[20] == s.body_state.penetrating.sum()
+    assert red.sum() == p.objects.count[20] == s.body_state.penetrating.sum()
     assert (red == s.body_state.penetrating).all()
     # and the 3D view shows them: close up on the soles (inside the bed, so with the scene
     # and the skeleton switched off), red pixels that the penetration switch takes away again
