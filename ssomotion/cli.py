@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "body",
     "train",
     "synthesize",
+    "export",
     "evaluate",
     "view",
     "cost",

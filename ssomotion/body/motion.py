@@ -332,3 +332,62 @@ def body_frame(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     t = -r @ np.array([pelvis[0], pelvis[1], 0.0])
     return r, t
 
+
+
+#: Keys of the synthesis output (:func:`ssomotion.synthesis.api.save_motion`) that
+#: :func:`read_motion_file` uses: ``params`` is required, ``fps`` and ``action`` optional.
+SYNTHESIS_KEYS = ("params", "fps", "action")
+
+
+def read_motion_file(path: str | Path) -> Motion:
+    """Any motion ``.npz`` ssomotion writes, as a :class:`Motion`.
+
+    * a clip written by :meth:`Motion.save` (``format`` = :data:`FORMAT`): read by
+      :meth:`Motion.load`;
+    * a synthesis output (``ssomotion synthesize``, the viewer's saves, older ones too):
+      ``params (T, 69)``, optional ``fps`` (default: :class:`Motion`'s) and per-frame
+      ``action`` names (kept when they are all :data:`ACTIONS` labels). Other keys (joints,
+      instruction, samples, ...) are ignored; with several samples, ``params`` is the one
+      the file was written for.
+
+    Raises :class:`InputFileError` naming the file and what was expected: not a readable
+    ``.npz``, neither layout, wrong shapes, NaN or infinite values.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(path, "no such motion file")
+    expected = f"a ssomotion motion .npz (format {FORMAT!r}, or a synthesis output with 'params' (T, 69))"
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            files = list(data.files)
+            if "format" in files:
+                tagged = True
+            elif "params" in files:
+                tagged = False
+                params = np.asarray(data["params"])
+                fps = data["fps"] if "fps" in files else None
+                actions = np.asarray(data["action"]) if "action" in files else None
+            else:
+                hint = " (this looks like an AMASS file)" if {"poses", "trans"} <= set(files) else ""
+                raise InputFileError(path, f"not {expected}{hint}; it has {', '.join(files) or 'no arrays'}")
+    except InputFileError:
+        raise
+    except (OSError, ValueError, EOFError) as e:
+        raise InputFileError(path, f"not {expected}: unreadable ({type(e).__name__}: {e})") from None
+    if tagged:
+        return Motion.load(path)
+    if params.ndim != 2 or params.shape[1] != 69 or len(params) == 0:
+        raise InputFileError(path, f"'params' must be (T, 69) with T >= 1, got {params.shape}")
+    fields: dict = {"source": f"synthesis:{path.name}"}
+    if fps is not None:
+        if fps.size != 1 or not np.issubdtype(fps.dtype, np.number):
+            raise InputFileError(path, f"'fps' must be one number, got {fps.tolist()!r}")
+        fields["fps"] = float(fps.reshape(()))
+    if actions is not None and actions.shape == (len(params),):
+        names = tuple(str(a) for a in actions)
+        if all(a in ACTIONS or a == "" for a in names):
+            fields["actions"] = names
+    try:
+        return Motion(params, **fields)
+    except ValueRangeError as e:
+        raise InputFileError(path, str(e)) from None
