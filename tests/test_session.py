@@ -542,7 +542,7 @@ def test_floor_and_furniture_have_their_own_worst_frames(tmp_path, session):
     assert p.floor.depth[20] == pytest.approx(0.30, abs=1e-3) and p.objects.count[20] == 0
     assert list(np.flatnonzero(p.floor.count)) == [20]
     assert session.seek_worst_penetration("floor") and session.frame_index == 20
-    assert session.status.text.startswith("worst floor penetration: floor: frame 21,") and "30.0 cm" in session.status.text
+    assert session.status.text.startswith("worst floor: frame 21,") and "30.0 cm" in session.status.text
     assert session.seek_worst_penetration("objects") and session.frame_index == 8
     assert session.seek_worst_penetration() and session.frame_index == p.worst
     assert p.worst == (20 if p.floor.depth[20] > p.objects.depth[8] else 8)

@@ -65,7 +65,7 @@ def bar_frames(panel, channel: str) -> set[int]:
     hit = np.zeros(lane.shape[:2], bool)
     for rgb in CHANNEL_COLORS[channel]:
         hit |= (np.abs(lane - np.array(rgb)).sum(-1) < 12)
-    return {panel.plot.frame_at(x + 0.5) for x in np.flatnonzero(hit.any(0))}  # the pixel column's centre
+    return {panel.plot.frame_at(x) for x in np.flatnonzero(hit.any(0))}
 
 
 def reddish_pixels(window) -> int:
@@ -108,6 +108,7 @@ def test_a_body_pushed_into_the_floor_is_red_with_the_floor_apart(window, tmp_pa
     floor_line = panel.channel_labels["floor"].text()
     assert floor_line == f"floor: frame 4, {p.floor.count[3]} vertices 30.0 cm deep · 1/7 frames"
     assert bar_frames(panel, "floor") == {3} and bar_frames(panel, "objects") == set()
+    assert panel.title.text().endswith("(mesh distance, deeper than 1 cm; full bar 30.0 cm)")
     s.seek(3)
     settle(window)
     red = red_vertices(window)
@@ -148,8 +149,7 @@ def test_each_channel_s_worst_frame_is_one_click_away(window, tmp_path):
     p, panel = s.penetration, window.penetration_panel
     assert p.objects.worst == 5 and p.floor.worst == 11 and p.objects.depth[5] > p.floor.depth[11]
     assert bar_frames(panel, "objects") == {5} and bar_frames(panel, "floor") == {11, 13}
-    for name, frame, said in (("floor", 11, "worst floor penetration: floor: frame 12,"),
-                              ("objects", 5, "worst furniture penetration: furniture: frame 6,")):
+    for name, frame, said in (("floor", 11, "worst floor: frame 12,"), ("objects", 5, "worst furniture: frame 6,")):
         s.seek(0)
         settle(window)
         QTest.mouseClick(panel.channel_btns[name], Qt.MouseButton.LeftButton)

@@ -1119,13 +1119,13 @@ class Session:
             self.info(p.note)
             return False
         chan = p if channel is None else p.channel(channel)
-        what = "penetration" if channel is None else f"{p.channel(channel).title} penetration"
         if chan.worst < 0:
-            self.info(f"no {what} in the motion")
+            self.info("no " + ("" if channel is None else f"{chan.title} ") + "penetration in the motion")
             return False
         self.pause()
         self.seek(chan.worst)
-        self.info(f"worst {what}: {chan.describe() if channel is not None else p.describe(p.worst)}")
+        # "worst penetration: furniture: frame 6, ...; floor: frame 6 clean" / "worst floor: frame 12, ..."
+        self.info(f"worst penetration: {p.describe(p.worst)}" if channel is None else f"worst {chan.describe()}")
         return True
 
     # ------------------------------------------------------------------ rollouts

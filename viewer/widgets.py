@@ -568,8 +568,14 @@ class PenetrationPlot(QWidget):
             self.update()
 
     def frame_at(self, x: float) -> int:
+        """The frame drawn in the pixel column under ``x`` (widget pixels), -1 without a profile."""
         n = len(self.profile) if self.profile is not None else 0
-        return int(min(max(x / max(self.width(), 1) * n, 0), n - 1)) if n else -1
+        return int(self._columns(np.array([int(np.floor(x))]), n)[0]) if n else -1
+
+    def _columns(self, x: np.ndarray, n: int) -> np.ndarray:
+        """``(W,) int64`` the frame (of ``n``) drawn in each pixel column ``x (W,)``: the one
+        under the column's centre."""
+        return np.clip((x + 0.5) / max(self.width(), 1) * n, 0, n - 1).astype(np.int64)
 
     def x_of(self, frame: int) -> int:
         n = len(self.profile) if self.profile is not None else 0
@@ -589,7 +595,7 @@ class PenetrationPlot(QWidget):
             img = np.full((h, w, 3), 246, np.uint8)
             p = self.profile
             if p is not None and len(p):
-                col = np.minimum((np.arange(w) + 0.5) / w * len(p), len(p) - 1).astype(np.int64)
+                col = self._columns(np.arange(w), len(p))
                 top = max(p.objects.max_depth, p.floor.max_depth)
                 for name in CHANNELS:
                     self._paint_lane(img, p.channel(name), col, top)
@@ -609,7 +615,7 @@ class PenetrationPlot(QWidget):
         lane[on & (col == chan.worst)[None, :]] = worst_color
 
     def _lane_texts(self, painter: QPainter) -> None:
-        """Each lane's name (and the no-floor note), the depth scale in the corner."""
+        """Each lane's name (and the no-floor note)."""
         p = self.profile
         font = painter.font()
         font.setPointSizeF(max(font.pointSizeF() - 1.5, 6.0))
@@ -619,11 +625,6 @@ class PenetrationPlot(QWidget):
             y0, _ = self.lane(name)
             text = CHANNEL_TITLES[name] + (f" ({p.note})" if name == "floor" and p is not None and p.note else "")
             painter.drawText(4, y0 + painter.fontMetrics().ascent() + 1, text)
-        if p is not None and len(p):
-            top = max(p.objects.max_depth, p.floor.max_depth)
-            scale = f"full bar {100 * top:.1f} cm" if top > 0 else "clean"
-            painter.drawText(self.width() - painter.fontMetrics().horizontalAdvance(scale) - 4,
-                             painter.fontMetrics().ascent() + 1, scale)
 
     def paintEvent(self, ev) -> None:
         painter = QPainter(self)
@@ -643,6 +644,14 @@ class PenetrationPlot(QWidget):
         i = self.frame_at(ev.position().x())
         if i >= 0:
             self.seek.emit(i)
+
+
+def title_line(profile) -> str:
+    """The panel's title: how depth is measured, the tolerance and the plot's depth scale
+    (``"Penetration (mesh distance, deeper than 1 cm; full bar 30.0 cm)"``)."""
+    top = max(profile.objects.max_depth, profile.floor.max_depth)
+    scale = f"; full bar {100 * top:.1f} cm" if top > profile.tolerance else ""
+    return f"<b>Penetration</b> ({profile.kind}, deeper than {100 * profile.tolerance:.0f} cm{scale})"
 
 
 def channel_line(profile, name: str) -> str:
@@ -705,7 +714,7 @@ class PenetrationPanel(QWidget):
         if profile is None:
             self._show_empty("synthesising: computed when it finishes" if running else "no motion")
             return
-        _set_text(self.title, f"<b>Penetration</b> ({profile.kind}, deeper than {100 * profile.tolerance:.0f} cm)")
+        _set_text(self.title, title_line(profile))
         for name in CHANNELS:
             _set_text(self.channel_labels[name], channel_line(profile, name))
             self.channel_btns[name].setEnabled(profile.channel(name).worst >= 0)
