@@ -128,6 +128,48 @@ def farthest_points(points: np.ndarray, k: int) -> np.ndarray:
     return chosen
 
 
+def temporal_basis(frames: int, free_from: int = 0, spacing: float = 6.0, dtype=torch.float32,
+                   device=None, free_to: int | None = None) -> Tensor:
+    """``(T, K)`` orthonormal columns spanning smooth displacements of a clip of ``frames``
+    frames that are zero on the fixed frames ``< free_from`` and ``>= free_to`` (*ours*).
+
+    The columns are cubic B-spline bumps (support ``4 * spacing`` frames) with knots every
+    ``spacing`` frames over the free part and one spacing beyond it, each multiplied by
+    smoothstep gates that rise from 0 at the last fixed frame to 1 one spacing later (and
+    fall likewise before ``free_to``), so a displacement leaves and rejoins the fixed frames
+    with zero velocity; then orthonormalised (QR). ``Q @ Q.T`` is the projection that turns
+    a per-frame push into a smooth one; ``K`` is about ``free frames / spacing + 2`` (0 when
+    nothing is free). ``free_to`` None: free to the end.
+    """
+    if spacing <= 0:
+        raise ValueRangeError(f"temporal basis spacing must be > 0 frames, got {spacing}")
+    lo = max(int(free_from), 0)
+    hi = frames if free_to is None else min(int(free_to), frames)
+    if lo >= hi:
+        return torch.zeros(frames, 0, dtype=dtype, device=device)
+    t = torch.arange(frames, dtype=torch.float64)
+
+    def rise(u: Tensor) -> Tensor:
+        u = torch.clamp(u, 0, 1)
+        return u * u * (3 - 2 * u)
+
+    gate = torch.ones_like(t)
+    if lo > 0:
+        gate = gate * rise((t - (lo - 1)) / spacing)
+    if hi < frames:
+        gate = gate * rise((hi - t) / spacing)
+    centres = torch.arange(lo - 1.0, hi + 2 * spacing, spacing, dtype=torch.float64)
+    u = ((t[:, None] - centres[None]) / spacing).abs()  # (T, C)
+    bump = torch.where(u < 1, 2 / 3 - u**2 + u**3 / 2, torch.where(u < 2, (2 - u) ** 3 / 6, torch.zeros_like(u)))
+    cols = bump * gate[:, None]
+    cols = cols[:, cols.norm(dim=0) > 1e-6]
+    if cols.shape[1] == 0:
+        return torch.zeros(frames, 0, dtype=dtype, device=device)
+    q, r = torch.linalg.qr(cols)
+    keep = r.diagonal().abs() > 1e-8 * r.diagonal().abs().max()
+    return q[:, keep].to(dtype=dtype, device=device)
+
+
 @dataclass
 class GuidanceTargets:
     """What the guidance steers towards, for a batch of B samples.
@@ -264,7 +306,10 @@ class SceneGuidance:
     """Guidance for one batch: config, body, targets and the terms (pluggable).
 
     ``terms`` maps a weight name of :class:`TermWeights` (or any name, with a weight in
-    ``extra_weights``) to a term function.
+    ``extra_weights``) to a term function. ``smooth_frames`` is the knot spacing, in frames,
+    of the temporal basis the final refinement moves the non-goal terms in
+    (:meth:`refine`, *ours*: 6 frames = 0.2 s, so the shortest displacement it can make
+    rises and falls over about half a second).
     """
 
     cfg: GuidanceConfig
@@ -272,6 +317,7 @@ class SceneGuidance:
     targets: GuidanceTargets
     terms: Mapping[str, Term] = field(default_factory=lambda: dict(DEFAULT_TERMS))
     extra_weights: Mapping[str, float] = field(default_factory=dict)
+    smooth_frames: float = 6.0
 
     def _weights(self, name: str, device) -> Tensor:
         """``(B,)`` the weight of term ``name`` for each sample's action."""
@@ -305,12 +351,19 @@ class SceneGuidance:
     def refine(self, x: Tensor, free_from: int = 0, iterations: int | None = None) -> Tensor:
         """``iterations`` (default ``cfg.final_iterations``) further guidance steps on the
         finished sample ``x (B, T, 69)`` at the variance floor (OmniControl runs many
-        guidance iterations in its last steps). The goal terms' gradient (``hint``,
-        ``xy_hint``) is projected onto a smooth ramp over frames ``free_from .. T-1``
-        (smoothstep: 0 before, 1 at the last frame) and rescaled to the plain step's size,
-        so a pull on one frame bends the whole free part of the clip instead of moving that
-        frame alone; the other terms (penetration, contact, skating, smoothness) act per
-        frame. Frames before ``free_from`` (history) keep their goal-free values."""
+        guidance iterations in its last steps; *the smoothing is ours*).
+
+        No step moves a frame on its own: the goal terms' gradient (``hint``, ``xy_hint``)
+        is projected onto a smooth ramp over frames ``free_from .. T-1`` (smoothstep: 0
+        before, 1 at the last frame) and rescaled to the plain step's size, so a pull on
+        the last frame bends the whole free part of the clip; the other terms' gradient
+        (penetration, contact, skating, smoothness) is projected onto the smooth temporal
+        basis of :func:`temporal_basis` (B-spline bumps every :attr:`smooth_frames` frames,
+        zero on the history) before it is clipped, so a push on one frame moves its
+        neighbours with it (one smooth displacement field over time). Each per-frame push
+        used to be applied as is, and 16 of them of up to ``max_step`` per number dragged
+        single frames 0.5 m under the floor (issue 14). Frames before ``free_from``
+        (history) are not moved."""
         n = self.cfg.final_iterations if iterations is None else iterations
         if n <= 0:
             return x
@@ -318,6 +371,7 @@ class SceneGuidance:
         tau = torch.clamp((torch.arange(frames, dtype=x.dtype, device=x.device) - (free_from - 1)) / max(frames - free_from, 1), 0, 1)
         ramp = tau * tau * (3 - 2 * tau)  # smoothstep: no velocity jump where it starts
         q = (ramp / ramp.norm().clamp_min(1e-12))[:, None]  # (T, 1)
+        basis = temporal_basis(frames, free_from, self.smooth_frames, dtype=x.dtype, device=x.device)  # (T, K)
         scale = self.scale(x.device).to(x.dtype).reshape(-1, 1, 1) * self.cfg.min_variance
         for _ in range(n):
             with torch.enable_grad():
@@ -335,8 +389,8 @@ class SceneGuidance:
                 smooth = torch.einsum("tk,sk,bsd->btd", q, q, raw)  # projection onto the ramp
                 gain = raw.abs().flatten(1).amax(1) / smooth.abs().flatten(1).amax(1).clamp_min(1e-12)
                 step = step + gain.reshape(-1, 1, 1) * smooth
-            if g_local is not None:
-                step = step + self._clip(scale * g_local) * (tau > 0).to(x.dtype)[None, :, None]
+            if g_local is not None and basis.shape[1] > 0:
+                step = step + self._clip(torch.einsum("tk,sk,bsd->btd", basis, basis, scale * g_local))
             x = (x - step).detach()
         return x
 

@@ -6,7 +6,9 @@ scene guidance), and blends the overlap into the history (translation linearly,
 rotations by slerp, weights ``linspace(0, 1, H + 2)[1:-1]``). Sub-tasks switch when done
 (walk: pelvis within 0.05 m of the goal in xy; sit / lie: pelvis within tolerance of the
 target pose), with a cap on rounds per task. When every task is done, each sample's stance
-feet are planted (:mod:`ssomotion.synthesis.footlock`, ours; ``RolloutConfig.foot_lock``).
+feet are planted (:mod:`ssomotion.synthesis.footlock`, ours; ``RolloutConfig.foot_lock``)
+and its sit / lie frames refined as a whole (:mod:`ssomotion.synthesis.refine`, ours;
+``RolloutConfig.refine``).
 
 With ``num_samples = K > 1`` each sample goes through the plan on its own (its own task,
 rounds against that task's cap, reached / timeout decided from its own motion, its own
@@ -38,7 +40,10 @@ from ssomotion.model.config import ACTIONS, HINT_DIM, GuidanceConfig, SamplerCon
 from ssomotion.model.diffusion import GaussianDiffusion
 from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, TriPlaneMaps, triplane_fast
 from ssomotion.synthesis.footlock import FootLockConfig, lock_feet
+from ssomotion.synthesis.offsets import inertialise, land, turn_to
 from ssomotion.synthesis.plan import PlannedTask
+from ssomotion.synthesis.refine import RefineConfig, refine_interactions
+from ssomotion.synthesis.solid import furniture_sdf
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,19 @@ class RolloutConfig:
             foot lock, 4 rooms x 2 samples), so the official value stays the default.
         foot_lock: plant the stance feet of each finished sample in its walk frames (*ours*,
             :mod:`ssomotion.synthesis.footlock`; leg angles only, the path is unchanged).
+        refine: after the foot lock, refine each finished sample's sit / lie frames as a
+            whole through forward kinematics against the furniture, the floor, jumps and the
+            target pose (*ours*, :mod:`ssomotion.synthesis.refine`; walk frames unchanged).
+        boundary: how a round joins its history: ``inertialise`` (*ours*, the default: the
+            history stays exact and the offset of the round's own version of its last frame
+            decays over ``inertia_frames`` new frames, :func:`~ssomotion.synthesis.offsets.inertialise`)
+            or ``blend`` (official: linear / slerp blend over the H overlap frames).
+        land: a sit / lie round that ends its task's planned duration with the target pose
+            given ends exactly in it (*ours*: the offset rises over its last ``land_frames``
+            frames, :func:`~ssomotion.synthesis.offsets.land`), and a walk to an approach
+            pose that reaches its spot turns to the approach heading over its last
+            ``turn_frames`` frames (:func:`~ssomotion.synthesis.offsets.turn_to`), so the
+            sit starts with its back to the seat.
     """
 
     round_frames: int = 30
@@ -94,6 +112,12 @@ class RolloutConfig:
     sample_seeds: tuple[int, ...] | None = None
     inpaint_min_t: int = 50
     foot_lock: bool = True
+    refine: bool = True
+    boundary: str = "inertialise"
+    inertia_frames: int = 10
+    land: bool = True
+    land_frames: int = 20
+    turn_frames: int = 20
 
     @property
     def seeds(self) -> tuple[int, ...]:
@@ -238,6 +262,7 @@ class Rollout:
         floor_z: floor height for the foot-contact guidance and the foot lock.
         guidance_config: the scene guidance's terms and steps.
         foot_lock_config: the foot lock's settings (used when ``config.foot_lock``).
+        refine_config: the interaction refinement's settings (used when ``config.refine``).
     """
 
     model: object
@@ -251,6 +276,7 @@ class Rollout:
     floor_z: float = 0.0
     guidance_config: GuidanceConfig = field(default_factory=GuidanceConfig)
     foot_lock_config: FootLockConfig = field(default_factory=FootLockConfig)
+    refine_config: RefineConfig = field(default_factory=RefineConfig)
 
     def __post_init__(self) -> None:
         if not self.plan:
@@ -283,13 +309,15 @@ class Rollout:
             yield from self._advance(tr)
         rnd = 0
         while running := [tr for tr in tracks if tr.task < len(self.plan)]:
-            new, started, steps = self._round(rnd, running)
+            new, started, steps, target_known = self._round(rnd, running)
             yield started
             yield from steps
             x = new.pop().astype(np.float64)  # (R, S, 69) the final world motion of the round
-            blended = self._blend(np.stack([tr.motion[-h:] for tr in running]), x)  # (R, S, 69)
-            for tr, b in zip(running, blended):
+            joined = self._join(np.stack([tr.motion[-h:] for tr in running]), x)  # (R, S, 69)
+            for tr, b, known in zip(running, joined, target_known):
                 task = self.plan[tr.task]
+                if cfg.land:
+                    b = self._land(tr, task, b, known)
                 tr.motion = np.concatenate([tr.motion[:-h], b])
                 tr.actions += [task.action] * new_frames
                 tr.tasks += [tr.task] * new_frames
@@ -302,6 +330,11 @@ class Rollout:
             for tr in tracks:
                 active = np.isin(np.asarray(tr.actions), self.foot_lock_config.actions)
                 tr.motion = lock_feet(self.body, tr.motion, self.floor_z, self.foot_lock_config, active).astype(np.float64)
+        if cfg.refine:
+            sdf = furniture_sdf(self.occ)
+            for tr in tracks:
+                tr.motion = refine_interactions(self.body, tr.motion, tr.actions, tr.tasks, self.plan, sdf, self.floor_z,
+                                                self.refine_config).astype(np.float64)
         yield Finished(self._result(tracks, rnd))
 
     def _advance(self, tr: "_Track") -> Iterator[TaskSwitched]:
@@ -338,8 +371,9 @@ class Rollout:
     # ------------------------------------------------------------------ one round
     def _round(self, rnd: int, running: Sequence["_Track"]):
         """Prepare and (lazily) sample one round of the ``running`` samples (R of them).
-        Returns ``(holder, started, steps)``: the steps generator fills ``holder`` with the
-        ``(R, S, 69)`` world motion when it finishes."""
+        Returns ``(holder, started, steps, target_known)``: the steps generator fills
+        ``holder`` with the ``(R, S, 69)`` world motion when it finishes; ``target_known
+        (R,) bool`` says which rows were given their target pose as the last frame."""
         h = self.config.history
         anchors, hist_c, hist_j, to_can = [], [], [], []
         for tr in running:
@@ -357,7 +391,8 @@ class Rollout:
         samples = tuple(tr.index for tr in running)
         started = RoundStarted(rnd, running[0].task, tasks[0].action, anchors[0], maps[0], samples)
         holder: list[np.ndarray] = []
-        return holder, started, self._steps(rnd, batch, to_can, [tr.gen for tr in running], samples, holder)
+        known = batch["_known_mask"][:, -1].numpy().copy()  # (R,) the target pose given as the last frame
+        return holder, started, self._steps(rnd, batch, to_can, [tr.gen for tr in running], samples, holder), known
 
     def _batch(self, tasks: Sequence[PlannedTask], to_can, hist_c, hist_j, maps, rounds_left: Sequence[int],
                last: Sequence[np.ndarray]) -> dict:
@@ -491,6 +526,39 @@ class Rollout:
         return out
 
     # ------------------------------------------------------------------ helpers
+    def _join(self, history: np.ndarray, new: np.ndarray) -> np.ndarray:
+        """``(B, S, 69)``: round ``new`` joined to ``history (B, H, 69)`` (its frames ``< H``
+        are the history's place in the motion) by :attr:`RolloutConfig.boundary`."""
+        cfg = self.config
+        if cfg.boundary == "blend":
+            return self._blend(history, new)[:, -cfg.round_frames:]
+        if cfg.boundary != "inertialise":
+            raise ValueRangeError(f"rollout boundary must be 'inertialise' or 'blend', got {cfg.boundary!r}")
+        h = cfg.history
+        out = np.stack([inertialise(hist[-1], x, h, cfg.inertia_frames) for hist, x in zip(history, new)])
+        out[:, :h] = history
+        return out
+
+    def _land(self, tr: "_Track", task: PlannedTask, joined: np.ndarray, target_known: bool) -> np.ndarray:
+        """``(S, 69)`` this round of sample ``tr`` (``joined``, its first H frames the
+        history) landed on its task's end (:attr:`RolloutConfig.land`): a sit / lie round
+        given its target at the end of the task's planned rounds ends in the target pose; a
+        walk to an approach pose that reaches its spot turns to the approach heading. Only
+        the new frames move."""
+        cfg = self.config
+        h = cfg.history
+        new = joined[h:]
+        if task.action in ("sit", "lie") and task.goal_params is not None and target_known:
+            planned = math.ceil(task.frames / (cfg.round_frames - h))
+            if tr.rounds + 1 >= planned:
+                new = land(new, np.asarray(task.goal_params, np.float64), cfg.land_frames)
+        elif task.action == "walk" and task.target is not None and task.goal_heading_deg is not None:
+            last = Motion(new[-1:].astype(np.float32)).joints(self.body)[0]
+            if np.linalg.norm(last[0, :2] - task.goal_xy) <= cfg.walk_tolerance:
+                heading = BodyFrame.from_joints(last).heading_deg
+                new = turn_to(new, task.goal_heading_deg, heading, cfg.turn_frames)
+        return np.concatenate([joined[:h], new])
+
     def _blend(self, motion: np.ndarray, new: np.ndarray) -> np.ndarray:
         """Blend ``new (B, S, 69)`` into ``motion (B, T, 69)`` over the H overlap frames."""
         h = self.config.history
