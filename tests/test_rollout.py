@@ -248,7 +248,8 @@ def test_history_is_in_painted_down_to_inpaint_min_t(synth, demo):
     start = None
     out = {}
     for min_t in (0, 1000):
-        cfg = RolloutConfig(steps=2, extra_rounds=0, guidance=False, foot_lock=False, seed=2, inpaint_min_t=min_t)
+        cfg = RolloutConfig(steps=2, extra_rounds=0, guidance=False, foot_lock=False, seed=2, inpaint_min_t=min_t,
+                            boundary="blend")
         ro, _ = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
         start = ro.start_params
         first = next(e for e in ro if isinstance(e, RoundDone))
@@ -258,3 +259,14 @@ def test_history_is_in_painted_down_to_inpaint_min_t(synth, demo):
     np.testing.assert_allclose(joints[0], ref, atol=1e-4)
     assert np.abs(joints[1000] - ref).max() > 1e-2
     assert RolloutConfig().inpaint_min_t == 50 and RolloutConfig().foot_lock
+
+
+def test_inertialised_rounds_keep_the_history_exact(synth, demo):
+    """With the default boundary the history is never rewritten (the untrained model's own
+    version of it is not blended in), whatever the in-painting."""
+    cfg = RolloutConfig(steps=2, extra_rounds=0, guidance=False, foot_lock=False, seed=2)
+    ro, _ = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
+    first = next(e for e in ro if isinstance(e, RoundDone))
+    np.testing.assert_array_equal(first.params[0, :5], np.repeat(ro.start_params[None], 5, 0).astype(np.float32))
+    with pytest.raises(ValueRangeError, match="boundary"):
+        synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), replace(cfg, boundary="splice"))[0].run()

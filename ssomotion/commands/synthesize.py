@@ -51,6 +51,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-guidance", action="store_true", help="switch scene guidance off")
     p.add_argument("--no-foot-lock", action="store_true",
                    help="keep the model's feet as sampled (default: plant the stance feet, leg angles only)")
+    p.add_argument("--no-refine", action="store_true",
+                   help="keep the sit / lie frames as rolled out (default: refine them as a whole through forward "
+                        "kinematics against the furniture, the floor, jumps and the target pose)")
+    p.add_argument("--no-land", action="store_true",
+                   help="do not bend a sit / lie round onto its target pose, nor turn a walk to its approach heading")
     p.add_argument("-o", "--out", type=Path, default=Path("motion.npz"), help="motion .npz (default: motion.npz)")
     p.add_argument("--video", "--mp4", dest="video", type=Path, metavar="OUT.mp4",
                    help="also render an mp4 (scene + body, camera following the body)")
@@ -115,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
             (x, y), h = start_xy, 0.0
         start = (x, y, heading if heading is not None else h)
     cfg = RolloutConfig(steps=args.steps, guidance=not args.no_guidance, foot_lock=not args.no_foot_lock,
-                        num_samples=args.samples, seed=args.seed)
+                        refine=not args.no_refine, land=not args.no_land, num_samples=args.samples, seed=args.seed)
     rollout, plan = synth.rollout(ctx, text, start, cfg)
     for i, t in enumerate(plan):
         print(f"task {i}: {t.action:8s} -> ({t.goal_xy[0]:.2f}, {t.goal_xy[1]:.2f})  ~{t.duration:.1f} s")

@@ -66,11 +66,11 @@ def apply_offset(params: np.ndarray, rot: np.ndarray, trans: np.ndarray, weights
 
 def inertialise(history_last: np.ndarray, new: np.ndarray, h: int, frames: int) -> np.ndarray:
     """``(S, 69)`` round ``new`` whose frames ``h..`` start from ``history_last (69,)``
-    instead of the round's own frame ``h - 1``: the offset between the two decays to zero
-    over ``frames`` frames. Frames ``< h`` (the round's history) come back as they are."""
+    instead of the round's own frame ``h - 1``: frame ``h`` takes the whole offset between
+    the two, which then decays to zero over ``frames`` frames. Frames ``< h`` (the round's history) come back as they are."""
     rot, trans = pose_offset(new[h - 1], history_last)
-    t = np.arange(len(new)) - (h - 1)
-    w = np.where(t > 0, 1.0 - smoothstep(t / max(frames, 1)), 0.0)
+    t = np.arange(len(new)) - h  # 0 at the first new frame, which takes the whole offset
+    w = np.where(t >= 0, 1.0 - smoothstep(t / max(frames, 1)), 0.0)
     return apply_offset(new, rot, trans, w)
 
 

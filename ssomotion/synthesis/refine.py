@@ -196,14 +196,14 @@ class InteractionRefiner:
             start_loss = float(total(x, torch.zeros_like(x), torch.zeros_like(x)))
         for _ in range(cfg.iterations):
             with torch.enable_grad():
-                smooth = basis @ coef
+                smooth = (basis @ coef) * gate  # the gate makes the fixed frames exact (the basis is ~1e-17 there)
                 r = resid * gate
                 loss = total(x + smooth + r, smooth, r)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
             opt.step()
         with torch.no_grad():
-            smooth, r = basis @ coef, resid * gate
+            smooth, r = (basis @ coef) * gate, resid * gate
             q = x + smooth + r
             end_loss = float(total(q, smooth, r))
         return q.numpy() if end_loss < start_loss else window
