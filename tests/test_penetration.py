@@ -222,3 +222,14 @@ def test_unlabelled_floor_is_the_lowest_walkable_level(tmp_path):
     occ = voxelize(scene)
     floor = find_floor(occ, scene)
     assert floor.source == "lowest walkable faces" and floor.height == pytest.approx(0.0, abs=1e-6)
+
+
+def test_warm_builds_the_bvh_once_and_changes_no_reading(demo):
+    scene, occ, _ = demo
+    m = PenetrationMeasure.of_scene(occ, scene)
+    assert m.bvh._scene is None
+    assert m.warm() is m and m.bvh._scene is not None
+    built = m.bvh._scene
+    p = np.array([[0.0, 0.0, -0.2], [DEMO_STAND_POSE[0], DEMO_STAND_POSE[1], 0.5]])
+    assert m.warm().bvh._scene is built
+    np.testing.assert_allclose(m.depths(p)[1], [0.2, 0.0], atol=1e-6)

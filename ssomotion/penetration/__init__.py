@@ -5,6 +5,7 @@
 from ssomotion.penetration.floor import NO_FLOOR_NOTE, Floor, find_floor
 from ssomotion.penetration.measure import DEFAULT_PENETRATION, PenetrationConfig, PenetrationMeasure, object_solid
 from ssomotion.penetration.profile import (
+    CHANNEL_TITLES,
     CHANNELS,
     PenetrationChannel,
     PenetrationProfile,
@@ -14,5 +15,5 @@ from ssomotion.penetration.profile import (
 )
 
 __all__ = ["NO_FLOOR_NOTE", "Floor", "find_floor", "DEFAULT_PENETRATION", "PenetrationConfig", "PenetrationMeasure",
-           "object_solid", "CHANNELS", "PenetrationChannel", "PenetrationProfile", "body_poser", "motion_penetration",
+           "object_solid", "CHANNELS", "CHANNEL_TITLES", "PenetrationChannel", "PenetrationProfile", "body_poser", "motion_penetration",
            "vertex_penetration"]

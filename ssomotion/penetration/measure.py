@@ -161,6 +161,13 @@ class PenetrationMeasure:
             bvh = _surface_bvh(scene, phi, config)
         return cls(floor, phi, bvh, config)
 
+    def warm(self) -> "PenetrationMeasure":
+        """Build the surface BVH now (it is built on first use otherwise; a viewer calls this
+        on its loading thread so the first query of a frame does not stall). Returns self."""
+        if self.bvh is not None:
+            self.bvh.closest(np.zeros((1, 3)))
+        return self
+
     @property
     def kind(self) -> str:
         """``"mesh distance"`` or ``"SSO voxels"`` (how object depth is measured)."""

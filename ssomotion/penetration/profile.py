@@ -172,5 +172,5 @@ def motion_penetration(params: np.ndarray, poser: Poser, measure: PenetrationMea
     return concat_profiles(parts)
 
 
-__all__ = ["CHANNELS", "PenetrationChannel", "PenetrationProfile", "Poser", "body_poser", "vertex_penetration",
+__all__ = ["CHANNELS", "CHANNEL_TITLES", "PenetrationChannel", "PenetrationProfile", "Poser", "body_poser", "vertex_penetration",
            "concat_profiles", "motion_penetration"]
