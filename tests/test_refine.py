@@ -183,3 +183,19 @@ def test_refine_config_checks():
     with pytest.raises(ValueRangeError, match="refinement"):
         RefineConfig(lr=0)
     assert Run(0, 2, None).hold == 1
+
+
+def test_final_guidance_only_for_the_refine_actions(body, stand):
+    """A mixed batch: the walk row is refined toward its hint, the sit row (not in
+    ``refine_actions``) comes back as it went in."""
+    x = torch.tensor(np.repeat(stand[None], 30, 0), dtype=torch.float32)[None].repeat(2, 1, 1)
+    points = BodyPoints(body)
+    joints = points.joints(x.reshape(-1, 69)).reshape(2, 30, 22, 3)
+    mask = torch.zeros(2, 30, 22, dtype=torch.bool)
+    mask[:, -1, 0] = True
+    targets = GuidanceTargets(action=torch.tensor([ACTIONS.index("walk"), SIT]), hint=joints + 0.3, hint_mask=mask)
+    g = SceneGuidance(GuidanceConfig(), points, targets, refine_actions=("walk", "stand_up"))
+    out = g.refine(x.clone(), free_from=5, iterations=4)
+    assert not torch.equal(out[0], x[0]) and torch.equal(out[1], x[1])
+    none = SceneGuidance(GuidanceConfig(), points, targets, refine_actions=())
+    assert none.refine(x, free_from=5, iterations=4) is x

@@ -309,7 +309,9 @@ class SceneGuidance:
     ``extra_weights``) to a term function. ``smooth_frames`` is the knot spacing, in frames,
     of the temporal basis the final refinement moves the non-goal terms in
     (:meth:`refine`, *ours*: 6 frames = 0.2 s, so the shortest displacement it can make
-    rises and falls over about half a second).
+    rises and falls over about half a second). ``refine_actions``: the actions whose samples
+    get the final refinement (the other rows of a batch come back as they are; *ours*, the
+    rollout leaves sits and lie-downs to its landing and whole-motion refinement).
     """
 
     cfg: GuidanceConfig
@@ -318,6 +320,7 @@ class SceneGuidance:
     terms: Mapping[str, Term] = field(default_factory=lambda: dict(DEFAULT_TERMS))
     extra_weights: Mapping[str, float] = field(default_factory=dict)
     smooth_frames: float = 6.0
+    refine_actions: tuple[str, ...] = ACTIONS
 
     def _weights(self, name: str, device) -> Tensor:
         """``(B,)`` the weight of term ``name`` for each sample's action."""
@@ -365,7 +368,7 @@ class SceneGuidance:
         single frames 0.5 m under the floor (issue 14). Frames before ``free_from``
         (history) are not moved."""
         n = self.cfg.final_iterations if iterations is None else iterations
-        if n <= 0:
+        if n <= 0 or not self.refined.any():
             return x
         frames = x.shape[1]
         tau = torch.clamp((torch.arange(frames, dtype=x.dtype, device=x.device) - (free_from - 1)) / max(frames - free_from, 1), 0, 1)
@@ -391,12 +394,18 @@ class SceneGuidance:
                 step = step + gain.reshape(-1, 1, 1) * smooth
             if g_local is not None and basis.shape[1] > 0:
                 step = step + self._clip(torch.einsum("tk,sk,bsd->btd", basis, basis, scale * g_local))
-            x = (x - step).detach()
+            x = (x - step * self.refined.to(x.device, x.dtype).reshape(-1, 1, 1)).detach()
         return x
 
     def _clip(self, step: Tensor) -> Tensor:
         m = self.cfg.max_step
         return step if m <= 0 else step.clamp(-m, m)
+
+    @cached_property
+    def refined(self) -> Tensor:
+        """``(B,) bool``: the samples whose action gets the final refinement (``refine_actions``)."""
+        ids = [ACTIONS.index(a) for a in self.refine_actions]
+        return torch.isin(self.targets.action.cpu(), torch.tensor(ids, dtype=torch.int64))
 
     @cached_property
     def stepped(self) -> Tensor:

@@ -83,10 +83,20 @@ class RolloutConfig:
         refine: after the foot lock, refine each finished sample's sit / lie frames as a
             whole through forward kinematics against the furniture, the floor, jumps and the
             target pose (*ours*, :mod:`ssomotion.synthesis.refine`; walk frames unchanged).
+        interaction_guidance: sit and lie rounds get the scene guidance too (its per-step
+            guidance and final iterations, per :class:`GuidanceConfig`). Off by default
+            (*ours*): with ``land`` and ``refine`` doing the sitting, the guidance's pushes
+            only threw the sit frames about (flagship sits, seeds 5-7: pelvis 2.8-4.5 m/s,
+            feet 0.06-0.11 m under the floor, up to 0.17 m in the sofa with them; 2.4 m/s,
+            0.06 m, 0.07 m without). Stand-ups and walks keep theirs.
         boundary: how a round joins its history: ``inertialise`` (*ours*, the default: the
             history stays exact and the offset of the round's own version of its last frame
             decays over ``inertia_frames`` new frames, :func:`~ssomotion.synthesis.offsets.inertialise`)
-            or ``blend`` (official: linear / slerp blend over the H overlap frames).
+            or ``blend`` (official: linear / slerp blend over the H overlap frames). Measured on
+            the shipped model: the sofa sit's worst frame under the floor 0.05 m (blend: 0.10,
+            at the walk -> sit boundary), the lie's first-frame pelvis speed 2.98 m/s (blend
+            3.34); a demo walk's foot contact 0.97 with 3 frames, 0.95 with 10, 0.87 with
+            20 (blend 0.99: the decaying offset slides the stance foot), so 3.
         land: a sit / lie round that ends its task's planned duration with the target pose
             given ends exactly in it (*ours*: the offset rises over its last ``land_frames``
             frames, :func:`~ssomotion.synthesis.offsets.land`), and a walk to an approach
@@ -113,8 +123,9 @@ class RolloutConfig:
     inpaint_min_t: int = 50
     foot_lock: bool = True
     refine: bool = True
+    interaction_guidance: bool = False
     boundary: str = "inertialise"
-    inertia_frames: int = 10
+    inertia_frames: int = 3
     land: bool = True
     land_frames: int = 20
     turn_frames: int = 20
@@ -515,7 +526,11 @@ class Rollout:
         cfg = self.guidance_config
         if self.config.guidance_via is not None and cfg.via != self.config.guidance_via:
             cfg = dataclasses.replace(cfg, via=self.config.guidance_via)
-        return SceneGuidance(cfg, body_points(self.body), targets)
+        refined = ACTIONS
+        if not self.config.interaction_guidance:
+            cfg = dataclasses.replace(cfg, step_actions=tuple(a for a in cfg.step_actions if a not in INTERACTIONS))
+            refined = tuple(a for a in ACTIONS if a not in INTERACTIONS)
+        return SceneGuidance(cfg, body_points(self.body), targets, refine_actions=refined)
 
     def _to_world(self, x: torch.Tensor, to_can) -> np.ndarray:
         """``(B, S, 69)`` canonical motion -> world (each sample by its own anchor)."""
@@ -548,7 +563,7 @@ class Rollout:
         cfg = self.config
         h = cfg.history
         new = joined[h:]
-        if task.action in ("sit", "lie") and task.goal_params is not None and target_known:
+        if task.action in INTERACTIONS and task.goal_params is not None and target_known:
             planned = math.ceil(task.frames / (cfg.round_frames - h))
             if tr.rounds + 1 >= planned:
                 new = land(new, np.asarray(task.goal_params, np.float64), cfg.land_frames)
@@ -605,6 +620,10 @@ class _Track:
     timeouts: list[int] = field(default_factory=list)
     task: int = 0
     rounds: int = 0
+
+
+#: The actions the landing, the refinement and ``interaction_guidance`` are about.
+INTERACTIONS: tuple[str, ...] = ("sit", "lie")
 
 
 def _padded(rows: Sequence[np.ndarray]) -> np.ndarray:
