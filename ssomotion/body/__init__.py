@@ -4,20 +4,21 @@ mannequin), and the :class:`Motion` clip type.
 Conventions (see :mod:`ssomotion.body.model`): the world is Z up; body parameters are SMPL-X
 parameters stored directly in that world (``global_orient`` includes the Y-up -> Z-up
 rotation); a frame is 69 numbers: orient (3), 21 body joints (63), translation (3).
+
+Names are imported lazily (PEP 562), so :mod:`ssomotion.body.actions` loads without torch.
 """
 
-from ssomotion.body.model import BodyModel, BodyOutput, default_body_model
-from ssomotion.body.motion import ACTIONS, Motion
-from ssomotion.body.skeleton import BODY_JOINT_NAMES, JOINT_NAMES, MIRROR_INDEX, PARENTS
+from __future__ import annotations
 
-__all__ = [
-    "ACTIONS",
-    "BODY_JOINT_NAMES",
-    "BodyModel",
-    "BodyOutput",
-    "JOINT_NAMES",
-    "MIRROR_INDEX",
-    "Motion",
-    "PARENTS",
-    "default_body_model",
-]
+from ssomotion.lazy import lazy_exports
+
+_EXPORTS = {
+    "ACTIONS": "actions",
+    "BodyModel": "model", "BodyOutput": "model", "default_body_model": "model",
+    "Motion": "motion",
+    "BODY_JOINT_NAMES": "skeleton", "JOINT_NAMES": "skeleton", "MIRROR_INDEX": "skeleton", "PARENTS": "skeleton",
+}
+
+__all__ = sorted(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

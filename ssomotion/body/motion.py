@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from ssomotion.body import skeleton as sk
+from ssomotion.body.actions import ACTIONS
 from ssomotion.body.rotations import (
     axis_angle_to_6d,
     axis_angle_to_matrix,
@@ -32,8 +33,6 @@ from ssomotion.body.rotations import (
 from ssomotion.errors import InputFileError, ValueRangeError
 from ssomotion.io import save_npz
 
-#: Per-frame action labels of the model ("" = unlabelled).
-ACTIONS = ("walk", "sit", "stand_up", "lie")
 FORMAT = "ssomotion.motion/1"
 #: World reflection used by :meth:`Motion.mirror`: across the plane x = 0.
 MIRROR_WORLD = np.diag([-1.0, 1.0, 1.0])

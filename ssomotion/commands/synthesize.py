@@ -99,17 +99,34 @@ def resolve_inputs(args: argparse.Namespace) -> tuple[str, str | None, tuple[flo
     return text, scene, start, heading
 
 
-def run(args: argparse.Namespace) -> int:
-    from ssomotion.errors import ValueRangeError
-    from ssomotion.synthesis.api import Synthesizer, check_instruction, default_start, run_rollout, save_motion
+def check_inputs(args: argparse.Namespace) -> tuple[str, str | None, tuple[float, float] | None, float | None]:
+    """:func:`resolve_inputs`, then every check that needs no model, before torch loads: the
+    instruction's wording, the counts, and that the named files exist.
+
+    Raises:
+        SSOMotionError: the first problem, as one line.
+    """
+    from ssomotion.errors import InputFileError, ValueRangeError
     from ssomotion.synthesis.instructions import parse_clauses
-    from ssomotion.synthesis.rollout import RolloutConfig
 
     text, scene, start_xy, heading = resolve_inputs(args)
-    text = check_instruction(text)
+    text = text.strip()
     if args.samples < 1 or args.steps < 1:
         raise ValueRangeError(f"--samples {args.samples} / --steps {args.steps}: both must be >= 1")
-    parse_clauses(text)  # the wording, before loading anything
+    parse_clauses(text)  # the wording
+    for path, what in ((scene, "no such file"), (args.checkpoint, "no such checkpoint"),
+                       (args.body_model, "no such file or folder")):
+        if path is not None and not Path(path).exists():
+            raise InputFileError(Path(path), what)
+    return text, scene, start_xy, heading
+
+
+def run(args: argparse.Namespace) -> int:
+    text, scene, start_xy, heading = check_inputs(args)
+
+    from ssomotion.synthesis.api import Synthesizer, default_start, run_rollout, save_motion
+    from ssomotion.synthesis.rollout import RolloutConfig
+
     synth = Synthesizer(args.checkpoint, args.body_model)
     print(f"model: {synth.describe()}")
     ctx = synth.prepare(scene, args.format)

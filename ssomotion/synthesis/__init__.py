@@ -7,26 +7,25 @@
 * :mod:`~ssomotion.synthesis.targets`: sit / lie target poses and their approach poses.
 * :mod:`~ssomotion.synthesis.plan`: :func:`plan_tasks`, what the rollout rolls out.
 * :mod:`~ssomotion.synthesis.config`: the numbers (official and ours), once.
+
+Names are imported lazily (PEP 562), so checking an instruction's wording
+(:mod:`~ssomotion.synthesis.instructions`) loads neither torch nor the scene stack.
 """
 
-from ssomotion.synthesis.config import (
-    DEFAULT_NAVIGATION,
-    DEFAULT_TARGET,
-    DEFAULT_TIMING,
-    NavigationConfig,
-    SurfaceConfig,
-    TargetConfig,
-    TimingConfig,
-)
-from ssomotion.synthesis.instructions import ObjectRef, Task, parse_instructions
-from ssomotion.synthesis.navigation import Navigator, Path, WalkableMap, floor_height
-from ssomotion.synthesis.objects import ObjectCatalog, objects_from_occupancy
-from ssomotion.synthesis.plan import PlanConfig, PlannedTask, Planner, plan_instructions, plan_tasks
-from ssomotion.synthesis.targets import TargetPose, standing_params, target_pose
+from __future__ import annotations
 
-__all__ = [
-    "DEFAULT_NAVIGATION", "DEFAULT_TARGET", "DEFAULT_TIMING", "NavigationConfig", "SurfaceConfig", "TargetConfig",
-    "TimingConfig", "ObjectRef", "Task", "parse_instructions", "Navigator", "Path", "WalkableMap", "floor_height",
-    "ObjectCatalog", "objects_from_occupancy", "PlanConfig", "PlannedTask", "Planner", "plan_instructions",
-    "plan_tasks", "TargetPose", "standing_params", "target_pose",
-]
+from ssomotion.lazy import lazy_exports
+
+_EXPORTS = {
+    **dict.fromkeys(("DEFAULT_NAVIGATION", "DEFAULT_TARGET", "DEFAULT_TIMING", "NavigationConfig", "SurfaceConfig",
+                     "TargetConfig", "TimingConfig"), "config"),
+    **dict.fromkeys(("ObjectRef", "Task", "parse_instructions"), "instructions"),
+    **dict.fromkeys(("Navigator", "Path", "WalkableMap", "floor_height"), "navigation"),
+    **dict.fromkeys(("ObjectCatalog", "objects_from_occupancy"), "objects"),
+    **dict.fromkeys(("PlanConfig", "PlannedTask", "Planner", "plan_instructions", "plan_tasks"), "plan"),
+    **dict.fromkeys(("TargetPose", "standing_params", "target_pose"), "targets"),
+}
+
+__all__ = sorted(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -25,14 +25,16 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Sequence, Union
+from typing import TYPE_CHECKING, Sequence, Union
 
 import numpy as np
 
-from ssomotion.body.motion import ACTIONS
+from ssomotion.body.actions import ACTIONS
 from ssomotion.errors import SSOMotionError
-from ssomotion.scene.scene import Scene
-from ssomotion.synthesis.objects import ObjectCatalog, center_xy
+
+if TYPE_CHECKING:  # the wording is checked without the scene stack (trimesh, scipy)
+    from ssomotion.scene.scene import Scene
+    from ssomotion.synthesis.objects import ObjectCatalog
 
 #: Verb phrases per action (regular expressions, tried in this order at each position).
 VERBS: dict[str, tuple[str, ...]] = {
@@ -268,6 +270,8 @@ def parse_instructions(text: str, scene: Scene | ObjectCatalog | None = None,
         SSOMotionError: an unknown action, a missing or unknown object (the message lists
         the scene's objects), a pronoun with nothing before it.
     """
+    from ssomotion.synthesis.objects import ObjectCatalog, center_xy
+
     catalog = scene if isinstance(scene, ObjectCatalog) or scene is None else ObjectCatalog.build(scene)
     tasks: list[Task] = []
     last: Target = None
