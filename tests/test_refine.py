@@ -160,7 +160,7 @@ def test_refinement_pulls_the_end_onto_the_target_and_out_of_the_furniture(body,
     target = pose_at(body, "sit", 180.0, (0.0, -0.05, 0.55)).astype(np.float64)
     off = pose_at(body, "sit", 220.0, (0.2, -0.05, 0.55)).astype(np.float64)
     params, actions, tasks = _sit_down(body, stand, off)
-    sdf = _box_sdf([-0.3, -0.75, 0.0], [0.5, -0.35, 0.45])  # in front of the seat, where the shins hang
+    sdf = _box_sdf([0.36, -0.6, 0.0], [0.68, -0.2, 0.45])  # where the turned pose's shins hang, not the target's
     plan = [_Task("walk"), _Task("sit", target.astype(np.float32))]
     refiner = InteractionRefiner(body, sdf, 0.0, RefineConfig(iterations=150))
     out = refiner.refine(params, interaction_runs(actions, tasks, plan))
@@ -174,6 +174,7 @@ def test_refinement_pulls_the_end_onto_the_target_and_out_of_the_furniture(body,
             pts = refiner.skinner(torch.as_tensor(p, dtype=torch.float32))[1]
             return torch.relu(-sdf.query(pts)).amax().item()
 
+    assert depth(params[-1:]) > 0.05 and depth(out[-1:]) < 0.5 * depth(params[-1:])
     assert depth(out[20:]) < depth(params[20:])
 
 
