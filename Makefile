@@ -23,6 +23,7 @@ bench: setup
 	$(PY) -m ssomotion bench model
 	$(PY) -m ssomotion bench synthesis
 	$(PY) -m ssomotion bench viewer
+	$(PY) -m ssomotion bench startup
 
 clean:
 	rm -rf out .pytest_cache

@@ -60,3 +60,17 @@ def test_synthesis_stack_does_not_import_roma_or_dynamo(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.slow
+def test_bench_startup_prints_both_import_times(capsys):
+    """The benchmark's JSON line: both medians, their difference and ratio, and the probe's
+    module list without roma / torch._dynamo (the numbers themselves are not judged here)."""
+    from ssomotion.cli import main
+
+    assert main(["bench", "startup", "--repeats", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["torch_import_s"] > 0 and res["synthesize_imports_s"] > 0
+    assert res["extra_s"] == pytest.approx(res["synthesize_imports_s"] - res["torch_import_s"], abs=2e-3)
+    assert res["modules"] > 100 and not res["torch_dynamo"] and not res["roma"]
+    assert "torch" not in res["heaviest_beyond_torch_s"]

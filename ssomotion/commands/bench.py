@@ -30,6 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="torch intra-op threads (default: torch's, one per core, as `ssomotion synthesize` runs)")
     y.add_argument("--json", action="store_true", help="print only the JSON line")
     y.set_defaults(func=run_synthesis)
+    s = bs.add_parser("startup", help="import time of `synthesize` before its first round next to torch's bare import")
+    s.add_argument("--repeats", type=int, default=5, help="fresh interpreters per side, alternating (median; default 5)")
+    s.add_argument("--json", action="store_true", help="print only the JSON line")
+    s.set_defaults(func=run_startup)
     v = bs.add_parser("viewer", help="the viewer window at 1280x800 on the demo room: playback fps, map-panel refresh ms")
     v.add_argument("--frames", type=int, default=150, help="played frames timed (default 150)")
     v.add_argument("--panel-repeats", type=int, default=30, help="map-panel refreshes timed (median)")
@@ -110,5 +114,25 @@ def run_viewer(args: argparse.Namespace) -> int:
               f"{res['frames']} frames)   target >= {t['fps']:g}")
         print("    per frame: " + ", ".join(f"{k} {v:.1f} ms" for k, v in res["stages_ms"].items() if k != "total"))
         print(f"  map panels {res['panels_ms']:8.2f} ms  (six maps computed and shown, median)   target <= {t['panels_ms']:g}")
+    print(json.dumps(res))
+    return 0
+
+
+def run_startup(args: argparse.Namespace) -> int:
+    from ssomotion.errors import ValueRangeError
+
+    if args.repeats < 1:
+        raise ValueRangeError(f"--repeats must be >= 1, got {args.repeats}")
+    from ssomotion.bench.startup import StartupBenchConfig, run_startup_bench
+
+    res = run_startup_bench(StartupBenchConfig(repeats=args.repeats), progress=not args.json)
+    if not args.json:
+        print(f"  import torch (bare)            {res['torch_import_s']:6.2f} s  (median of {res['repeats']} fresh interpreters)")
+        print(f"  synthesize, to its first round {res['synthesize_imports_s']:6.2f} s  ({res['modules']} modules, "
+              f"{res['packages']} packages; torch._dynamo {'loaded' if res['torch_dynamo'] else 'not loaded'})")
+        print(f"  difference {res['extra_s']:+.2f} s, ratio {res['ratio']:.2f} x   target: difference <= "
+              f"{res['target_extra_s']:g} s -> {'met' if res['met'] else 'NOT met'}")
+        print("  heaviest beyond torch (-X importtime, cumulative): "
+              + ", ".join(f"{k} {v:.2f} s" for k, v in res["heaviest_beyond_torch_s"].items()))
     print(json.dumps(res))
     return 0

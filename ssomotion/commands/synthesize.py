@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Callable
 
 USAGE = ('ssomotion synthesize [SCENE] --instruction "..." [--start X Y] [--heading DEG] [--seed N] [--steps 50] '
          '[--samples K] [--checkpoint C] [--body-model PATH] -o motion.npz [--video out.mp4]')
@@ -121,26 +123,49 @@ def check_inputs(args: argparse.Namespace) -> tuple[str, str | None, tuple[float
     return text, scene, start_xy, heading
 
 
-def run(args: argparse.Namespace) -> int:
+@dataclass
+class Started:
+    """What :func:`start` prepared: the model, the scene, the planned rollout (not yet run)."""
+
+    text: str
+    synth: Any
+    ctx: Any
+    config: Any
+    rollout: Any
+    plan: list
+
+
+def start(args: argparse.Namespace, echo: Callable[[str], None] = print) -> Started:
+    """Everything ``synthesize`` does before its first round: the input checks, then the
+    model, the scene and the plan (``ssomotion bench startup`` records the imports up to
+    here). ``echo`` receives the model and plan lines."""
     text, scene, start_xy, heading = check_inputs(args)
 
-    from ssomotion.synthesis.api import Synthesizer, default_start, run_rollout, save_motion
+    from ssomotion.synthesis.api import Synthesizer, default_start
     from ssomotion.synthesis.rollout import RolloutConfig
 
     synth = Synthesizer(args.checkpoint, args.body_model)
-    print(f"model: {synth.describe()}")
+    echo(f"model: {synth.describe()}")
     ctx = synth.prepare(scene, args.format)
-    start = None
+    pose = None
     if start_xy is not None or heading is not None:
         x, y, h = default_start(ctx)
         if start_xy is not None:
             (x, y), h = start_xy, 0.0
-        start = (x, y, heading if heading is not None else h)
+        pose = (x, y, heading if heading is not None else h)
     cfg = RolloutConfig(steps=args.steps, guidance=not args.no_guidance, foot_lock=not args.no_foot_lock,
                         refine=not args.no_refine, land=not args.no_land, num_samples=args.samples, seed=args.seed)
-    rollout, plan = synth.rollout(ctx, text, start, cfg)
+    rollout, plan = synth.rollout(ctx, text, pose, cfg)
     for i, t in enumerate(plan):
-        print(f"task {i}: {t.action:8s} -> ({t.goal_xy[0]:.2f}, {t.goal_xy[1]:.2f})  ~{t.duration:.1f} s")
+        echo(f"task {i}: {t.action:8s} -> ({t.goal_xy[0]:.2f}, {t.goal_xy[1]:.2f})  ~{t.duration:.1f} s")
+    return Started(text, synth, ctx, cfg, rollout, plan)
+
+
+def run(args: argparse.Namespace) -> int:
+    s = start(args)
+    from ssomotion.synthesis.api import run_rollout, save_motion
+
+    text, synth, ctx, cfg, rollout = s.text, s.synth, s.ctx, s.config, s.rollout
     result = run_rollout(rollout)
     out = save_motion(args.out, result, synth.body, instruction=text, scene=ctx.name, seed=args.seed,
                       checkpoint=synth.checkpoint, config=cfg)
