@@ -38,7 +38,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -51,6 +50,7 @@ from ssomotion.body import skeleton as sk
 from ssomotion.body import shapes
 from ssomotion.body.shapes import Primitive, evaluate, mesh_sdf, sample_sdf, smooth_and_decimate
 from ssomotion.io import save_npz
+from ssomotion.paths import cache_dir as cache_root
 
 log = logging.getLogger(__name__)
 
@@ -592,8 +592,7 @@ def write_mannequin(path: str | Path, spec: MannequinSpec = MannequinSpec()) -> 
 
 def cache_dir() -> Path:
     """``$SSOMOTION_CACHE/body``, default ``~/.cache/ssomotion/body``."""
-    root = os.environ.get("SSOMOTION_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "ssomotion") / "body"
+    return cache_root("body")
 
 
 def mannequin_path(spec: MannequinSpec = MannequinSpec()) -> Path:

@@ -28,13 +28,13 @@ import numpy as np
 
 from ssomotion.errors import InputFileError, ValueRangeError
 from ssomotion.io import save_json, save_npy
+from ssomotion.paths import asset_path
 from ssomotion.semantics.encoders import TextEncoder, prepare_name
 from ssomotion.semantics.vocab import GLOBAL, VOID, Vocabulary
 
-#: Repository assets folder (the editable install maps ``ssomotion`` to the source tree).
-ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
-#: The shipped global-vocabulary MiniLM table (without suffix).
-DEFAULT_TABLE = ASSETS_DIR / "label_tables" / "global_minilm"
+#: The shipped global-vocabulary MiniLM table (without suffix), found by
+#: :func:`ssomotion.paths.asset_path` ($SSOMOTION_ASSETS, the package data, the checkout).
+DEFAULT_TABLE = asset_path("label_tables/global_minilm")
 
 _FORMAT = "ssomotion.label_table/1"
 

@@ -20,15 +20,16 @@ import numpy as np
 from ssomotion.errors import InputFileError, SSOMotionError
 from ssomotion.io import save_npz
 from ssomotion.occupancy import BodyFrame, SceneOccupancy
+from ssomotion.paths import asset_path
 from ssomotion.scene import Scene
 from ssomotion.semantics.vocab import GLOBAL, Vocabulary
 from ssomotion.synthesis.rollout import Rollout, RolloutConfig, RolloutResult
 
 log = logging.getLogger(__name__)
 
-ASSETS = Path(__file__).resolve().parents[2] / "assets"
-#: The checkpoint shipped with the project (see assets/checkpoints/MODEL_CARD.md).
-DEFAULT_CHECKPOINT = ASSETS / "checkpoints" / "ssomotion_small_control.pt"
+#: The checkpoint shipped with the project (see assets/checkpoints/MODEL_CARD.md), found by
+#: :func:`ssomotion.paths.asset_path` ($SSOMOTION_ASSETS, the package data, the checkout).
+DEFAULT_CHECKPOINT = asset_path("checkpoints/ssomotion_small_control.pt")
 
 
 @dataclass
