@@ -129,3 +129,24 @@ def test_inactive_frames_come_back_exactly(body):
     assert FootLockConfig().actions == ("walk",)
     with pytest.raises(ValueRangeError, match="one flag per frame"):
         lock_feet(body, p, floor, active=active[:5])
+
+
+def test_the_lock_keeps_toes_and_heels_above_the_floor(body):
+    """A stance run whose second half stands 5 cm lower: its lock target (the run's mean)
+    is under the floor for the first half's toes; with the floor term the fitted legs keep
+    the toes and heels higher than without it."""
+    from ssomotion.body.poses import place_on_floor
+    from ssomotion.model.guidance import body_points, point_skinner
+
+    stand = place_on_floor(body, named_pose("stand"))
+    clip = np.repeat(stand[None], 20, 0)
+    clip[10:, 68] -= 0.05
+    feet = point_skinner(body, body_points(body).foot_ids)
+
+    def lowest(p):
+        with torch.no_grad():
+            return feet(torch.as_tensor(p, dtype=torch.float32))[1][..., 2].amin(-1).numpy()
+
+    on = lowest(lock_feet(body, clip, 0.0, FootLockConfig()))
+    off = lowest(lock_feet(body, clip, 0.0, FootLockConfig(floor_weight=0.0)))
+    assert on[10:].mean() > off[10:].mean() + 0.005

@@ -15,7 +15,8 @@ touching the path:
    its lock smoothly during the swing.
 3. **Fit.** The leg rotations (hips, knees, ankles: joints 1, 2, 4, 5, 7, 8) are fitted by
    Adam through forward kinematics to put the foot joints on their targets, close to the
-   synthesised angles and smooth over time. The root, spine, arms and translation are left
+   synthesised angles and smooth over time, with the toes and heels kept above the floor
+   (``floor_weight``). The root, spine, arms and translation are left
    as they are, so the pelvis path -- the goal distance, the time, the floor-plan
    penetration of the trunk -- stays as synthesised. Frames outside ``active`` (in a
    rollout: those of actions other than ``FootLockConfig.actions``, i.e. not walks) come
@@ -55,6 +56,9 @@ class FootLockConfig:
             knees carry more of the fit and the foot keeps more of its angle to the shin; 1
             cost 0.025 of gate foot contact on our check, so the default is 0).
         smooth_weight: weight of the squared second difference of that change over frames.
+        floor_weight: weight of the squared depth under the floor of the toe and heel points
+            (per m^2, summed over the six; *ours*: locking the ankle and foot joints at
+            their run means pitched a turning foot 9 cm into the floor). 0: off.
         actions: the rollout locks the frames of these actions only. Ours: walks -- locked
             sits pressed the legs into the seat's front (gate sit penetration mean 2.21 with
             the sit frames locked).
@@ -69,6 +73,7 @@ class FootLockConfig:
     pose_weight: float = 1e-3
     ankle_weight: float = 0.0
     smooth_weight: float = 0.01
+    floor_weight: float = 100.0
     actions: tuple[str, ...] = ("walk",)
 
     def __post_init__(self) -> None:
@@ -150,6 +155,14 @@ def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: n
     return feet + offsets
 
 
+def _foot_skinner(body):
+    """Joints and the six toe / heel points in one FK pass
+    (:class:`~ssomotion.body.model.PointSkinner`), or None for a body without skinning."""
+    from ssomotion.model.guidance import body_points, point_skinner
+
+    return point_skinner(body, body_points(body).foot_ids)
+
+
 def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockConfig = FootLockConfig(),
               active: np.ndarray | None = None) -> np.ndarray:
     """``(T, 69)`` ``params`` with planted stance feet (see the module docstring).
@@ -179,11 +192,17 @@ def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockCo
     delta = torch.zeros(len(p), len(dims), requires_grad=True)
     weight = torch.full((len(dims),), config.pose_weight)
     weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in ANKLES]] += config.ankle_weight
+    feet_points = _foot_skinner(body) if config.floor_weight > 0 else None
     opt = torch.optim.Adam([delta], lr=config.lr)
     for _ in range(config.iterations):
         with torch.enable_grad():
             q = x.index_add(1, dims, delta * gate)
-            err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
+            if feet_points is None:
+                err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
+            else:
+                joints, pts = feet_points(q)
+                err = (joints[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
+                err = err + config.floor_weight * torch.relu(floor_z - pts[..., 2]).pow(2).sum(-1).mean()
             loss = err + (weight * delta.pow(2)).sum(1).mean()
             loss = loss + config.smooth_weight * (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1).mean()
             opt.zero_grad(set_to_none=True)
