@@ -17,7 +17,8 @@ from ssomotion.synthesis.surfaces import inside_polygon
 
 FLAGSHIP = "walk to the sofa, then sit on it"
 
-pytestmark = pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="the shipped checkpoint is missing")
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not DEFAULT_CHECKPOINT.is_file(), reason="the shipped checkpoint is missing")]
 
 
 @pytest.fixture(scope="module")
