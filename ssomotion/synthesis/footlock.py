@@ -73,7 +73,7 @@ class FootLockConfig:
     pose_weight: float = 1e-3
     ankle_weight: float = 0.0
     smooth_weight: float = 0.01
-    floor_weight: float = 100.0
+    floor_weight: float = 10.0
     actions: tuple[str, ...] = ("walk",)
 
     def __post_init__(self) -> None:
