@@ -236,8 +236,7 @@ def test_ablation_switches_and_seeds():
     assert three.num_samples == 3 and three.seeds == (5, 6, 7) and not three.use_control
     assert ABLATIONS[-1].is_baseline
     assert sample_seed(0, 3, 1) == sample_seed(0, 3, 1) != sample_seed(0, 3, 2)
-    with pytest.raises(Exception, match="--corpus"):
-        EvalConfig(tasks=("prediction",))
+    assert EvalConfig(tasks=("prediction",)).corpus is None  # None: the built-in corpus (with_corpus)
 
 
 # --------------------------------------------------------------------------- bad input
@@ -289,3 +288,33 @@ def test_evaluate_on_a_scene_file_with_and_without_instances(checkpoint, tmp_pat
                  "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip()
     assert "no_seats.ply: no sit / lie episodes" in err and len(err.splitlines()) == 1 and not (tmp_path / "x").exists()
+
+
+# --------------------------------------------------------------------------- out of the box
+@pytest.mark.slow
+def test_evaluate_all_works_without_a_corpus(tmp_path, monkeypatch, capsys):
+    """A fresh clone: `evaluate all` with the shipped checkpoint and no --corpus builds the
+    built-in corpus into $SSOMOTION_CACHE/corpus once, predicts its test windows, and a
+    second request finds it built."""
+    from ssomotion.data.corpus import MANIFEST
+    from ssomotion.data.dataset import MotionCorpus
+    from ssomotion.evaluation.builtin_corpus import BUILD, builtin_corpus_dir, ensure_builtin_corpus
+    from ssomotion.evaluation.runner import with_corpus
+
+    monkeypatch.setenv("SSOMOTION_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    assert main(["evaluate", "all", "--episodes", "1", "--samples", "1", "--steps", "1", "--extra-rounds", "0",
+                 "--quiet", "--out", str(out)]) == 0
+    built = builtin_corpus_dir()
+    assert built.parent == tmp_path / "cache" / "corpus" and (built / MANIFEST).is_file()
+    assert [p.name for p in built.parent.iterdir()] == [built.name]  # no temporary left over
+    assert len(MotionCorpus(built, split="test")) == round(BUILD["paired"] * BUILD["test_fraction"])
+    res = json.loads((out / "results.json").read_text())
+    assert {"locomotion", "sit", "lie", "prediction"} <= set(res)
+    assert math.isfinite(res["prediction"]["mpjpe"]) and res["samples"]["prediction"]["episodes"] == 1
+    stamp = (built / MANIFEST).stat().st_mtime_ns
+    assert ensure_builtin_corpus() == built and (built / MANIFEST).stat().st_mtime_ns == stamp  # built once
+    # --cache-dir / with_corpus(cache=...) moves it; an explicit corpus is kept
+    assert with_corpus(EvalConfig(tasks=("prediction",), corpus=built), tmp_path / "elsewhere").corpus == built
+    assert not (tmp_path / "elsewhere").exists()
+    assert with_corpus(EvalConfig(tasks=("locomotion",))).corpus is None

@@ -20,7 +20,8 @@ MERGE_DESCRIPTION = (
 #: Options of a benchmark run that merge does not take: (dest, flag).
 RUN_ONLY = (("checkpoint", "--checkpoint"), ("smplx_dir", "--body-model"), ("samples", "--samples"), ("report", "--report"),
             ("episodes", "--episodes"), ("ablations", "--ablations"), ("steps", "--steps"),
-            ("extra_rounds", "--extra-rounds"), ("corpus", "--corpus"), ("benchmark_dir", "--benchmark-dir"),
+            ("extra_rounds", "--extra-rounds"), ("corpus", "--corpus"), ("cache_dir", "--cache-dir"),
+            ("benchmark_dir", "--benchmark-dir"),
             ("seed", "--seed"), ("workers", "--workers"), ("shard", "--shard"), ("rooms", "--rooms"),
             ("prox_rooms", "--prox-rooms"), ("whole_motion", "--whole-motion"),
             ("scene", "--scene"), ("scene_format", "--scene-format"), ("pairs", "--pairs"))
@@ -75,7 +76,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=None, help="denoising steps per round (default 50)")
     p.add_argument("--extra-rounds", type=int, default=None,
                    help="rounds a task may run beyond its planned duration before it times out")
-    p.add_argument("--corpus", type=Path, help="corpus folder for the prediction benchmark (its test split)")
+    p.add_argument("--corpus", type=Path, help="corpus folder for the prediction benchmark (its test split; default: "
+                                               "the built-in corpus, built once into the cache folder)")
+    p.add_argument("--cache-dir", type=Path, metavar="DIR",
+                   help="where the built-in corpus is built and kept (default: $SSOMOTION_CACHE/corpus, else "
+                        "~/.cache/ssomotion/corpus)")
     p.add_argument("--benchmark-dir", type=Path, help="read the episode lists (<task>.json) from here instead of "
                                                        "generating the procedural benchmark")
     p.add_argument("--scene", type=Path, metavar="SCENE",
@@ -119,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
 def run_benchmark(args: argparse.Namespace) -> int:
     from ssomotion.errors import ValueRangeError
     from ssomotion.evaluation.runner import (EvalConfig, ModelInfo, assemble, benchmark_sets, check_out, episode_items,
-                                             open_test_corpus, run_records, tasks_of)
+                                             open_test_corpus, run_records, tasks_of, with_corpus)
 
     gates = args.benchmark == GATES
     tasks = ("locomotion", "sit", "lie") if gates else tasks_of(args.benchmark)
@@ -147,9 +152,11 @@ def run_benchmark(args: argparse.Namespace) -> int:
                         rollout=_rollout_config(args), progress=not args.quiet,
                         whole_motion=gates or args.whole_motion)
     check_out(args.out)
+    if not gates and args.scene is None:
+        config = with_corpus(config, args.cache_dir, progress=not args.quiet)
     from ssomotion.synthesis.api import Synthesizer
 
-    corpus = open_test_corpus(args.corpus) if "prediction" in config.tasks and args.corpus is not None else None
+    corpus = open_test_corpus(config.corpus) if "prediction" in config.tasks and config.corpus is not None else None
     synth = Synthesizer(args.checkpoint, args.smplx_dir)
     print(f"model: {synth.describe()}")
     if gates:

@@ -182,7 +182,8 @@ class EvalConfig:
         episodes: evaluate only the first N episodes of each task (None: all).
         ablations: also run :data:`ABLATIONS`.
         seed: seeds the samples (:func:`sample_seed`); the episodes are the benchmark's own.
-        corpus: the corpus folder of the prediction benchmark (its ``test`` split).
+        corpus: the corpus folder of the prediction benchmark (its ``test`` split); None:
+            the built-in corpus, built once into the cache (:func:`with_corpus`).
         benchmark_dir: read the episode lists from here (:func:`~ssomotion.evaluation.episodes.load_benchmark`)
             instead of generating the procedural benchmark.
         rollout: rollout settings (steps, rounds ...); samples and their seeds are set per
@@ -221,8 +222,6 @@ class EvalConfig:
         if self.rollout.steps < 1 or self.rollout.extra_rounds < 0:
             raise ValueRangeError(f"--steps must be >= 1 and --extra-rounds >= 0, "
                                   f"got {self.rollout.steps}, {self.rollout.extra_rounds}")
-        if "prediction" in self.tasks and self.corpus is None and self.benchmark_dir is None:
-            raise SSOMotionError("the prediction benchmark needs --corpus DIR (a corpus built by `ssomotion data build`)")
 
     @property
     def systems(self) -> tuple[System, ...]:
@@ -230,6 +229,18 @@ class EvalConfig:
 
 
 # =========================================================================== episodes
+def with_corpus(config: EvalConfig, cache: Path | None = None, progress: bool = True) -> EvalConfig:
+    """``config`` with the prediction benchmark's corpus named: when it predicts on the
+    generated benchmark without a corpus, the built-in one
+    (:func:`~ssomotion.evaluation.builtin_corpus.ensure_builtin_corpus`, built into ``cache``
+    the first time, with progress bars when ``progress``)."""
+    if "prediction" not in config.tasks or config.corpus is not None or config.benchmark_dir is not None:
+        return config
+    from ssomotion.evaluation.builtin_corpus import ensure_builtin_corpus
+
+    return dataclasses.replace(config, corpus=ensure_builtin_corpus(cache, progress=progress))
+
+
 def open_test_corpus(path: str | Path):
     """The held-out windows of a corpus (``MotionCorpus(path, split="test")``, scene-paired);
     a missing or bad folder is one :class:`~ssomotion.errors.InputFileError`."""
@@ -931,7 +942,10 @@ def run_meta(config: EvalConfig, info: ModelInfo, sets: Mapping[str, EpisodeSet]
 def evaluate(synth: Synthesizer, config: EvalConfig, sets: Mapping[str, EpisodeSet] | None = None, corpus=None,
              workers: int = 1) -> EvalRun:
     """Run ``config`` (on ``sets``, default :func:`benchmark_sets`) with a loaded model, here
-    or in ``workers`` processes (the same results either way)."""
+    or in ``workers`` processes (the same results either way). Without a corpus the
+    prediction benchmark uses the built-in one (:func:`with_corpus`)."""
+    if corpus is None:
+        config = with_corpus(config, progress=config.progress)
     if corpus is None and "prediction" in config.tasks and config.corpus is not None:
         corpus = open_test_corpus(config.corpus)
     sets = benchmark_sets(config, corpus) if sets is None else sets
