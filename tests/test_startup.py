@@ -44,13 +44,18 @@ def _probe(argv: list[str], cwd: Path) -> tuple[dict, str]:
     (["--instruction", "walk to the bed", "--steps", "0"], "--steps 0: both must be >= 1"),
     (["--instruction", "walk to the bed", "--start", "1"], "--start 1: expected X Y"),
     (["--instruction", "walk to the bed", "--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+    # the demo room's objects: the scene stack (trimesh, scipy) loads, the model does not
+    (["--instruction", "walk to the piano, then sit on it"], "demo_room has no 'piano'; it has armchair (#3, #4)"),
+    (["--instruction", "sit on #99"], "demo_room has no object #99"),
 ])
 def test_synthesize_input_errors_come_before_torch(argv, message, tmp_path):
     res, err = _probe(["synthesize", *argv, "-o", str(tmp_path / "m.npz")], tmp_path)
     assert res["rc"] == 2, err
     lines = err.splitlines()
     assert message in lines[-1] and (len(lines) == 1 or lines[0].startswith("usage:")), err  # argparse: usage first
-    assert "torch" not in res["loaded"] and "trimesh" not in res["loaded"], res
+    assert "torch" not in res["loaded"], res
+    if "demo_room" not in message:  # the wording, the counts and the files need not even the scene stack
+        assert "trimesh" not in res["loaded"], res
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 

@@ -103,7 +103,8 @@ def resolve_inputs(args: argparse.Namespace) -> tuple[str, str | None, tuple[flo
 
 def check_inputs(args: argparse.Namespace) -> tuple[str, str | None, tuple[float, float] | None, float | None]:
     """:func:`resolve_inputs`, then every check that needs no model, before torch loads: the
-    instruction's wording, the counts, and that the named files exist.
+    instruction's wording, the counts, that the named files exist and, in the demo room,
+    that the objects the instruction names are there (other scenes are checked once loaded).
 
     Raises:
         SSOMotionError: the first problem, as one line.
@@ -115,11 +116,16 @@ def check_inputs(args: argparse.Namespace) -> tuple[str, str | None, tuple[float
     text = text.strip()
     if args.samples < 1 or args.steps < 1:
         raise ValueRangeError(f"--samples {args.samples} / --steps {args.steps}: both must be >= 1")
-    parse_clauses(text)  # the wording
+    clauses = parse_clauses(text)  # the wording
     for path, what in ((scene, "no such file"), (args.checkpoint, "no such checkpoint"),
                        (args.body_model, "no such file or folder")):
         if path is not None and not Path(path).exists():
             raise InputFileError(Path(path), what)
+    if scene is None and any(c.query is not None for c in clauses):
+        from ssomotion.scene.rooms import demo_room
+        from ssomotion.synthesis.instructions import parse_instructions
+
+        parse_instructions(text, demo_room())  # the named objects (0.3 s to build the room again later)
     return text, scene, start_xy, heading
 
 
