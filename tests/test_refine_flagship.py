@@ -36,7 +36,7 @@ def test_flagship_sit_passes_the_whole_motion_checks(seed, demo, tmp_path, capsy
     assert main(["synthesize", "--instruction", FLAGSHIP, "--seed", str(seed), "-o", str(out)]) == 0
     assert "timed out" not in capsys.readouterr().err
     with np.load(out) as z:
-        params, joints, actions, timeouts = z["params"], z["joints"], z["action"], z["timeouts"]
+        params, joints, timeouts = z["params"], z["joints"], z["timeouts"]
     assert timeouts.size == 0
     end = joints[-1]
     x = end[2] - end[1]
@@ -51,7 +51,5 @@ def test_flagship_sit_passes_the_whole_motion_checks(seed, demo, tmp_path, capsy
     with torch.no_grad():
         verts = synth.body(torch.as_tensor(params)).vertices.numpy()
     low = verts[..., 2].min(1) - ctx.floor_z
-    sitting = actions == "sit"
-    assert low[sitting].min() >= -0.05
-    assert low.min() >= -0.08  # the walk frames: the model's stance feet sink up to ~6 cm (not fixed here)
+    assert low.min() >= -0.05
     assert -furniture_sdf(ctx.occ).query_np(verts[:, ::4]).min() <= 0.10
