@@ -332,10 +332,15 @@ def test_map_hover_reads_out_label_and_depth(window):
     from PySide6.QtCore import QPoint
     from PySide6.QtTest import QTest
 
+    window.maps_dock.raise_()  # its tab, when the side docks share a tabbed column (narrow windows)
+    settle(window)
     img = window.maps_panel.panels["down"].image
+    window.maps_panel.parentWidget().parentWidget().ensureWidgetVisible(img)
+    settle(window)
     QTest.mouseMove(img, QPoint(101, 101))  # map pixel (50, 50): under the pelvis
     settle(window)
     text = window.maps_panel.readout.text()
+    window.controls_dock.raise_()
     assert "down" in text and "[50, 50]" in text and "floor" in text and "depth" in text
 
 
@@ -531,6 +536,8 @@ def test_screenshot_has_the_3d_view_and_six_non_blank_panels(window, tmp_path):
     assert view.std() > 10 and len(np.unique(view.reshape(-1, 3), axis=0)) > 100
     assert_rendered(view)
     maps = s.maps
+    window.maps_dock.raise_()  # its tab, when the side docks share a tabbed column (narrow windows)
+    settle(window)
     for plane in PLANES:
         w = window.maps_panel.panels[plane].image
         window.maps_panel.parentWidget().parentWidget().ensureWidgetVisible(w)  # the dock's scroll area
@@ -544,6 +551,7 @@ def test_screenshot_has_the_3d_view_and_six_non_blank_panels(window, tmp_path):
         assert area.shape == (w.height(), w.width(), 3), plane
         assert area.std() > 5 and len(np.unique(area.reshape(-1, 3), axis=0)) >= 3, plane
         np.testing.assert_array_equal(area, expected_panel(maps, plane, "rgb"), err_msg=plane)
+    window.controls_dock.raise_()
     s.set_start(-0.3, -0.25, 0.0)
     settle(window)
 

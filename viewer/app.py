@@ -129,8 +129,11 @@ def run_window(opts: ViewOptions) -> int:
     from viewer.window import MainWindow, qimage_to_array
 
     app = QApplication.instance() or QApplication(["ssomotion view"])
+    from viewer.layout import LayoutStore
+
     session = _session(opts.checkpoint)
-    win = MainWindow(session, opts.size)
+    # the user's remembered dock layout in interactive runs; screenshots keep the default one
+    win = MainWindow(session, opts.size, layout=LayoutStore.default() if opts.screenshot is None else None)
     win.show()
     if opts.screenshot is None:
         def after_scene() -> None:

@@ -213,3 +213,10 @@ def preload() -> None:
         import ssomotion.body.model  # noqa: F401
     except Exception as e:  # missing or half-written: the stand-in is used later
         log.debug("viewer: body model not importable (%s)", e)
+    try:
+        # torch.optim imports torch._dynamo (and its compilers) on the first optimiser: the
+        # rollout's foot lock makes one on a worker thread, after the 3D view's GL context
+        # exists, which crashed the viewer at the end of every full rollout
+        import torch._dynamo  # noqa: F401
+    except Exception as e:
+        log.debug("viewer: torch._dynamo not importable (%s)", e)

@@ -68,6 +68,7 @@ class Change(str, Enum):
     DISPLAY = "display"  # scene colours, wall mode, map modes
     PATH = "path"  # planned path
     ROLLOUT = "rollout"  # rollout progress (round, denoising preview)
+    COMPARE = "compare"  # the second motion of an A/B comparison (viewer.compare)
     STATUS = "status"  # status line
 
 
@@ -587,6 +588,10 @@ class Session:
                 except Exception:  # an observer's bug must not break the command
                     log.exception("viewer observer failed on %s", change)
 
+    def notify(self, *changes: Change) -> None:
+        """Tell the observers about ``changes`` made outside the session (e.g. :mod:`viewer.compare`)."""
+        self._emit(*changes)
+
     def info(self, text: str) -> None:
         self.status = Status(text, "info")
         log.debug("status: %s", text)
@@ -824,8 +829,13 @@ class Session:
         self.apply_motion(motion)
         return True
 
-    def apply_motion(self, motion: MotionTrack | None) -> None:
-        """Make ``motion`` current (None clears it); shows its first frame."""
+    def apply_motion(self, motion: MotionTrack | None, follow_start: bool = True) -> None:
+        """Make ``motion`` current (None clears it); shows its first frame. With
+        ``follow_start`` the start pose moves to the motion's first frame (pelvis x, y and
+        heading), so the start-pose panel and a new rollout begin where the motion does."""
+        if motion is not None and follow_start and self.prepared is not None:
+            self.start = self.start_of(motion)
+            self._emit(Change.START)
         self.motion = motion
         self.frame_index = 0
         self.playing = False
@@ -836,6 +846,14 @@ class Session:
             self.info(self._noted(f"motion {motion.name}: {len(motion)} frames at {motion.fps:g} fps"))
         self._body_cache = None
         self._emit(Change.MOTION, Change.PLAYBACK, Change.FRAME)
+
+    def start_of(self, motion: MotionTrack) -> StartPose:
+        """The start pose of ``motion``'s first frame: its pelvis ``(x, y)``, its heading (from
+        the hips) and the floor there."""
+        joints = motion.joints[0] if motion.joints is not None else self.body.joints(motion.params[:1])[0]
+        frame = _frame_of(np.asarray(joints, np.float64), motion.params[0])
+        x, y = float(frame.pelvis[0]), float(frame.pelvis[1])
+        return StartPose(x, y, wrap_degrees(math.degrees(frame.heading)), self.floor_z_at(x, y))
 
     def seek(self, index: int) -> bool:
         """Show motion frame ``index`` (clamped to the motion)."""
@@ -1158,17 +1176,22 @@ class Session:
         self._emit(Change.ROLLOUT)
         return True
 
-    def pull_rollout(self, until: str = "step") -> list[RolloutEvent]:
+    def pull_rollout(self, until: str = "step", cancelled: Callable[[], bool] | None = None,
+                     on_event: Callable[[RolloutEvent], None] | None = None) -> list[RolloutEvent]:
         """Run the rollout up to the next ``step`` (denoising step), ``round`` (round done)
         or ``all`` (finished) and return the events on the way, without applying them
-        (worker-safe: it only advances the backend's iterator)."""
+        (worker-safe: it only advances the backend's iterator). ``on_event(ev)`` sees each
+        event as it comes (progress); when ``cancelled()`` turns true the events so far are
+        returned (the iterator stays where it is, so applying them keeps the state whole)."""
         if self.rollout is None or self.rollout.finished:
             return []
         stop = {"step": (DenoisingStep, RoundDone, Finished), "round": (RoundDone, Finished), "all": (Finished,)}[until]
         out: list[RolloutEvent] = []
         for ev in self.rollout.events:
             out.append(ev)
-            if isinstance(ev, stop):
+            if on_event is not None:
+                on_event(ev)
+            if isinstance(ev, stop) or (cancelled is not None and cancelled()):
                 break
         else:
             out.append(Finished())
@@ -1211,7 +1234,7 @@ class Session:
                 keep = self.frame_index
                 rounds = {"round_frames": self.motion.round_frames, "history": self.motion.history} if self.motion else {}
                 self.apply_motion(MotionTrack(np.asarray(ev.params, np.float32), np.asarray(joints, np.float32), ev.fps,
-                                              source=ev.motion_path, **rounds))
+                                              source=ev.motion_path, **rounds), follow_start=False)
                 self.seek(keep)
             self.info("synthesis finished" + (f": wrote {ev.motion_path}" if ev.motion_path else ""))
         self._emit(Change.ROLLOUT)

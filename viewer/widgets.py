@@ -270,8 +270,12 @@ class ControlsPanel(QWidget):
     open_scene = Signal()
     open_motion = Signal()
     synthesize = Signal()
+    synthesize_to_end = Signal()
     step_round = Signal()
     step_denoise = Signal()
+    open_second = Signal()
+    synthesize_second = Signal()
+    clear_second = Signal()
 
     def __init__(self, session: Session, parent=None):
         super().__init__(parent)
@@ -359,16 +363,36 @@ class ControlsPanel(QWidget):
         for b in (self.synth_btn, self.round_btn, self.denoise_btn):
             row.addWidget(b)
         v.addLayout(row)
+        self.to_end_btn = QPushButton("Synthesize to the end (Shift+N)")
+        self.to_end_btn.clicked.connect(self.synthesize_to_end)
+        v.addWidget(self.to_end_btn)
         motion_btn = QPushButton("Open motion…")
         motion_btn.clicked.connect(self.open_motion)
         v.addWidget(motion_btn)
+        # A/B comparison (viewer.compare)
+        self.second_label = QLabel("B: none")
+        self.second_label.setWordWrap(True)
+        self.second_btn = QPushButton("Open second motion…")
+        self.second_btn.setToolTip("show another motion in this scene as a translucent ghost, frame-synced")
+        self.second_btn.clicked.connect(self.open_second)
+        self.again_btn = QPushButton("Synthesize again with another seed")
+        self.again_btn.setToolTip("roll out the same start / goal / task with the next seed into slot B")
+        self.again_btn.clicked.connect(self.synthesize_second)
+        self.clear_second_btn = QPushButton("Clear B")
+        self.clear_second_btn.clicked.connect(self.clear_second)
+        row = QHBoxLayout()
+        row.addWidget(self.second_btn, 1)
+        row.addWidget(self.clear_second_btn)
+        v.addWidget(self.second_label)
+        v.addLayout(row)
+        v.addWidget(self.again_btn)
         self.body_label = QLabel("body: loading…")
         self.body_label.setWordWrap(True)
         v.addWidget(self.body_label)
         lay.addWidget(box)
         lay.addStretch(1)
         _no_focus(open_btn, clear, motion_btn, self.synth_btn, self.round_btn, self.denoise_btn, self.colors, self.walls,
-                  *self.layer_boxes.values())
+                  self.to_end_btn, self.second_btn, self.again_btn, self.clear_second_btn, *self.layer_boxes.values())
 
     @staticmethod
     def _spin(lo: float, hi: float, step: float, suffix: str, wrap: bool = False) -> QDoubleSpinBox:
@@ -415,6 +439,9 @@ class ControlsPanel(QWidget):
         for b in (self.synth_btn,):
             b.setEnabled(can)
             b.setToolTip(tip or "start a rollout from the start pose toward the goal / task / instruction")
+        self.to_end_btn.setEnabled(can)
+        self.to_end_btn.setToolTip(tip or "run every remaining round (a new rollout when none runs); Cancel stops it")
+        self.again_btn.setEnabled(can)
         for b in (self.round_btn, self.denoise_btn):
             b.setEnabled(can and running)
             b.setToolTip(tip or ("" if running else "press Synthesize first"))
@@ -702,10 +729,31 @@ class PenetrationPanel(QWidget):
             grid.addWidget(self.channel_labels[name], row, 0)
             grid.addWidget(self.channel_btns[name], row, 1)
         grid.addWidget(self.current_label, len(CHANNELS) + 1, 0, 1, 2)
+        # slot B of an A/B comparison (viewer.compare): its plot beside the first
+        self.second_plot = PenetrationPlot()
+        self.second_plot.seek.connect(session.seek)
+        self.second_title = QLabel("")
+        self.second_box = QWidget()
+        col = QVBoxLayout(self.second_box)
+        col.setContentsMargins(0, 0, 0, 0)
+        col.setSpacing(0)
+        col.addWidget(self.second_title)
+        col.addWidget(self.second_plot)
+        self.second_box.setVisible(False)
         lay = QHBoxLayout(self)
         lay.setContentsMargins(6, 0, 6, 2)
         lay.addLayout(grid)
         lay.addWidget(self.plot, 1)
+        lay.addWidget(self.second_box, 1)
+
+    def refresh_second(self, profile, current: int, label: str) -> None:
+        """Slot B's plot beside the first (hidden without a second motion's profile)."""
+        self.second_box.setVisible(profile is not None)
+        if profile is None:
+            return
+        self.second_plot.set_state(profile, current)
+        _set_text(self.second_title, f"<b>B</b> {label}: " + " · ".join(
+            channel_line(profile, name) for name in CHANNELS if not (name == "floor" and profile.note)))
 
     def refresh(self, session: Session) -> None:
         running = session.rollout is not None and not session.rollout.finished

@@ -19,8 +19,12 @@ from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter, QShortcut
 from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMenu, QScrollArea, QWidget
 
 from ssomotion.errors import SSOMotionError
+from viewer.camera import FollowCamera, apply_camera
+from viewer.compare import Comparison, GhostBody, prepare_second, synthesize_second
+from viewer.layout import LayoutStore, apply_default_layout
+from viewer.recorder import VideoRecorder
 from viewer.renderables import ALL_CHANGES, SceneView
-from viewer.session import Change, ClickTracker, Session, prepare_motion, prepare_scene
+from viewer.session import Change, ClickTracker, DenoisingStep, Session, prepare_motion, prepare_scene
 from viewer.widgets import ControlsPanel, MapsPanel, PenetrationPanel, TimelinePanel
 from viewer.worker import Worker
 
@@ -31,11 +35,12 @@ HEADING_STEP = 5.0
 
 
 class MainWindow(QMainWindow):
-    """The viewer window over ``session``."""
+    """The viewer window over ``session``; ``layout``: where the dock layout is remembered
+    between runs (None: the default layout, nothing saved; see :mod:`viewer.layout`)."""
 
     frame_interval_ms = 16
 
-    def __init__(self, session: Session, size: tuple[int, int] = (1600, 1000)):
+    def __init__(self, session: Session, size: tuple[int, int] = (1600, 1000), layout: LayoutStore | None = None):
         super().__init__()
         from viewer.interactor import make_interactor
 
@@ -46,6 +51,14 @@ class MainWindow(QMainWindow):
         self.plotter = make_interactor(self)
         self.setCentralWidget(self.plotter)
         self.view = SceneView(self.plotter, session)
+        self.compare = Comparison(session)
+        self.ghost = GhostBody(self.compare)
+        self.view.renderables.insert(self.view.renderables.index(self.view.body) + 1, self.ghost)
+        #: the follow camera (key F) while on, else None
+        self.follow: FollowCamera | None = None
+        self.recorder: VideoRecorder | None = None
+        self._to_end = False  # "Synthesize to the end" runs round after round until this is cleared
+        self.layout_store = layout
         self.tracker = ClickTracker()
         self._shift_drag = False
         self._pending: set[Change] = set()
@@ -66,8 +79,11 @@ class MainWindow(QMainWindow):
         self.maps_panel = MapsPanel(session)
         self.timeline = TimelinePanel(session)
         self.penetration_panel = PenetrationPanel(session)
-        self._dock("Scene and task", self.controls, Qt.DockWidgetArea.LeftDockWidgetArea, scroll=True)
-        self._dock("Tri-plane maps (live, body frame)", self.maps_panel, Qt.DockWidgetArea.RightDockWidgetArea, scroll=True)
+        self.controls_dock = self._dock("Scene and task", self.controls, Qt.DockWidgetArea.LeftDockWidgetArea, scroll=True)
+        self.maps_dock = self._dock("Tri-plane maps (live, body frame)", self.maps_panel, Qt.DockWidgetArea.RightDockWidgetArea,
+                                    scroll=True)
+        for d in (self.controls_dock, self.maps_dock):  # collapsible (View menu brings them back), movable, tabbable
+            d.setFeatures(d.features() | QDockWidget.DockWidgetFeature.DockWidgetClosable)
         timeline = self._dock("Timeline", self.timeline, Qt.DockWidgetArea.BottomDockWidgetArea)
         timeline.setTitleBarWidget(QWidget())  # no title row: the timeline is one line
         self.penetration_dock = self._dock("Penetration", self.penetration_panel, Qt.DockWidgetArea.BottomDockWidgetArea)
@@ -77,12 +93,21 @@ class MainWindow(QMainWindow):
         self.controls.open_scene.connect(self.ask_open_scene)
         self.controls.open_motion.connect(self.ask_open_motion)
         self.controls.synthesize.connect(self.synthesize)
+        self.controls.synthesize_to_end.connect(self.synthesize_to_end)
+        self.controls.open_second.connect(self.ask_open_second)
+        self.controls.synthesize_second.connect(self.synthesize_second)
+        self.controls.clear_second.connect(self.compare.clear)
         self.controls.step_round.connect(self.step_round)
         self.controls.step_denoise.connect(self.step_denoise)
         self.timeline.cancel.connect(self.cancel_job)
         self.status_label = QLabel()
         self.statusBar().addWidget(self.status_label, 1)
         self._shortcuts()
+        from viewer.menus import build_menus
+
+        build_menus(self)
+        self.tabbed_layout = apply_default_layout(self, self.controls_dock, self.maps_dock)
+        self.layout_restored = layout is not None and layout.restore(self)
         self.plotter.installEventFilter(self)
         self.plotter.iren.add_observer("EndInteractionEvent", lambda *_: self._camera_moved())
         self._still_aa_only: bool | None = None  # decided once the GL context exists (showEvent)
@@ -105,6 +130,8 @@ class MainWindow(QMainWindow):
         """Stop following the session and release the 3D view's OpenGL resources."""
         super().closeEvent(ev)
         if ev.isAccepted():
+            if self.layout_store is not None:
+                self.layout_store.save(self)
             self._unsubscribe()
             self._play_timer.stop()
             self._flush_timer.stop()
@@ -137,6 +164,8 @@ class MainWindow(QMainWindow):
             "Shift+Left": lambda: s.rotate_start(HEADING_STEP),
             "Shift+Right": lambda: s.rotate_start(-HEADING_STEP),
             "N": self.step_round,
+            "Shift+N": self.synthesize_to_end,
+            "F": self.toggle_follow,
             "D": self.step_denoise,
             "R": self.reset,
             "P": self.save_screenshot,
@@ -147,6 +176,10 @@ class MainWindow(QMainWindow):
             sc.setContext(Qt.ShortcutContext.WindowShortcut)
             sc.activated.connect(fn)
             self.shortcuts[key] = sc
+
+    def default_layout(self) -> None:
+        """Put the docks back where :func:`viewer.layout.apply_default_layout` puts them."""
+        self.tabbed_layout = apply_default_layout(self, self.controls_dock, self.maps_dock)
 
     def reset(self) -> None:
         self.session.reset()
@@ -235,8 +268,38 @@ class MainWindow(QMainWindow):
         menu.popup(self.plotter.mapToGlobal(pos))
 
     def _camera_moved(self) -> None:
+        if self.follow is not None:  # the user turned the view: follow from there
+            cam = self.plotter.camera
+            self.follow.keep_direction(np.asarray(cam.position) - np.asarray(cam.focal_point))
         self.view.on_camera_moved()
         self.plotter.render()
+
+    # ------------------------------------------------------------------ follow camera
+    def toggle_follow(self) -> bool:
+        """Switch the follow camera on (from the current view direction) or off; returns its state."""
+        if self.follow is None:
+            self.follow = FollowCamera()
+            cam = self.plotter.camera
+            self.follow.keep_direction(np.asarray(cam.position) - np.asarray(cam.focal_point))
+            self.session.info("follow camera on (F: off)")
+            self._schedule({Change.FRAME})
+        else:
+            self.follow = None
+            self.session.info("follow camera off")
+        if hasattr(self, "follow_action"):
+            self.follow_action.setChecked(self.follow is not None)
+        return self.follow is not None
+
+    def _place_follow_camera(self) -> None:
+        """Put the camera on the body shown now (see :mod:`viewer.camera`)."""
+        s = self.session
+        if self.follow is None or s.prepared is None:
+            return
+        verts = s.body_state.vertices
+        w, h = self.plotter.window_size
+        pos, focal = self.follow.place(s.occupancy, verts.min(0), verts.max(0), self.plotter.camera.view_angle, w / max(h, 1))
+        apply_camera(self.plotter, pos, focal)
+        self.view.on_camera_moved()
 
     # ------------------------------------------------------------------ change handling
     def _on_change(self, change: Change) -> None:
@@ -263,6 +326,8 @@ class MainWindow(QMainWindow):
         t0 = time.perf_counter()
         t1 = t2 = t0
         try:
+            if self.follow is not None and changes & {Change.FRAME, Change.MOTION, Change.SCENE, Change.START}:
+                self._place_follow_camera()
             self.view.sync(changes)
             t1 = time.perf_counter()
             if changes & {Change.FRAME, Change.SCENE, Change.DISPLAY, Change.START, Change.MOTION}:
@@ -270,12 +335,19 @@ class MainWindow(QMainWindow):
             t2 = time.perf_counter()
             if changes & {Change.MOTION, Change.FRAME, Change.PLAYBACK, Change.SCENE}:
                 self.timeline.refresh(self.session)
-            if changes & {Change.MOTION, Change.FRAME, Change.SCENE, Change.LAYERS, Change.ROLLOUT}:
-                show = self.session.motion is not None and self.session.layers["penetration"]
+            if changes & {Change.MOTION, Change.FRAME, Change.SCENE, Change.LAYERS, Change.ROLLOUT, Change.COMPARE}:
+                shown = self.session.motion is not None or self.compare.motion is not None
+                show = shown and self.session.layers["penetration"]
                 if self.penetration_dock.isVisible() != show:
                     self.penetration_dock.setVisible(show)
                 if show:
                     self.penetration_panel.refresh(self.session)
+                    b = self.compare.frame_index()
+                    self.penetration_panel.refresh_second(self.compare.profile, -1 if b is None else b, self.compare.label)
+            if Change.COMPARE in changes:
+                self.controls.second_label.setText(f"B (ghost): {self.compare.label}, {len(self.compare.motion)} frames"
+                                                   if self.compare.motion is not None else "B: none")
+                self.controls.clear_second_btn.setEnabled(self.compare.motion is not None)
             self.controls.refresh(self.session)
         except SSOMotionError as e:
             self.session.error(str(e))
@@ -300,14 +372,21 @@ class MainWindow(QMainWindow):
     # ------------------------------------------------------------------ background jobs
     @property
     def busy(self) -> bool:
-        return self.worker is not None
+        return self.worker is not None or self.recorder is not None
 
-    def run_job(self, name: str, fn, on_done) -> bool:
-        """Run ``fn(progress, cancelled)`` on a worker thread; ``on_done(result)`` on this one."""
-        if self.worker is not None:
-            self.session.error(f"busy with {self.worker.name}; wait or Cancel")
+    def _refuse_if_busy(self) -> bool:
+        if self.worker is not None or self.recorder is not None:
+            what = self.worker.name if self.worker is not None else "recording a video"
+            self.session.error(f"busy with {what}; wait or Cancel")
+            return True
+        return False
+
+    def run_job(self, name: str, fn, on_done, partial_on_cancel: bool = False) -> bool:
+        """Run ``fn(progress, cancelled)`` on a worker thread; ``on_done(result)`` on this one
+        (also after Cancel when ``partial_on_cancel``: ``fn`` then returns what it has)."""
+        if self._refuse_if_busy():
             return False
-        w = Worker(name, fn, self)
+        w = Worker(name, fn, self, partial_on_cancel=partial_on_cancel)
         self.worker = w
         self.timeline.set_busy(name, 0.0)
 
@@ -339,6 +418,9 @@ class MainWindow(QMainWindow):
         return True
 
     def cancel_job(self) -> None:
+        self._to_end = False
+        if self.recorder is not None:
+            self.recorder.cancel()
         if self.worker is not None:
             self.worker.cancel()
             self.timeline.set_busy("cancelling…", 1.0)
@@ -350,7 +432,7 @@ class MainWindow(QMainWindow):
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             QApplication.processEvents()
-            if self.worker is None and not self._pending and not self._flush_timer.isActive():
+            if not self.busy and not self._to_end and not self._pending and not self._flush_timer.isActive():
                 return True
             time.sleep(0.01)
         return False
@@ -403,15 +485,97 @@ class MainWindow(QMainWindow):
         if path:
             self.load_scene(path)
 
+    def ask_path(self, title: str, filters: str, save: bool = False) -> tuple[str, str]:
+        """``(path, chosen filter)`` from a file dialog (Qt's own, not the desktop's: the same
+        everywhere); ``("", "")`` when cancelled."""
+        dlg = QFileDialog(self, title, "", filters)
+        dlg.setOption(QFileDialog.Option.DontUseNativeDialog, True)
+        dlg.setAcceptMode(QFileDialog.AcceptMode.AcceptSave if save else QFileDialog.AcceptMode.AcceptOpen)
+        dlg.setFileMode(QFileDialog.FileMode.AnyFile if save else QFileDialog.FileMode.ExistingFile)
+        self.file_dialog = dlg
+        try:
+            if not dlg.exec() or not dlg.selectedFiles():
+                return "", ""
+            return dlg.selectedFiles()[0], dlg.selectedNameFilter()
+        finally:
+            self.file_dialog = None
+
     def ask_open_motion(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self, "Open motion", "", "Motion (*.npz);;All files (*)")
+        path, _ = self.ask_path("Open motion", "Motion (*.npz);;All files (*)")
         if path:
             self.load_motion(path)
+
+    # ------------------------------------------------------------------ A/B comparison
+    def ask_open_second(self) -> None:
+        path, _ = self.ask_path("Open second motion (B)", "Motion (*.npz);;All files (*)")
+        if path:
+            self.load_second(path)
+
+    def load_second(self, path) -> bool:
+        """Read a motion into slot B (the ghost) on a worker thread, with its penetration."""
+        return self.run_job(f"loading B {Path(path).name}",
+                            lambda progress, cancelled: prepare_second(self.session, path, cancelled), self.compare.apply)
+
+    def synthesize_second(self) -> bool:
+        """Roll out the current start / goal / task again with the next seed, into slot B."""
+        s = self.session
+        if not s.can_synthesize:
+            s.error(s.rollout_unavailable or "load a scene first")
+            return False
+        seed = self.compare.next_seed
+
+        def done(second) -> None:
+            self.compare.next_seed = seed + 1
+            self.compare.apply(second)
+
+        return self.run_job(f"synthesis B (seed {seed})",
+                            lambda progress, cancelled: synthesize_second(s, seed, progress, cancelled), done)
 
     # ------------------------------------------------------------------ synthesis
     def synthesize(self) -> None:
         if self.session.start_rollout():
             self.step_round()
+
+    def synthesize_to_end(self) -> bool:
+        """Run every remaining round of the rollout (a new one when none runs), one worker
+        job per round so the motion grows as it goes; Cancel stops it within the round (the
+        rollout stays where it stopped: N and D continue it)."""
+        s = self.session
+        if self._refuse_if_busy():
+            return False
+        if (s.rollout is None or s.rollout.finished) and not s.start_rollout():
+            return False
+        self._to_end = True
+        return self._pull_to_end()
+
+    def _pull_to_end(self) -> bool:
+        s = self.session
+        if not self._to_end:  # cancelled between two rounds
+            return False
+
+        def job(progress, cancelled):
+            def report(ev) -> None:
+                if isinstance(ev, DenoisingStep):
+                    progress((ev.step + 1) / max(ev.num_steps, 1),
+                             f"to the end: round {ev.round + 1}, step {ev.step + 1}/{ev.num_steps}")
+
+            return s.pull_rollout("round", cancelled=cancelled, on_event=report)
+
+        def apply(events) -> None:
+            for ev in events:
+                s.apply_rollout_event(ev)
+            r = s.rollout
+            if r is None or r.finished:
+                self._to_end = False
+            elif not self._to_end:
+                s.info(f"synthesis to the end: cancelled in round {r.round + 1} (state kept; N / D continue)")
+            else:
+                QTimer.singleShot(0, self._pull_to_end)
+
+        ok = self.run_job("synthesis (to the end)", job, apply, partial_on_cancel=True)
+        if not ok:
+            self._to_end = False
+        return ok
 
     def step_round(self) -> None:
         s = self.session
@@ -435,6 +599,89 @@ class MainWindow(QMainWindow):
                 s.apply_rollout_event(ev)
 
         self.run_job(f"synthesis ({until})", lambda progress, cancelled: s.pull_rollout(until), apply)
+
+    # ------------------------------------------------------------------ video, export
+    def ask_record_video(self) -> None:
+        path, _ = self.ask_path("Record video", "MP4 video (*.mp4)", save=True)
+        if path:
+            self.record_video(path if path.lower().endswith(".mp4") else path + ".mp4")
+
+    def record_video(self, path) -> bool:
+        """Render the current view over every frame of the motion into ``path`` (mp4), on
+        this thread one frame per event-loop turn, with progress and Cancel."""
+        s = self.session
+        if self._refuse_if_busy():
+            return False
+        if s.motion is None:
+            s.error("Record video: load or synthesise a motion first")
+            return False
+        s.pause()
+        keep = (s.frame_index, s.showing)
+
+        def render(i: int) -> np.ndarray:
+            s.seek(i)
+            self.flush()
+            return self.plotter.screenshot(return_img=True, transparent_background=False)
+
+        rec = VideoRecorder(path, range(len(s.motion)), s.motion.fps, render, self)
+        self.recorder = rec
+        self.timeline.set_busy("recording", 0.0)
+        rec.progress.connect(lambda f, t: self.timeline.set_busy(t, f))
+
+        def finished(out, message) -> None:
+            self.recorder = None
+            self.timeline.set_busy(None)
+            rec.deleteLater()
+            if s.motion is not None:
+                s.seek(keep[0]) if keep[1] == "motion" else s.reset()
+            s.info(message) if out is not None or "cancelled" in message else s.error(message)
+
+        rec.finished.connect(finished)
+        try:
+            rec.start()
+        except (OSError, RuntimeError) as e:  # no ffmpeg, an unwritable folder
+            self.recorder = None
+            self.timeline.set_busy(None)
+            s.error(f"Record video {path}: {e}")
+            return False
+        return True
+
+    def ask_export_motion(self) -> None:
+        filters = "AMASS SMPL-X (*.npz);;BVH, Z up (*.bvh);;BVH, Y up for Blender (*.bvh)"
+        path, chosen = self.ask_path("Export motion", filters, save=True)
+        if path:
+            up = "y" if "Y up" in chosen else "z"
+            if not Path(path).suffix:
+                path += ".bvh" if "BVH" in chosen else ".npz"
+            self.export_motion(path, up)
+
+    def export_motion(self, path, up: str = "z") -> bool:
+        """Write the motion shown to ``path`` (``.npz``: AMASS-style SMPL-X; ``.bvh``: BVH,
+        ``up`` ``z`` or ``y``) through :func:`ssomotion.export.export_motion`; errors go to
+        the status bar."""
+        from ssomotion.export import export_format
+
+        s = self.session
+        track = s.motion
+        if track is None:
+            s.error("Export motion: load or synthesise a motion first")
+            return False
+        try:
+            fmt = export_format(path, up)
+        except SSOMotionError as e:
+            s.error(f"Export motion: {e}")
+            return False
+        model = getattr(s.body, "model", None)  # the body model's rest skeleton (a stand-in has none)
+
+        def job(progress, cancelled):
+            from ssomotion.body.motion import Motion
+            from ssomotion.export import export_motion
+
+            progress(0.2, f"exporting {Path(path).name}")
+            return export_motion(Motion(track.params, fps=track.fps), path, model, up=up)
+
+        return self.run_job(f"export {Path(path).name}", job,
+                            lambda out: s.info(f"exported {len(track)} frames ({fmt}{', ' + up + ' up' if fmt == 'bvh' else ''}) to {out}"))
 
     # ------------------------------------------------------------------ screenshots
     def grab_window(self) -> QImage:

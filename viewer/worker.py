@@ -21,7 +21,8 @@ class Worker(QThread):
     """Runs ``fn`` on its own thread; results arrive on the GUI thread via the signals.
 
     A cancelled job's result is dropped (``cancelled`` is emitted instead of ``done``), even
-    when ``fn`` could not stop early.
+    when ``fn`` could not stop early, unless ``partial_on_cancel``: then ``fn`` is trusted to
+    return what it has when cancelled, and ``done`` delivers it.
     """
 
     progress = Signal(float, str)
@@ -29,10 +30,11 @@ class Worker(QThread):
     failed = Signal(object)  # the exception
     cancelled = Signal()
 
-    def __init__(self, name: str, fn: JobFn, parent=None):
+    def __init__(self, name: str, fn: JobFn, parent=None, partial_on_cancel: bool = False):
         super().__init__(parent)
         self.name = name
         self.fn = fn
+        self.partial_on_cancel = partial_on_cancel
         self._cancel = False
 
     def cancel(self) -> None:
@@ -56,7 +58,7 @@ class Worker(QThread):
             else:
                 self.failed.emit(e)
             return
-        if self._cancel:
+        if self._cancel and not self.partial_on_cancel:
             self.cancelled.emit()
         else:
             self.done.emit(result)
