@@ -132,7 +132,7 @@ def run_startup(args: argparse.Namespace) -> int:
               f"{res['packages']} packages; torch._dynamo {'loaded' if res['torch_dynamo'] else 'not loaded'})")
         print(f"  difference {res['extra_s']:+.2f} s, ratio {res['ratio']:.2f} x   target: difference <= "
               f"{res['target_extra_s']:g} s -> {'met' if res['met'] else 'NOT met'}")
-        print("  heaviest beyond torch (-X importtime, cumulative): "
+        print("  heaviest beyond torch (-X importtime, own time of each package's modules): "
               + ", ".join(f"{k} {v:.2f} s" for k, v in res["heaviest_beyond_torch_s"].items()))
     print(json.dumps(res))
     return 0
