@@ -16,6 +16,7 @@ from typing import Mapping
 import numpy as np
 
 from ssomotion.errors import ValueRangeError
+from ssomotion.semantics.groups import FLOOR_CLASSES
 
 Range = tuple[float, float]
 
@@ -53,7 +54,7 @@ class NavigationConfig:
     radii: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({"loose": 0.2, "middle": 0.12, "tight": 0.06}))
     obstacle_band: Range = (0.1, 1.8)
     support_band: float = 0.1
-    floor_labels: tuple[str, ...] = ("floor", "floor_mat", "rug", "mat")
+    floor_labels: tuple[str, ...] = FLOOR_CLASSES
     fill_holes: float = 0.08
     start_snap: float = 0.6
     goal_snap: float = 1.5
