@@ -13,30 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from qt_helpers import qapp, require_display  # noqa: F401  (qapp is a fixture)
+
 from viewer.body import CapsulePoser, preload
 
 preload()  # torch before any OpenGL context (see viewer.body.preload); collection time is early enough
 
 REPO = Path(__file__).resolve().parents[1]
 MISSING_CHECKPOINT = REPO / "tests" / "no-such-checkpoint.pt"
-
-
-def _require_display() -> None:
-    if os.environ.get("DISPLAY"):
-        return
-    msg = "no X display (run the tests under scripts/with-display.sh, as `make test` does)"
-    if os.environ.get("CI"):
-        pytest.fail(msg + "; under CI the viewer tests must run")
-    pytest.skip(msg)
-
-
-@pytest.fixture(scope="module")
-def qapp():
-    _require_display()
-    os.environ.setdefault("QT_QPA_PLATFORM", "xcb")
-    from PySide6.QtWidgets import QApplication
-
-    return QApplication.instance() or QApplication(["ssomotion-tests"])
 
 
 @pytest.fixture(scope="module")
@@ -280,7 +264,7 @@ def test_window_grab_includes_the_3d_view(window, tmp_path):
 
 
 def test_view_screenshot_command(tmp_path):
-    _require_display()
+    require_display()
     out = tmp_path / "out.png"
     env = dict(os.environ, QT_QPA_PLATFORM="xcb")
     r = subprocess.run([sys.executable, "-m", "ssomotion", "view", "--screenshot", str(out), "--size", "1280x800"],

@@ -10,29 +10,13 @@ import time
 import numpy as np
 import pytest
 
+from qt_helpers import qapp, require_display  # noqa: F401  (qapp is a fixture)
+
 from viewer.body import CapsulePoser, preload
 
 preload()  # torch before any OpenGL context
 
 SIZE = (1280, 800)
-
-
-def _require_display() -> None:
-    if os.environ.get("DISPLAY"):
-        return
-    msg = "no X display (run the tests under scripts/with-display.sh, as `make test` does)"
-    if os.environ.get("CI"):
-        pytest.fail(msg + "; under CI the viewer tests must run")
-    pytest.skip(msg)
-
-
-@pytest.fixture(scope="module")
-def qapp():
-    _require_display()
-    os.environ.setdefault("QT_QPA_PLATFORM", "xcb")
-    from PySide6.QtWidgets import QApplication
-
-    return QApplication.instance() or QApplication(["ssomotion-tests"])
 
 
 @pytest.fixture(scope="module")
