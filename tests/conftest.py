@@ -29,8 +29,24 @@ def pytest_configure(config) -> None:
     import torch
 
     torch.set_num_threads(1)
+    # torch._dynamo pulls in triton, whose LLVM crashes the process when it is loaded after
+    # Mesa's llvmpipe (an OpenGL context of a viewer or rendering test): the foot lock's Adam
+    # and torch.utils.flop_counter import it late, so it is imported here, before any context
+    # (as viewer.body.preload does for the viewer itself)
+    import torch._dynamo  # noqa: F401
 
 
 @pytest.fixture
 def mocap_dir() -> Path:
     return require_shared(MOCAP)
+
+
+@pytest.fixture
+def terminal_sigint():
+    """SIGINT handled as in a terminal (Python's KeyboardInterrupt) for the test, whatever a
+    library loaded earlier in this process left installed; restored afterwards."""
+    import signal
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)

@@ -66,7 +66,7 @@ def test_a_failing_setup_stops_the_run():
             list(pool.imap_unordered([("sleep", 0.0)]))
 
 
-def test_ctrl_c_terminates_the_workers():
+def test_ctrl_c_terminates_the_workers(terminal_sigint):
     """Workers ignore SIGINT (a terminal sends it to the whole group); the main process gets
     KeyboardInterrupt and terminates them at once, long before their items would end."""
     t0 = time.perf_counter()

@@ -132,7 +132,7 @@ def test_merged_shards_give_the_report_of_one_run(runs, tmp_path, capsys):
     assert _results(first) == _results(whole)
 
 
-def test_ctrl_c_with_workers_stops_cleanly(checkpoint, tmp_path, monkeypatch, capsys):
+def test_ctrl_c_with_workers_stops_cleanly(checkpoint, tmp_path, monkeypatch, capsys, terminal_sigint):
     """Ctrl-C once the workers are up: exit 130, every worker gone, no output at all."""
     from ssomotion.evaluation import parallel
 
