@@ -25,10 +25,7 @@ from ssomotion.scene.scene import Scene
 def build_measure(occ: SceneOccupancy, scene: Scene | None) -> PenetrationMeasure:
     """The measure of a scene (``scene`` None for SSO-only files), ready to query: its lazy
     surface BVH (open3d, seconds for a room) is built here."""
-    measure = PenetrationMeasure.of_scene(occ, scene)
-    if measure.bvh is not None:
-        measure.bvh.closest(np.zeros((1, 3)))
-    return measure
+    return PenetrationMeasure.of_scene(occ, scene).warm()
 
 
 @dataclass(frozen=True, eq=False)

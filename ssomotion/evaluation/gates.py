@@ -29,7 +29,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ssomotion.errors import SSOMotionError
+from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.evaluation.episodes import (
     DEFAULT_INTERACTION,
     DEFAULT_LOCOMOTION,
@@ -158,7 +158,7 @@ def _room_specs(rooms: int, prox_rooms: int, room_dir: Path | None) -> list[tupl
     out += [(SceneSpec("single_object", seed=s, category=c, yaw=0.3 * s), None) for c, s in GATE_SINGLE]
     if prox_rooms:
         if room_dir is None:
-            raise ValueError("PROX-file gate rooms need a folder to be written to")
+            raise ValueRangeError(f"{prox_rooms} PROX-file gate rooms need a folder to be written to (room_dir)")
         for s in GATE_PROX_SEEDS[:prox_rooms]:
             truth = cluttered_room(s)
             path = save_prox(truth, Path(room_dir) / "prox", f"gate_{s}")

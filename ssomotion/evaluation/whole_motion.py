@@ -29,7 +29,7 @@ import numpy as np
 
 from ssomotion.body.skeleton import LEFT_HIP, PELVIS, RIGHT_HIP
 from ssomotion.evaluation.metrics import distance_to_polygon
-from ssomotion.penetration import PenetrationMeasure, vertex_penetration
+from ssomotion.penetration import PenetrationMeasure, PenetrationProfile, vertex_penetration
 
 
 @dataclass(frozen=True)
@@ -94,29 +94,34 @@ def arrival_frame(actions: Sequence[str], action: str) -> int:
     return 0
 
 
-def motion_figures(joints: np.ndarray, vertices: np.ndarray, info: SampleInfo = SampleInfo(), *,
-                   measure: PenetrationMeasure, fps: float) -> dict[str, float]:
-    """The every-task figures (module docstring) of joints ``(T, J, 3)`` and vertices ``(T, V, 3)``."""
+def _every_frame(joints: np.ndarray, vertices: np.ndarray, info: SampleInfo, measure: PenetrationMeasure,
+                 fps: float) -> tuple[dict[str, float], PenetrationProfile]:
+    """The every-task figures and the per-frame penetration profile they came from."""
     prof = vertex_penetration(vertices, measure)
     pelvis = np.asarray(joints)[:, PELVIS]
     speed = pelvis_speed(pelvis, fps)
     acc = pelvis_acceleration(pelvis, fps)
-    return {
+    figures = {
         "depth_objects": prof.objects.max_depth,
         "depth_floor": prof.floor.max_depth,
         "speed_max": float(speed.max()) if len(speed) else 0.0,
         "acc_max": float(acc.max()) if len(acc) else 0.0,
         "timeout": 1.0 if info.timed_out else 0.0,
-        "_final_depth": float(prof.objects.depth[-1]),
     }
+    return figures, prof
+
+
+def motion_figures(joints: np.ndarray, vertices: np.ndarray, info: SampleInfo = SampleInfo(), *,
+                   measure: PenetrationMeasure, fps: float) -> dict[str, float]:
+    """The every-task figures (module docstring) of joints ``(T, J, 3)`` and vertices ``(T, V, 3)``."""
+    return _every_frame(joints, vertices, info, measure, fps)[0]
 
 
 def interaction_figures(action: str, joints: np.ndarray, vertices: np.ndarray, info: SampleInfo = SampleInfo(), *,
                         measure: PenetrationMeasure, fps: float, surface: Surface | None) -> dict[str, float]:
     """The figures of a sit / lie sample (module docstring); ``surface`` None gives only the
     every-task figures and ``task_time``."""
-    out = motion_figures(joints, vertices, info, measure=measure, fps=fps)
-    final_depth = out.pop("_final_depth")
+    out, prof = _every_frame(joints, vertices, info, measure, fps)
     out["task_time"] = (len(joints) - arrival_frame(info.actions, action)) / fps
     if surface is None:
         return out
@@ -128,16 +133,14 @@ def interaction_figures(action: str, joints: np.ndarray, vertices: np.ndarray, i
         if surface.front is not None:
             out["facing_err"] = angle_between(facing(np.asarray(joints)[-1]), surface.front)
     else:
-        out["final_depth"] = final_depth
+        out["final_depth"] = float(prof.objects.depth[-1])
     return out
 
 
 def locomotion_figures(joints: np.ndarray, vertices: np.ndarray, info: SampleInfo = SampleInfo(), *,
                        measure: PenetrationMeasure, fps: float) -> dict[str, float]:
     """The figures of a walk sample."""
-    out = motion_figures(joints, vertices, info, measure=measure, fps=fps)
-    out.pop("_final_depth")
-    return out
+    return motion_figures(joints, vertices, info, measure=measure, fps=fps)
 
 
 __all__ = ["Surface", "SampleInfo", "pelvis_speed", "pelvis_acceleration", "facing", "angle_between", "arrival_frame",
