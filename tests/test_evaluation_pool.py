@@ -82,3 +82,18 @@ def test_ctrl_c_terminates_the_workers(terminal_sigint):
                 time.sleep(5)  # the KeyboardInterrupt comes first
     assert all(not p.is_alive() for p in procs)
     assert time.perf_counter() - t0 < 50
+
+
+def test_scene_groups_keep_a_room_together_largest_first():
+    """The evaluation's work items are whole rooms: each scene's episodes in one group, in
+    item order, the largest group first; an episode without a scene stands alone."""
+    from types import SimpleNamespace
+
+    from ssomotion.evaluation.parallel import scene_groups
+
+    ep = lambda scene: SimpleNamespace(scene=scene)  # noqa: E731
+    items = [("locomotion", 0, ep("a")), ("locomotion", 1, ep("b")), ("sit", 0, ep("a")), ("sit", 1, ep("b")),
+             ("sit", 2, ep("a")), ("prediction", 0, SimpleNamespace()), ("lie", 0, ep("c"))]
+    groups = scene_groups(items)
+    assert groups == [[0, 2, 4], [1, 3], [5], [6]]
+    assert sorted(p for g in groups for p in g) == list(range(len(items)))

@@ -122,6 +122,37 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(case, instruction, e
     assert _nothing_written(out)
 
 
+def _nook() -> "Scene":
+    """A chair with its back to the wall, closed in by cabinets 0.3 m from its sides and front."""
+    from ssomotion.scene.furniture import build_furniture, place
+    from ssomotion.scene.rooms import DEMO_WALL_HEIGHT, furnished_room
+
+    cabinet = lambda x, y, yaw, i: place(build_furniture("cabinet", np.random.default_rng(1)), x, y, yaw, instance=i)  # noqa: E731
+    chair = place(build_furniture("chair", np.random.default_rng(12)), 0.0, 0.0, 0.0, instance=1)  # faces +y
+    (hx, hy), (cx, cy) = np.abs(chair.footprint).max(0), np.abs(cabinet(0, 0, 0, 9).footprint).max(0)
+    gap = 0.3
+    pieces = [chair, cabinet(-hx - gap - cy, 0.2, np.pi / 2, 2), cabinet(hx + gap + cy, 0.2, np.pi / 2, 3),
+              cabinet(0.0, hy + gap + cy, 0.0, 4)]
+    return furnished_room("nook", pieces, (-2.5, -hy - 0.02), (2.5, 2.5), DEMO_WALL_HEIGHT, source="test: a closed-in chair")
+
+
+def test_a_boxed_in_seat_is_a_one_line_error_not_a_motion_through_the_wall(ckpt, tmp_path, capsys):
+    """No standing spot in front of the chair has room for a body and a clear way to it, so
+    the sit is refused, naming the chair (the planner used to take the walkable cell nearest
+    its first candidate, outside the cabinets, and walk the body through them)."""
+    from ssomotion.scene.loaders import save_scene
+
+    scene = save_scene(_nook(), tmp_path / "nook.ply")
+    out = tmp_path / "out"
+    out.mkdir()
+    rc = main(["synthesize", str(scene), "--instruction", "sit on the chair", "--start", "2", "2", "0", *FAST,
+               "--checkpoint", str(ckpt), "-o", str(out / "m.npz")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "\n" not in err, err
+    assert "cannot sit on chair #1: no standing spot 0.8-1 m in front of the seat" in err and "box it in" in err
+    assert _nothing_written(out)
+
+
 def test_label_table_mismatch_names_both_tables(foreign_ckpt):
     with pytest.raises(InputFileError) as e:
         api.Synthesizer(foreign_ckpt)

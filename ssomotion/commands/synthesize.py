@@ -56,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-refine", action="store_true",
                    help="keep the sit / lie frames as rolled out (default: refine them as a whole through forward "
                         "kinematics against the furniture, the floor, jumps and the target pose)")
+    p.add_argument("--no-smooth", action="store_true",
+                   help="keep the pelvis path as rolled out (default: take the acceleration spikes of round starts "
+                        "out of it, translation only)")
     p.add_argument("--no-land", action="store_true",
                    help="do not bend a sit / lie round onto its target pose, nor turn a walk to its approach heading")
     p.add_argument("-o", "--out", type=Path, default=Path("motion.npz"), help="motion .npz (default: motion.npz)")
@@ -160,7 +163,8 @@ def start(args: argparse.Namespace, echo: Callable[[str], None] = print) -> Star
             (x, y), h = start_xy, 0.0
         pose = (x, y, heading if heading is not None else h)
     cfg = RolloutConfig(steps=args.steps, guidance=not args.no_guidance, foot_lock=not args.no_foot_lock,
-                        refine=not args.no_refine, land=not args.no_land, num_samples=args.samples, seed=args.seed)
+                        refine=not args.no_refine, land=not args.no_land, smooth_path=not args.no_smooth,
+                        num_samples=args.samples, seed=args.seed)
     rollout, plan = synth.rollout(ctx, text, pose, cfg)
     for i, t in enumerate(plan):
         echo(f"task {i}: {t.action:8s} -> ({t.goal_xy[0]:.2f}, {t.goal_xy[1]:.2f})  ~{t.duration:.1f} s")

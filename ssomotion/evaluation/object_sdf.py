@@ -231,5 +231,10 @@ class ObjectSDFCache:
             self._store[key] = (scene, ObjectSDF.from_mesh(v, f, name=f"{scene.name}:{label}@{box.round(2).tolist()}", pitch=self.pitch))
         return self._store[key][1]
 
+    def forget(self, scene: Scene) -> None:
+        """Let go of every SDF built for ``scene``."""
+        for key in [k for k, (sc, _) in self._store.items() if sc is scene]:
+            del self._store[key]
+
     def __len__(self) -> int:
         return len(self._store)

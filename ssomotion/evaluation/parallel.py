@@ -9,7 +9,8 @@
 * each process runs ``initializer(*initargs)`` once (here: pin torch to one thread, load the
   checkpoint, set up an :class:`~ssomotion.evaluation.runner.Evaluation`), then applies the
   work function to the items it takes from a shared queue (idle workers take the next
-  episode, so a slow episode does not hold up the others);
+  item, so a slow one does not hold up the others); the evaluation's items are one scene's
+  episodes each (:func:`scene_groups`), so every room is prepared once per run;
 * the workers ignore SIGINT (Ctrl-C reaches the whole process group): the main process
   alone handles it, terminates every worker and re-raises, so an interrupted run stops at
   once and, as the outputs are only written at the end (atomically), leaves nothing behind;
@@ -42,6 +43,16 @@ START_METHOD = "spawn"
 #: Seconds between checks that the workers are alive while waiting for a result.
 POLL_SECONDS = 0.2
 _NOTHING = object()
+#: In a worker: reports progress on its current item to the main process (:func:`report`).
+_report: Callable[[int], None] | None = None
+
+
+def report(n: int = 1) -> None:
+    """From a work function in a worker: ``n`` more units of the current item are done (the
+    main process hands them to :meth:`WorkerPool.imap_unordered`'s ``on_progress``); does
+    nothing outside a worker."""
+    if _report is not None:
+        _report(n)
 
 
 class WorkerError(RuntimeError):
@@ -74,6 +85,8 @@ def _worker_main(initializer: Callable[..., Any], initargs: tuple, work: Callabl
         if job is None:
             return
         key, item = job
+        global _report
+        _report = lambda n, key=key: results.put(("progress", key, n, None))  # noqa: E731
         try:
             out = work(state, item)
         except BaseException as e:  # noqa: BLE001 - reported to the main process
@@ -145,8 +158,10 @@ class WorkerPool:
                 q.close()
         self._tasks = self._results = None
 
-    def imap_unordered(self, items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        """``(position in items, work result)`` as the results come in."""
+    def imap_unordered(self, items: Sequence[Any], on_progress: Callable[[int, int], None] | None = None
+                       ) -> Iterator[tuple[int, Any]]:
+        """``(position in items, work result)`` as the results come in; ``on_progress(position,
+        n)`` is called for each :func:`report` of the work functions."""
         if self._tasks is None:
             raise RuntimeError("WorkerPool.imap_unordered outside its with block")
         for key, item in enumerate(items):
@@ -159,6 +174,10 @@ class WorkerPool:
                 kind, key, payload, info = self._results.get(timeout=POLL_SECONDS)
             except queue.Empty:
                 self._check_alive()
+                continue
+            if kind == "progress":
+                if on_progress is not None:
+                    on_progress(key, payload)
                 continue
             if kind == "ok":
                 pending.discard(key)
@@ -195,15 +214,32 @@ def init_worker(checkpoint: str, smplx_dir: str | None, config: Any) -> Any:
     return Evaluation(Synthesizer(checkpoint, smplx_dir), config)
 
 
-def work_episode(evaluation: Any, item: tuple[str, int, Any]) -> Any:
-    """One episode's :class:`~ssomotion.evaluation.runner.EpisodeRecord`."""
-    task, index, episode = item
-    return evaluation.run_episode(task, index, episode)
+def work_group(evaluation: Any, group: Sequence[tuple[str, int, Any]]) -> list[Any]:
+    """The records of one scene's episodes (:func:`scene_groups`); the scene is prepared
+    once for them and let go afterwards."""
+    records = [evaluation.run_episode(task, index, episode, on_sample=lambda name: report(1))
+               for task, index, episode in group]
+    for _, _, episode in group:
+        evaluation.forget(episode)
+    return records
+
+
+def scene_groups(items: Sequence[tuple[str, int, Any]]) -> list[list[int]]:
+    """Positions of ``items`` grouped by their episode's scene (``episode.scene``; an episode
+    without one is a group of its own), in item order within a group, the largest group
+    first: a worker takes a whole room, so each room is built, voxelised and measured once
+    per run instead of once per worker, and the longest rooms start first."""
+    groups: dict[Any, list[int]] = {}
+    for pos, (_, _, episode) in enumerate(items):
+        key = getattr(episode, "scene", None)
+        groups.setdefault(("scene", key) if key is not None else ("item", pos), []).append(pos)
+    return sorted(groups.values(), key=lambda g: (-len(g), g[0]))
 
 
 def run_parallel(synth: Any, config: Any, items: Sequence[tuple[str, int, Any]], workers: int) -> list[Any]:
     """The records of ``items`` (in their order) from ``workers`` processes, each loading
-    ``synth``'s checkpoint and body; one progress bar over all samples."""
+    ``synth``'s checkpoint and body and taking one scene's episodes at a time
+    (:func:`scene_groups`); one progress bar over all samples."""
     from dataclasses import replace
 
     from tqdm.auto import tqdm
@@ -212,19 +248,27 @@ def run_parallel(synth: Any, config: Any, items: Sequence[tuple[str, int, Any]],
 
     per_episode = samples_per_episode(config)
     records: list[Any] = [None] * len(items)
+    groups = scene_groups(items)
     worker_config = replace(config, progress=False)
     args = (str(synth.checkpoint), synth.body_model_path, worker_config)
-    pool = WorkerPool(min(workers, len(items)), init_worker, args, work_episode)
+    pool = WorkerPool(min(workers, len(groups)), init_worker, args, work_group)
     try:  # not `with`: a Ctrl-C inside __enter__ would skip __exit__
         pool.start()
         with tqdm(total=len(items) * per_episode, desc=f"{pool.workers} workers", unit="sample",
                   disable=not config.progress, dynamic_ncols=True) as bar:
-            for key, record in pool.imap_unordered(items):
-                records[key] = record
-                bar.set_postfix_str(record.id)
-                bar.update(per_episode)
-                if record.skipped is not None:
-                    tqdm.write(f"skipped {record.id}: {record.skipped}")
+            done = [0] * len(groups)  # samples reported per group
+
+            def progress(key: int, n: int) -> None:
+                done[key] += n
+                bar.update(n)
+
+            for key, group_records in pool.imap_unordered([[items[p] for p in g] for g in groups], progress):
+                for pos, record in zip(groups[key], group_records):
+                    records[pos] = record
+                    if record.skipped is not None:
+                        tqdm.write(f"skipped {record.id}: {record.skipped}")
+                bar.set_postfix_str(group_records[-1].id)
+                bar.update(per_episode * len(group_records) - done[key])  # skipped episodes report no samples
     finally:
         pool.close()
     return records

@@ -347,6 +347,12 @@ class SceneCache:
     def scenes(self) -> dict[SceneSpec, Scene]:
         return {spec: ctx.scene for spec, ctx in self._contexts.items()}
 
+    def forget(self, spec: SceneSpec) -> Scene | None:
+        """Let go of the scene of ``spec`` (its context and measure); the scene, or None."""
+        self._measures.pop(spec, None)
+        ctx = self._contexts.pop(spec, None)
+        return None if ctx is None else ctx.scene
+
     def context_of(self, scene: Scene) -> SceneContext:
         """The context prepared for ``scene`` (one of :attr:`scenes`)."""
         for ctx in self._contexts.values():
@@ -817,6 +823,14 @@ class Evaluation:
                 if on_sample is not None:
                     on_sample(system.name)
         return EpisodeRecord(task, index, episode.id, samples, seconds=round(time.perf_counter() - t0, 3))
+
+    def forget(self, episode) -> None:
+        """Let go of what was prepared for ``episode``'s scene (a worker that is done with a
+        room; nothing for an episode without a scene)."""
+        spec = getattr(episode, "scene", None)
+        scene = self.scenes.forget(spec) if spec is not None else None
+        if scene is not None:
+            self.object_sdfs.forget(scene)
 
     def run_items(self, items: Sequence[EpisodeItem]) -> list[EpisodeRecord]:
         """:meth:`run_episode` on each item in this process, one progress bar per task."""

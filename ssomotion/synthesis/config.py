@@ -110,6 +110,7 @@ class SurfaceConfig:
         seat_band: heights above the floor of a seat's top, metres.
         lie_band: heights above the floor of a bed's / sofa's top, metres.
         min_seat_area / min_lie_area: smallest usable surface, m^2.
+        min_seat_width: narrowest usable seat (its short side), m: an armrest is no seat.
         tall_above: occupancy this far above the surface (metres) is a back-rest / headboard.
         max_seat_depth: a top found in the SSO whose short side is longer than this is a bed:
             sitting on it uses a strip along its edge, metres.
@@ -121,6 +122,7 @@ class SurfaceConfig:
     lie_band: Range = (0.3, 0.8)
     min_seat_area: float = 0.06
     min_lie_area: float = 0.8
+    min_seat_width: float = 0.25
     tall_above: float = 0.15
     max_seat_depth: float = 1.0
     probe: float = 0.6

@@ -36,13 +36,14 @@ import torch
 from ssomotion.body.motion import Motion, body_frame
 from ssomotion.body.rotations import slerp_axis_angle
 from ssomotion.errors import ValueRangeError
-from ssomotion.model.config import ACTIONS, HINT_DIM, GuidanceConfig, SamplerConfig
+from ssomotion.model.config import ACTIONS, FPS, HINT_DIM, GuidanceConfig, SamplerConfig
 from ssomotion.model.diffusion import GaussianDiffusion
 from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, TriPlaneMaps, triplane_fast
 from ssomotion.synthesis.footlock import FootLockConfig, lock_feet
 from ssomotion.synthesis.offsets import inertialise, land, turn_to
 from ssomotion.synthesis.plan import PlannedTask
 from ssomotion.synthesis.refine import RefineConfig, refine_interactions
+from ssomotion.synthesis.smooth import SmoothConfig, smooth_path, task_ends
 from ssomotion.synthesis.solid import furniture_sdf
 
 
@@ -78,6 +79,11 @@ class RolloutConfig:
             history exact, but the shipped model's first new frame then jumps away from it
             (up to 16 cm) and the gate foot contact was lower (0.943 against 0.959 with the
             foot lock, 4 rooms x 2 samples), so the official value stays the default.
+        smooth_path: first take the acceleration spikes out of each finished sample's
+            pelvis path (*ours*, :mod:`ssomotion.synthesis.smooth`: translation only, the
+            start, walk ends and targets pinned; the first frames after the standing start
+            and the round boundaries reached 66-90 m/s^2 without it); with ``refine``, once
+            more after it over the sit / lie frames only.
         foot_lock: plant the stance feet of each finished sample in its walk frames (*ours*,
             :mod:`ssomotion.synthesis.footlock`; leg angles only, the path is unchanged).
         refine: after the foot lock, refine each finished sample's sit / lie frames as a
@@ -121,6 +127,7 @@ class RolloutConfig:
     semantics: bool = True
     sample_seeds: tuple[int, ...] | None = None
     inpaint_min_t: int = 50
+    smooth_path: bool = True
     foot_lock: bool = True
     refine: bool = True
     interaction_guidance: bool = False
@@ -274,6 +281,7 @@ class Rollout:
         guidance_config: the scene guidance's terms and steps.
         foot_lock_config: the foot lock's settings (used when ``config.foot_lock``).
         refine_config: the interaction refinement's settings (used when ``config.refine``).
+        smooth_config: the pelvis-path smoothing's settings (used when ``config.smooth_path``).
     """
 
     model: object
@@ -288,6 +296,7 @@ class Rollout:
     guidance_config: GuidanceConfig = field(default_factory=GuidanceConfig)
     foot_lock_config: FootLockConfig = field(default_factory=FootLockConfig)
     refine_config: RefineConfig = field(default_factory=RefineConfig)
+    smooth_config: SmoothConfig = field(default_factory=SmoothConfig)
 
     def __post_init__(self) -> None:
         if not self.plan:
@@ -337,6 +346,9 @@ class Rollout:
             rnd += 1
             for tr in running:
                 yield from self._advance(tr)
+        if cfg.smooth_path:
+            for tr in tracks:
+                tr.motion = smooth_path(tr.motion, task_ends(tr.tasks), FPS, self.smooth_config)
         if cfg.foot_lock:
             for tr in tracks:
                 active = np.isin(np.asarray(tr.actions), self.foot_lock_config.actions)
@@ -346,6 +358,10 @@ class Rollout:
             for tr in tracks:
                 tr.motion = refine_interactions(self.body, tr.motion, tr.actions, tr.tasks, self.plan, sdf, self.floor_z,
                                                 self.refine_config).astype(np.float64)
+        if cfg.smooth_path and cfg.refine:  # the refinement's moves, smoothed with every other frame kept
+            for tr in tracks:
+                keep = np.flatnonzero(~np.isin(np.asarray(tr.actions), INTERACTIONS))
+                tr.motion = smooth_path(tr.motion, sorted({*task_ends(tr.tasks), *keep.tolist()}), FPS, self.smooth_config)
         yield Finished(self._result(tracks, rnd))
 
     def _advance(self, tr: "_Track") -> Iterator[TaskSwitched]:

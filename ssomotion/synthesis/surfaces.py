@@ -116,6 +116,32 @@ def strip_occupancy(occ: SceneOccupancy, floor_z: float, centre: np.ndarray, dir
     return float(total) / max(len(ij) * vs * vs, 1e-9)
 
 
+def _top_layer(top: np.ndarray, vs: float, min_area: float, min_width: float) -> np.ndarray | None:
+    """The surface among the top voxels ``top (N, 3)`` (one per column, grid indices): of the
+    three-voxel height layers, the one whose largest 8-connected patch is biggest, among
+    the patches at least ``min_area`` m^2 with a short side of at least ``min_width`` m;
+    that patch's voxels, or None. (The layer with the most columns is not it: an
+    armchair's two arm tops together outnumber its seat.)"""
+    ks = top[:, 2]
+    best, best_area = None, 0.0
+    for k in np.unique(ks):
+        layer = top[np.abs(ks - k) <= 1]
+        lo_ij = layer[:, :2].min(0)
+        mask = np.zeros(layer[:, :2].max(0) - lo_ij + 1, bool)
+        mask[tuple((layer[:, :2] - lo_ij).T)] = True
+        comp, _ = ndimage.label(mask, structure=np.ones((3, 3), bool))
+        ids = comp[tuple((layer[:, :2] - lo_ij).T)]
+        patch = layer[ids == np.bincount(ids)[1:].argmax() + 1]
+        cells = np.unique(patch[:, :2], axis=0)
+        area = len(cells) * vs * vs
+        if area < min_area or area <= best_area:
+            continue
+        if min_width > 0 and 2 * rectangle(cells * vs, pad=vs / 2)[3].min() < min_width:
+            continue
+        best, best_area = patch, area
+    return best
+
+
 def surface_from_occupancy(occ: SceneOccupancy, obj: SceneObject, kind: str, floor_z: float,
                            config: SurfaceConfig = SurfaceConfig()) -> Surface | None:
     """The seat (``kind="seat"``) or lying surface (``"lie"``) of ``obj`` found in ``occ``,
@@ -133,22 +159,11 @@ def surface_from_occupancy(occ: SceneOccupancy, obj: SceneObject, kind: str, flo
     top = top[(z - floor_z >= lo) & (z - floor_z <= hi)]
     if len(top) == 0:
         return None
-    ks = top[:, 2]
-    hist = np.bincount(ks - ks.min())
-    window = np.convolve(hist, np.ones(3, int), mode="same")
-    k_best = int(window.argmax()) + int(ks.min())
-    layer = top[np.abs(ks - k_best) <= 1]
-    lo_ij = layer[:, :2].min(0)
-    mask = np.zeros(layer[:, :2].max(0) - lo_ij + 1, bool)
-    mask[tuple((layer[:, :2] - lo_ij).T)] = True
-    comp, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
-    ids = comp[tuple((layer[:, :2] - lo_ij).T)]
-    keep = ids == np.bincount(ids)[1:].argmax() + 1
-    layer = layer[keep]
-    cells = np.unique(layer[:, :2], axis=0)
-    area = len(cells) * vs * vs
-    if area < (config.min_seat_area if kind == "seat" else config.min_lie_area):
+    layer = _top_layer(top, vs, config.min_seat_area if kind == "seat" else config.min_lie_area,
+                       config.min_seat_width if kind == "seat" else 0.0)
+    if layer is None:
         return None
+    cells = np.unique(layer[:, :2], axis=0)
     height = float(np.median(occ.min_bound[2] + (layer[:, 2] + 0.5) * vs))
     xy = occ.min_bound[:2] + (cells + 0.5) * vs
     corners, centre, axes, half = rectangle(xy, pad=vs / 2)

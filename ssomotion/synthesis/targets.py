@@ -254,22 +254,37 @@ def refine(body_model, params: np.ndarray, kind: str, sdf: SDFQuery, surface_z: 
 
 # --------------------------------------------------------------------------- approach
 def _spot(navigator: Navigator, origin: np.ndarray, direction: np.ndarray, distances: Sequence[float],
-          turns: Sequence[float] = (0, 15, -15, 30, -30, 45, -45, 60, -60)) -> tuple[np.ndarray, np.ndarray]:
+          turns: Sequence[float] = (0, 15, -15, 30, -30, 45, -45, 60, -60),
+          target_box: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """First walkable ``origin + d * rotate(direction, turn)`` (loose map first, then
-    tighter); else the walkable cell nearest the first candidate. Returns the spot and its
-    direction from ``origin``."""
+    tighter) from which the straight way to ``origin`` is clear, and its direction from
+    ``origin``; None when there is none (the body has nowhere to stand there: a spot farther
+    off would be reached through what blocks these).
+
+    Clear: every point of the segment is walkable on that map or inside ``target_box``
+    (``(2, 2)`` xy box of the object sat / lain on, grown by the map's agent radius and a
+    cell); None: not checked. A spot behind a cabinet that closes the seat in is not one."""
     for radius in navigator.config.radii:
         walk = navigator.map(radius)
+        grow = walk.radius + walk.cell if target_box is not None else 0.0
         for turn in turns:
             a = math.radians(turn)
             d = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ direction
             for dist in distances:
                 xy = origin + dist * d
-                if walk.is_walkable(xy):
-                    return xy, d
-    xy, _ = navigator.map(list(navigator.config.radii)[-1]).nearest(origin + distances[0] * direction)
-    d = xy - origin
-    return xy, d / max(np.linalg.norm(d), 1e-9)
+                if not walk.is_walkable(xy):
+                    continue
+                if target_box is not None:
+                    pts = np.linspace(xy, origin, max(2, int(math.ceil(dist / (0.25 * walk.cell))) + 1))
+                    inside = np.all((pts >= target_box[0] - grow) & (pts <= target_box[1] + grow), axis=1)
+                    if not np.all(inside | walk.is_walkable(pts)):
+                        continue
+                return xy, d
+    return None
+
+
+class NoApproachError(SSOMotionError):
+    """No standing spot fits where a target pose is approached from (see :func:`approach_spots`)."""
 
 
 def _distances(r: Range, rng: np.random.Generator | None) -> list[float]:
@@ -278,23 +293,39 @@ def _distances(r: Range, rng: np.random.Generator | None) -> list[float]:
 
 
 def approach_spots(navigator: Navigator, kind: str, pelvis: np.ndarray, heading_deg: float, surface: Surface,
-                   near_xy, config: TargetConfig, rng: np.random.Generator | None) -> tuple[np.ndarray, float, np.ndarray]:
-    """``(approach_xy, approach_heading_deg, leave_xy)`` of a target pose (see the module)."""
+                   near_xy, config: TargetConfig, rng: np.random.Generator | None,
+                   target_box: np.ndarray | None = None) -> tuple[np.ndarray, float, np.ndarray]:
+    """``(approach_xy, approach_heading_deg, leave_xy)`` of a target pose (see the module);
+    ``target_box`` ``(2, 2)``: the object's xy box, through which alone the way from the
+    approach spot to the pelvis may leave the walkable floor.
+
+    Raises :class:`NoApproachError` when no spot fits."""
     p = np.asarray(pelvis, float)[:2]
     if kind == "sit":
         front = direction_of(heading_deg)
-        approach, d = _spot(navigator, p, front, _distances(config.approach, rng))
-        leave, _ = _spot(navigator, p, front, _distances(config.leave, rng))
-        return approach, heading_deg_of(d), leave
+        found = _spot(navigator, p, front, _distances(config.approach, rng), target_box=target_box)
+        if found is None:
+            raise NoApproachError(f"no standing spot {config.approach[0]:g}-{config.approach[1]:g} m in front of the seat "
+                                  "(within 60 degrees of its front) has room for a body and a clear way to it")
+        approach, d = found
+        leave = _spot(navigator, p, front, _distances(config.leave, rng), target_box=target_box)
+        return approach, heading_deg_of(d), approach if leave is None else leave[0]
     head = direction_of(heading_deg)
     poly, _, _ = polygon_frame(surface)
     options = []
     for side in (np.array([head[1], -head[0]]), np.array([-head[1], head[0]])):
         edge = float(((poly - p) @ side).max())
-        xy, d = _spot(navigator, p, side, [edge + x for x in _distances(config.lie_approach, rng)], turns=(0, 15, -15, 30, -30))
+        found = _spot(navigator, p, side, [edge + x for x in _distances(config.lie_approach, rng)], turns=(0, 15, -15, 30, -30),
+                      target_box=target_box)
+        if found is None:
+            continue
+        xy, d = found
         off = float(np.linalg.norm(xy - (p + (edge + config.lie_approach[0]) * side)))
         near = 0.0 if near_xy is None else float(np.linalg.norm(xy - np.asarray(near_xy, float)[:2]))
         options.append((round(off, 1), near, xy, d))
+    if not options:
+        raise NoApproachError(f"no standing spot {config.lie_approach[0]:g}-{config.lie_approach[1]:g} m beside the bed "
+                              "on either side has room for a body and a clear way to it")
     _, _, xy, d = min(options, key=lambda o: (o[0], o[1]))
     return xy, heading_deg_of(d), xy
 
@@ -332,6 +363,7 @@ def target_pose(scene: Scene | None, occ: SceneOccupancy, obj: SceneObject | Obj
 
     Raises:
         SSOMotionError: the action is not sit / lie, or the object has nothing to sit / lie on.
+        NoApproachError: no standing spot beside it fits a body (a seat boxed in by walls).
     """
     if action not in ("sit", "lie"):
         raise SSOMotionError(f"target poses exist for sit and lie, not {action!r}")
@@ -348,7 +380,11 @@ def target_pose(scene: Scene | None, occ: SceneOccupancy, obj: SceneObject | Obj
     _, joints = _posed(body_model, params)
     pelvis = joints[sk.PELVIS]
     heading = _body_heading(params, action)
-    approach, approach_heading, leave = approach_spots(navigator, action, pelvis, heading, surface, near_xy, config, rng)
+    try:
+        approach, approach_heading, leave = approach_spots(navigator, action, pelvis, heading, surface, near_xy, config, rng,
+                                                           np.asarray(o.bbox, float)[:, :2])
+    except NoApproachError as e:
+        raise NoApproachError(f"cannot {action} on {o.category} #{o.instance}: {e} (walls or furniture box it in)") from None
     diag["surface_z"] = top
     return TargetPose(params, action, o.instance, approach, approach_heading, leave, pelvis, heading, surface, diag)
 
