@@ -106,6 +106,30 @@ def test_facing_follows_the_heading(body):
         assert wm.angle_between(f, (math.cos(math.radians(h + 90)), math.sin(math.radians(h + 90)))) < 5.0
 
 
+def test_lean_back_reads_the_trunk_angle_in_the_facing_plane(body):
+    """Standing reads about 0; the trunk turned 30 degrees back reads 30 more, forward 30
+    less, sideways about the same (only leaning back is falling back)."""
+    from scipy.spatial.transform import Rotation
+
+    from ssomotion.body.skeleton import NECK, PELVIS
+
+    j, _ = _posed(body, _stand(body, 0, 0, 0.0)[None])
+    j = j[0].astype(np.float64)
+    base = float(wm.lean_back(j))
+    assert abs(base) < 5.0
+    f = np.array([*wm.facing(j), 0.0])
+    back_axis = np.cross([0.0, 0.0, 1.0], -f)  # turning about it takes the trunk towards -facing
+
+    def turned(axis, deg):
+        k = j.copy()
+        k[NECK] = j[PELVIS] + Rotation.from_rotvec(math.radians(deg) * axis).apply(j[NECK] - j[PELVIS])
+        return float(wm.lean_back(k))
+
+    assert turned(back_axis, 30.0) == pytest.approx(base + 30.0, abs=0.5)
+    assert turned(back_axis, -30.0) == pytest.approx(base - 30.0, abs=0.5)
+    assert turned(f, 30.0) == pytest.approx(base, abs=3.0)
+
+
 @pytest.fixture(scope="module")
 def demo():
     scene = demo_room()

@@ -4,6 +4,8 @@ model, real forward kinematics)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 
 import numpy as np
@@ -176,6 +178,31 @@ def test_refinement_pulls_the_end_onto_the_target_and_out_of_the_furniture(body,
 
     assert depth(params[-1:]) > 0.05 and depth(out[-1:]) < 0.5 * depth(params[-1:])
     assert depth(out[20:]) < depth(params[20:])
+
+
+def test_refinement_keeps_the_trunk_from_falling_back(body, stand):
+    """Sit frames whose trunk leans 40 degrees back mid-descent (a body falling onto the
+    seat) come out leaning back at most a little past the lean term's threshold."""
+    from ssomotion.evaluation.whole_motion import lean_back
+
+    target = pose_at(body, "sit", 180.0, (0.0, -0.05, 0.55)).astype(np.float64)
+    params, actions, tasks = _sit_down(body, stand, target)
+    tilt = np.zeros(len(params))
+    tilt[22:58] = np.radians(40.0) * np.clip(2.0 * np.sin(np.linspace(0, np.pi, 36)), 0.0, 1.0)  # held, not a spike
+    spine = 3 * 3  # spine1's axis-angle (joint 3): bend the trunk back about the body's x axis
+    params[:, spine] -= tilt
+    plan = [_Task("walk"), _Task("sit", target.astype(np.float32))]
+    before = lean_back(_joints(body, params))
+    cfg = RefineConfig()
+    out = InteractionRefiner(body, None, 0.0, cfg).refine(params, interaction_runs(actions, tasks, plan))
+    after = lean_back(_joints(body, out))
+    assert before.max() > 30.0 and after.max() < cfg.max_lean_deg + 8.0
+    off = InteractionRefiner(body, None, 0.0, RefineConfig(w_lean=0.0)).refine(params, interaction_runs(actions, tasks, plan))
+    assert lean_back(_joints(body, off)).max() > after.max() + 10.0  # it is the lean term that does it
+    # a lie-down lies back: its runs get no lean term
+    lie_runs = [dataclasses.replace(r, action="lie") for r in interaction_runs(actions, tasks, plan)]
+    lying = InteractionRefiner(body, None, 0.0, cfg).refine(params, lie_runs)
+    assert lean_back(_joints(body, lying)).max() > after.max() + 10.0
 
 
 def test_refine_config_checks():

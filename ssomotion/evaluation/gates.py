@@ -16,7 +16,10 @@ of every sample, in rooms the model never saw.
 :class:`Gate`: a per-sample check that every sample (or a share of them) must pass, or a
 check of the mean. The acceleration bound, 15 m/s^2, is met by the training data's walks,
 sits and lie-downs (``scripts/pelvis_bounds.py``: synthetic clips max 11.8 m/s^2, CMU walks
-11.4; the DeepMimic clips, runs and cartwheels, reach 34.8).
+11.4; the DeepMimic clips, runs and cartwheels, reach 34.8). The lean bound, 20 degrees back
+from the vertical in any walk or sit frame, is well above the training data's (walks 1.5,
+sits 5.9: people sit down leaning forward) and leaves room for a reclined backrest; a body
+that falls back onto the seat like a plank fails it.
 """
 
 from __future__ import annotations
@@ -56,6 +59,9 @@ SITS_PER_ROOM = 3
 #: The default run: demo room + 16 cluttered + 5 single-object + 8 PROX-file rooms = 30.
 DEFAULT_ROOMS, DEFAULT_PROX_ROOMS = 16, 8
 ACC_BOUND = 15.0
+#: Most the trunk may lean back in a walk or sit frame, degrees (training data: walks 1.5,
+#: synthetic sits 5.9, ``scripts/pelvis_bounds.py``; 20 leaves room for a reclined backrest).
+LEAN_BOUND = 20.0
 
 
 @dataclass(frozen=True)
@@ -98,7 +104,10 @@ class Gate:
 
 
 def _every_frame(task: str, depth: float) -> tuple[Gate, ...]:
+    upright = () if task == "lie" else (
+        Gate(task, "lean_back_max", "<=", LEAN_BOUND, "trunk leaning back from the vertical, any frame (deg)"),)
     return (
+        *upright,
         Gate(task, "depth_objects", "<=", depth, "worst vertex depth into furniture and walls, any frame (m)"),
         Gate(task, "depth_floor", "<=", 0.05, "worst vertex depth under the floor, any frame (m)"),
         Gate(task, "speed_max", "<=", 3.0, "pelvis speed, any frame (m/s)"),
@@ -268,5 +277,5 @@ def gates_markdown(rows: Sequence[Mapping[str, Any]], header: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["GATES", "GATE_ROOM_SEEDS", "GATE_PROX_SEEDS", "APPROACHES", "ACC_BOUND", "Gate", "approach_start",
+__all__ = ["GATES", "GATE_ROOM_SEEDS", "GATE_PROX_SEEDS", "APPROACHES", "ACC_BOUND", "LEAN_BOUND", "Gate", "approach_start",
            "gate_episodes", "check_gates", "gates_markdown"]

@@ -7,8 +7,9 @@ figures score the whole body in every frame (ours, for the gates of
 * every task: ``depth_objects`` / ``depth_floor``, the deepest vertex of the worst frame into
   the furniture and walls / under the floor (:mod:`ssomotion.penetration`);
   ``speed_max`` (m/s) and ``acc_max`` (m/s^2), the pelvis' fastest frame and its largest
-  acceleration (forward and second differences at the motion's fps); ``timeout`` 1.0 when a
-  task of the sample hit its round cap;
+  acceleration (forward and second differences at the motion's fps); ``lean_back_max``, the
+  most the trunk leans back from the vertical in any frame, degrees (:func:`lean_back`);
+  ``timeout`` 1.0 when a task of the sample hit its round cap;
 * sit (with a seat: polygon, height, front): ``facing_err`` between the final body facing
   and the seat's front; ``over_surface`` 1.0 when the final pelvis is over the seat polygon;
   ``pelvis_height`` of the final pelvis above the seat surface; ``task_time``, the motion's
@@ -27,7 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ssomotion.body.skeleton import LEFT_HIP, PELVIS, RIGHT_HIP
+from ssomotion.body.skeleton import LEFT_HIP, NECK, PELVIS, RIGHT_HIP
 from ssomotion.evaluation.metrics import distance_to_polygon
 from ssomotion.penetration import PenetrationMeasure, PenetrationProfile, vertex_penetration
 
@@ -79,6 +80,17 @@ def facing(joints: np.ndarray) -> np.ndarray:
     return f / np.maximum(np.linalg.norm(f, axis=-1, keepdims=True), 1e-9)
 
 
+def lean_back(joints: np.ndarray) -> np.ndarray:
+    """``(...,)`` degrees the trunk (pelvis -> neck) of joints ``(..., J, 3)`` leans back
+    from the vertical, in the plane of the body's facing (negative: forward). A person
+    sitting down leans forward (the synthetic sit clips up to 45 degrees) and sits upright or
+    against a backrest; leaning far back on the way down is falling."""
+    j = np.asarray(joints, np.float64)
+    trunk = j[..., NECK, :] - j[..., PELVIS, :]
+    ahead = (trunk[..., :2] * facing(j)).sum(-1)
+    return np.degrees(np.arctan2(-ahead, trunk[..., 2]))
+
+
 def angle_between(a: Sequence[float], b: Sequence[float]) -> float:
     """Degrees between two plane vectors, in [0, 180]."""
     a, b = np.asarray(a, float)[:2], np.asarray(b, float)[:2]
@@ -102,6 +114,7 @@ def _every_frame(joints: np.ndarray, vertices: np.ndarray, info: SampleInfo, mea
     speed = pelvis_speed(pelvis, fps)
     acc = pelvis_acceleration(pelvis, fps)
     figures = {
+        "lean_back_max": float(lean_back(joints).max()) if len(joints) else 0.0,
         "depth_objects": prof.objects.max_depth,
         "depth_floor": prof.floor.max_depth,
         "speed_max": float(speed.max()) if len(speed) else 0.0,
@@ -143,5 +156,5 @@ def locomotion_figures(joints: np.ndarray, vertices: np.ndarray, info: SampleInf
     return motion_figures(joints, vertices, info, measure=measure, fps=fps)
 
 
-__all__ = ["Surface", "SampleInfo", "pelvis_speed", "pelvis_acceleration", "facing", "angle_between", "arrival_frame",
+__all__ = ["Surface", "SampleInfo", "pelvis_speed", "pelvis_acceleration", "facing", "lean_back", "angle_between", "arrival_frame",
            "motion_figures", "interaction_figures", "locomotion_figures"]

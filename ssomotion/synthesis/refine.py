@@ -21,6 +21,9 @@ forward kinematics (joints and a few hundred surface points from one 22-joint pa
 - **floor**: the floor is a half-space: ``sum_points ReLU(floor_z - z)^2`` per frame;
 - **smoothness**: squared joint acceleration (m/frame^2) and a hinge on the pelvis speed
   above ``max_speed``;
+- **lean** (sits only): a hinge on how far the trunk (pelvis -> neck) leans back from the
+  vertical, beyond ``max_lean_deg`` (a body sitting down leans forward; the rollouts fell back onto
+  the seat 38 degrees back);
 - **target**: the last ``hold`` frames of the run (the task's hold, at least one) on the
   task's target pose: squared joint offsets, which also set the facing (hips);
 - **prior**: squared displacement, so what is fine stays as synthesised.
@@ -31,6 +34,7 @@ loss (the input otherwise).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -38,6 +42,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ssomotion.body.skeleton import LEFT_HIP, NECK, PELVIS, RIGHT_HIP
 from ssomotion.errors import ValueRangeError
 from ssomotion.synthesis.footlock import runs
 
@@ -61,6 +66,9 @@ class RefineConfig:
         w_acc: per (m/frame^2)^2 of joint acceleration, summed over joints.
         w_speed: per (m/frame)^2 of pelvis speed above ``max_speed``.
         w_target: per m^2 of joint offset from the target, summed over joints.
+        max_lean_deg, w_lean: the trunk (pelvis -> neck) may lean back this far from the
+            vertical before the lean term acts, per rad^2 beyond it (a body that sits down
+            leaning back falls; the training sits lean back at most 5.9 degrees).
         w_prior, w_residual: per unit^2 of the smooth displacement / the per-frame residual,
             summed over the 69 numbers.
         fps: frames per second of the motion.
@@ -79,6 +87,8 @@ class RefineConfig:
     w_acc: float = 1e4
     w_speed: float = 1e4
     w_target: float = 30.0
+    max_lean_deg: float = 10.0
+    w_lean: float = 200.0
     w_prior: float = 0.01
     w_residual: float = 1.0
     fps: float = 30.0
@@ -99,6 +109,7 @@ class Run:
     end: int
     goal: np.ndarray | None
     hold: int = 1
+    action: str = "sit"
 
 
 def interaction_runs(actions: Sequence[str], tasks: Sequence[int], plan, config: RefineConfig = RefineConfig()) -> list[Run]:
@@ -111,7 +122,7 @@ def interaction_runs(actions: Sequence[str], tasks: Sequence[int], plan, config:
             continue
         task = plan[k]
         goal = None if task.goal_params is None else np.asarray(task.goal_params, np.float32)
-        out.append(Run(s, e, goal, max(1, int(task.hold_frames))))
+        out.append(Run(s, e, goal, max(1, int(task.hold_frames)), str(acts[s])))
     return out
 
 
@@ -148,9 +159,11 @@ class InteractionRefiner:
             p[a:b] = self._fit(p[a:b], run.start - a, run.end - a, run)
         return p
 
-    def loss_terms(self, q: Tensor, free: Tensor, goal_joints: Tensor | None, hold: int) -> dict[str, Tensor]:
+    def loss_terms(self, q: Tensor, free: Tensor, goal_joints: Tensor | None, hold: int,
+                   upright: bool = True) -> dict[str, Tensor]:
         """The weighted terms of window ``q (N, 69)``: ``free (N,) bool`` the frames that may
-        move (the target acts on the last ``hold`` of them)."""
+        move (the target acts on the last ``hold`` of them); ``upright``: with the lean term
+        (a sit, not a lie-down)."""
         cfg = self.config
         joints, pts = self.skinner(q)  # (N, 22, 3), (N, P, 3)
         out = {}
@@ -163,6 +176,12 @@ class InteractionRefiner:
             out["acc"] = cfg.w_acc * acc.pow(2).sum((-1, -2)).mean()
         speed = (joints[1:, 0] - joints[:-1, 0]).norm(dim=-1)
         out["speed"] = cfg.w_speed * torch.relu(speed - cfg.max_speed / cfg.fps).pow(2).mean()
+        if upright and cfg.w_lean > 0:
+            trunk = joints[:, NECK] - joints[:, PELVIS]
+            across = joints[:, LEFT_HIP, :2] - joints[:, RIGHT_HIP, :2]
+            ahead = (trunk[:, 0] * across[:, 1] - trunk[:, 1] * across[:, 0]) / across.norm(dim=-1).clamp_min(1e-6)
+            back = torch.atan2(-ahead, trunk[:, 2])  # rad the trunk leans back (whole_motion.lean_back)
+            out["lean"] = cfg.w_lean * torch.relu(back - math.radians(cfg.max_lean_deg)).pow(2).mean()
         if goal_joints is not None:
             idx = torch.nonzero(free).reshape(-1)[-hold:]
             out["target"] = cfg.w_target * (joints[idx] - goal_joints).pow(2).sum((-1, -2)).mean()
@@ -188,7 +207,7 @@ class InteractionRefiner:
         hold = min(run.hold, hi - lo)
 
         def total(q: Tensor, smooth: Tensor, r: Tensor) -> Tensor:
-            terms = self.loss_terms(q, free, goal_joints, hold)
+            terms = self.loss_terms(q, free, goal_joints, hold, upright=run.action != "lie")
             prior = cfg.w_prior * smooth.pow(2).sum(-1).mean() + cfg.w_residual * r.pow(2).sum(-1).mean()
             return sum(terms.values()) + prior
 
