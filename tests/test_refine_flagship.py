@@ -1,19 +1,20 @@
 """The flagship instruction through the CLI with the shipped checkpoint, seeds 0..2 (issue
-14): no timeout, the body ends over the sofa's seat facing its front, and no frame has the
-pelvis jumping, the body in the furniture or a sitting body under the floor."""
+14): no timeout, and every per-sample sit gate of ``ssomotion evaluate gates`` holds -- the
+body ends over the sofa's seat facing its front, and no frame has the pelvis jumping or
+speeding, the trunk falling back, the body in the furniture or under the floor (the gates'
+own figures and penetration measure)."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
-import torch
 
 from ssomotion.cli import main
+from ssomotion.evaluation import whole_motion as wm
+from ssomotion.evaluation.gates import GATES
+from ssomotion.evaluation.runner import posed
+from ssomotion.penetration import PenetrationMeasure
 from ssomotion.synthesis.api import DEFAULT_CHECKPOINT, Synthesizer
-from ssomotion.synthesis.solid import furniture_sdf
-from ssomotion.synthesis.surfaces import inside_polygon
 
 FLAGSHIP = "walk to the sofa, then sit on it"
 
@@ -26,30 +27,22 @@ def demo():
     synth = Synthesizer()
     ctx = synth.prepare(None)
     _, plan = synth.rollout(ctx, FLAGSHIP)  # planned only, not run
-    return synth, ctx, plan[-1].target.surface
+    return synth, PenetrationMeasure.of_scene(ctx.occ, ctx.scene), plan[-1].target.surface
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_flagship_sit_passes_the_whole_motion_checks(seed, demo, tmp_path, capsys):
-    synth, ctx, seat = demo
+def test_flagship_sit_passes_the_whole_motion_gates(seed, demo, tmp_path, capsys):
+    synth, measure, seat = demo
     out = tmp_path / f"sit_{seed}.npz"
     assert main(["synthesize", "--instruction", FLAGSHIP, "--seed", str(seed), "-o", str(out)]) == 0
     assert "timed out" not in capsys.readouterr().err
     with np.load(out) as z:
-        params, joints, timeouts = z["params"], z["joints"], z["timeouts"]
+        params, actions, timeouts = z["params"], tuple(str(a) for a in z["action"]), z["timeouts"]
     assert timeouts.size == 0
-    end = joints[-1]
-    x = end[2] - end[1]
-    forward = np.array([-x[1], x[0]])  # z x (right hip - left hip)
-    front = np.asarray(seat["front"], float)
-    facing = math.degrees(math.acos(np.clip(forward @ front / np.linalg.norm(forward) / np.linalg.norm(front), -1, 1)))
-    assert facing <= 20.0
-    assert inside_polygon(end[0, :2], np.asarray(seat["polygon"], float))
-    assert 0.05 <= end[0, 2] - float(seat["height"]) <= 0.25
-    speed = np.linalg.norm(np.diff(joints[:, 0], axis=0), axis=1) * 30.0
-    assert speed.max() <= 3.0
-    with torch.no_grad():
-        verts = synth.body(torch.as_tensor(params)).vertices.numpy()
-    low = verts[..., 2].min(1) - ctx.floor_z
-    assert low.min() >= -0.05
-    assert -furniture_sdf(ctx.occ).query_np(verts[:, ::4]).min() <= 0.10
+    joints, verts = posed(synth.body, params)
+    surface = wm.Surface(np.asarray(seat["polygon"], float), float(seat["height"]), np.asarray(seat["front"], float))
+    figures = wm.interaction_figures("sit", joints, verts, wm.SampleInfo(False, actions), measure=measure, fps=30,
+                                     surface=surface)
+    failed = {g.metric: round(figures[g.metric], 3) for g in GATES
+              if g.task == "sit" and g.kind == "each" and not g.ok(np.array([figures[g.metric]]))[0]}
+    assert not failed, failed

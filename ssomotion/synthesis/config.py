@@ -134,10 +134,10 @@ class TargetConfig:
 
     Attributes:
         approach: distance of the standing approach pose in front of the seated pelvis
-            before sitting, metres (*ours*; official ``walk_sit``: 0.8 + U(0, 0.2), on
-            HUMANISE). Our training sits start 0.4-0.5 m in front (a thigh's length: the
-            synthetic clips stand up from and sit down onto their feet); from 0.8-1.0 m the
-            sit round had to slide the body 0.8 m back and it fell onto the seat stiff-legged.
+            before sitting, metres (official ``walk_sit``: 0.8 + U(0, 0.2)). Our training
+            sits start 0.4-0.5 m in front, so the sit round slides the body back; 0.6-0.75 m
+            was tried and put the legs 0.12-0.14 m into the demo sofa's front in the first sit
+            frame of every flagship seed (0.06 m from 0.8-1.0).
         leave: the same after standing up (official ``sit_walk``: 0.6 + U(0, 0.2)).
         lie_approach: distance of the standing pose beside a bed from the lying pelvis
             (*ours*: the bed's half width + this is searched outward).
@@ -157,7 +157,7 @@ class TargetConfig:
         softmin: temperature of the soft minimum of contact heights, metres.
     """
 
-    approach: Range = (0.6, 0.75)
+    approach: Range = (0.8, 1.0)
     leave: Range = (0.6, 0.8)
     lie_approach: Range = (0.3, 0.5)
     sit_back: float = 0.12
