@@ -66,6 +66,7 @@ def _describe(exc: BaseException) -> tuple[str, str, str]:
 def _worker_main(initializer: Callable[..., Any], initargs: tuple, work: Callable[[Any, Any], Any],
                  tasks: Any, results: Any) -> None:
     """A worker process: set up once, then ``work(state, item)`` for each queued item."""
+    global _report
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
     try:
         state = initializer(*initargs)
@@ -85,7 +86,6 @@ def _worker_main(initializer: Callable[..., Any], initargs: tuple, work: Callabl
         if job is None:
             return
         key, item = job
-        global _report
         _report = lambda n, key=key: results.put(("progress", key, n, None))  # noqa: E731
         try:
             out = work(state, item)
