@@ -216,14 +216,14 @@ class WalkableMap:
         ij = np.where(inside[..., None], ij, 0)
         return inside & self.walkable[ij[..., 0], ij[..., 1]]
 
-    def _segment_points(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def segment_points(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """``(n, 2)`` points along the segment ``a -> b``, a quarter cell apart (ends included)."""
         n = max(2, int(math.ceil(np.linalg.norm(np.asarray(b) - np.asarray(a)) / (0.25 * self.cell))) + 1)
         return np.linspace(a, b, n)
 
     def segment_walkable(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Whether the straight segment ``a -> b`` (world ``(2,)``) stays on walkable cells."""
-        return bool(self.is_walkable(self._segment_points(a, b)).all())
+        return bool(self.is_walkable(self.segment_points(a, b)).all())
 
     def components(self) -> np.ndarray:
         """``(gx, gy) int32`` 8-connected component id of each walkable cell (0 = none)."""
@@ -297,7 +297,7 @@ class WalkableMap:
 
     def segment_clearance(self, a: np.ndarray, b: np.ndarray) -> float:
         """Least clearance (metres) of the cells under the segment ``a -> b`` (0 off the free area)."""
-        ij = self.cell_of(self._segment_points(a, b))
+        ij = self.cell_of(self.segment_points(a, b))
         if not self._inside(ij).all():
             return 0.0
         return float(self.clearance[ij[:, 0], ij[:, 1]].min())

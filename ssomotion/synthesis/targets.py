@@ -275,7 +275,7 @@ def _spot(navigator: Navigator, origin: np.ndarray, direction: np.ndarray, dista
                 if not walk.is_walkable(xy):
                     continue
                 if target_box is not None:
-                    pts = np.linspace(xy, origin, max(2, int(math.ceil(dist / (0.25 * walk.cell))) + 1))
+                    pts = walk.segment_points(xy, origin)
                     inside = np.all((pts >= target_box[0] - grow) & (pts <= target_box[1] + grow), axis=1)
                     if not np.all(inside | walk.is_walkable(pts)):
                         continue
