@@ -103,7 +103,6 @@ def test_a_shard_holds_its_episodes_records_and_settings(runs, checkpoint):
         assert doc["checkpoint"]["name"] == "tiny.pt"
         s = doc["settings"]
         assert (s["samples"], s["steps"], s["seed"], s["ablations"], s["episodes"]) == (1, 1, 0, True, 2)
-        assert [(e["task"], e["index"]) for e in doc["episodes"]] == [(t, i) for t in TASKS]  # index % 2 == i
         for e in doc["episodes"]:
             assert e["skipped"] is None and sorted(e["samples"]) == sorted(SYSTEMS)
             assert all(len(v) == 1 for v in e["samples"].values())
@@ -111,6 +110,15 @@ def test_a_shard_holds_its_episodes_records_and_settings(runs, checkpoint):
             assert ("paths" in e) == (e["task"] == "locomotion")
         assert {t: len(d["episodes"]) for t, d in doc["episode_sets"].items()} == {t: 2 for t in TASKS}
     assert not list((runs / "shard0").glob("results.*"))
+    # the shards split the run by scenes: every episode in exactly one shard, a scene's all in one
+    held = [[(e["task"], e["index"]) for e in json.loads((runs / f"shard{i}" / "shard.json").read_text())["episodes"]]
+            for i in (0, 1)]
+    assert held[0] and held[1] and not set(held[0]) & set(held[1])
+    sets = json.loads((runs / "shard0" / "shard.json").read_text())["episode_sets"]
+    assert sorted(held[0] + held[1]) == sorted((t, i) for t in TASKS for i in range(len(sets[t]["episodes"])))
+    scene_of = {(t, i): json.dumps(e.get("scene"), sort_keys=True) if e.get("scene") else f"{t}/{i}"
+                for t in TASKS for i, e in enumerate(sets[t]["episodes"])}
+    assert not {scene_of[k] for k in held[0]} & {scene_of[k] for k in held[1]}
 
 
 @pytest.mark.slow

@@ -227,3 +227,26 @@ def test_final_guidance_only_for_the_refine_actions(body, stand):
     assert not torch.equal(out[0], x[0]) and torch.equal(out[1], x[1])
     none = SceneGuidance(GuidanceConfig(), points, targets, refine_actions=())
     assert none.refine(x, free_from=5, iterations=4) is x
+
+
+def test_motions_refined_together_each_get_their_own_result(body, stand):
+    """:meth:`InteractionRefiner.refine_many` fits the windows of several motions in one
+    batch (one forward-kinematics pass per iteration) with the result each gets alone: a
+    sit with a frame under the floor, a lie-down (no lean term) and a walk (no run)."""
+    target = pose_at(body, "sit", 180.0, (0.0, -0.05, 0.55)).astype(np.float64)
+    sit, actions, tasks = _sit_down(body, stand, target)
+    sit[40, 68] -= 0.5
+    lie = sit.copy()
+    lie[:, 67] += 0.3
+    walk = sit[:20].copy()
+    plan = [_Task("walk"), _Task("sit", target.astype(np.float32))]
+    runs_ = interaction_runs(actions, tasks, plan)
+    lie_runs = [dataclasses.replace(r, action="lie", goal=None) for r in runs_]
+    sdf = _box_sdf([0.36, -0.6, 0.0], [0.68, -0.2, 0.45])
+    refiner = InteractionRefiner(body, sdf, 0.0, RefineConfig(iterations=60))
+    together = refiner.refine_many([sit, lie, walk], [runs_, lie_runs, []])
+    alone = [refiner.refine(m, r) for m, r in [(sit, runs_), (lie, lie_runs), (walk, [])]]
+    for t, a in zip(together, alone):
+        np.testing.assert_allclose(t, a, atol=1e-4)
+    assert _lowest(body, together[0]).min() > -0.1  # the refinement did act
+    np.testing.assert_array_equal(together[2], walk.astype(np.float32))

@@ -270,3 +270,26 @@ def test_inertialised_rounds_keep_the_history_exact(synth, demo):
     np.testing.assert_array_equal(first.params[0, :5], np.repeat(ro.start_params[None], 5, 0).astype(np.float32))
     with pytest.raises(ValueRangeError, match="boundary"):
         synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), replace(cfg, boundary="splice"))[0].run()
+
+
+def test_tracks_roll_their_own_plans_out_from_their_own_starts(synth, demo):
+    """:meth:`Rollout.of_tracks` (an evaluation's room in one batch): a walk and a sit from
+    different starts with their own seeds, rounds, clean-ups and all, each track is the
+    1-sample rollout of its plan from its start with its seed."""
+    from ssomotion.synthesis.rollout import Rollout, Track
+
+    cfg = RolloutConfig(steps=2, extra_rounds=0, guidance=False)
+    runs_ = [("walk to 0.5 0.4", (-0.3, -0.25, 0.0), 7), ("sit on the sofa", (0.2, -0.4, 90.0), 8)]
+    alone, tracks = [], []
+    for instruction, start, seed in runs_:
+        ro, plan = synth.rollout(demo, instruction, start, replace(cfg, seed=seed))
+        alone.append(ro.run())
+        tracks.append(Track(plan, ro.start_params, seed))
+    both = Rollout.of_tracks(synth.model, synth.diffusion, synth.body, demo.occ, tracks, cfg,
+                             floor_z=demo.floor_z).run()
+    assert both.params.shape[0] == 2 and both.sample_actions[1][-1] == "sit" and "sit" not in both.sample_actions[0]
+    for k, one in enumerate(alone):
+        assert int(both.lengths[k]) == one.params.shape[1] and both.sample_timeouts[k] == one.timeouts
+        np.testing.assert_allclose(both.sample(k), one.params[0], atol=2e-3)
+    with pytest.raises(ValueRangeError, match="no tracks"):
+        Rollout.of_tracks(synth.model, synth.diffusion, synth.body, demo.occ, [], cfg)

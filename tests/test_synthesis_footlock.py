@@ -13,7 +13,7 @@ from ssomotion.errors import ValueRangeError
 from ssomotion.evaluation.metrics import contact_score
 from ssomotion.synthesis.api import Synthesizer
 from ssomotion.synthesis.footlock import (
-    FOOT_PAIRS, LEG_JOINTS, FootLockConfig, foot_targets, lock_feet, runs, stance_feet,
+    FOOT_PAIRS, LEG_JOINTS, FootLockConfig, foot_targets, lock_feet, lock_feet_all, runs, stance_feet,
 )
 from ssomotion.synthesis.rollout import RolloutConfig
 
@@ -150,3 +150,22 @@ def test_the_lock_keeps_toes_and_heels_above_the_floor(body):
     on = lowest(lock_feet(body, clip, 0.0, FootLockConfig()))
     off = lowest(lock_feet(body, clip, 0.0, FootLockConfig(floor_weight=0.0)))
     assert on[10:].mean() > off[10:].mean() + 0.005
+
+
+def test_motions_locked_together_each_get_their_own_result(body):
+    """:func:`lock_feet_all` fits several motions in one batch with the result each gets
+    alone (per-motion means, Adam's per-number steps), a motion's inactive frames exactly
+    as given, and one without stance untouched."""
+    glide = _gliding_stand(body, frames=24)
+    fast = _gliding_stand(body, speed=0.6, frames=31)
+    high = _gliding_stand(body, frames=12)
+    high[:, 68] += 0.5
+    floor = float(body.joints(torch.as_tensor(glide))[:, [10, 11], 2].min()) - 0.01
+    active = [np.arange(24) >= 6, None, None]
+    together = lock_feet_all(body, [glide, fast, high], floor, active=active)
+    alone = [lock_feet(body, m, floor, active=a) for m, a in zip([glide, fast, high], active)]
+    for t, a in zip(together, alone):
+        np.testing.assert_allclose(t, a, atol=1e-5)
+    assert not np.allclose(together[1], fast)  # it did lock
+    np.testing.assert_array_equal(together[0][:6], glide[:6])
+    np.testing.assert_array_equal(together[2], high)

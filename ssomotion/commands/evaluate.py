@@ -57,7 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Roll the model out on every episode of BENCHMARK (locomotion, interaction = sit and "
                                    "lie, prediction, or all), score the samples with the official metrics, aggregate them "
                                    "per episode and write results.json, results.md, samples.json and plots into --out. "
-                                   "With --shard I/N, run only the episodes whose index in their set is I modulo N and "
+                                   "With --shard I/N, run only the episodes of every N-th scene from the I-th and "
                                    "write their per-episode records (shard.json) instead; `ssomotion evaluate merge` "
                                    "joins the N shard folders into the report of the whole run.",
                        epilog=f"merge: {MERGE_USAGE} (see `ssomotion evaluate merge --help`)")
@@ -94,7 +94,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="run the episodes in N worker processes (each loads the checkpoint once; one torch thread "
                         "each); the results are the same as with 1 (default), bit for bit")
     p.add_argument("--shard", metavar="I/N",
-                   help="run only the episodes with index %% N == I and write OUT/shard.json (per-episode records) "
+                   help="run only the episodes of every N-th scene from the I-th (a scene's episodes are rolled out "
+                        "together) and write OUT/shard.json (per-episode records) "
                         "for `ssomotion evaluate merge`")
     p.add_argument("--rooms", type=int, default=16, metavar="N",
                    help="gates only: seeded cluttered rooms besides the demo room and the 5 single-object rooms "
@@ -171,7 +172,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
         sets = scene_sets(args.scene, tasks, args.scene_format, args.pairs, args.seed, args.episodes)
     else:
         sets = benchmark_sets(config, corpus)
-    items = episode_items(sets, shard.keeps if shard is not None else None)
+    items = episode_items(sets) if shard is None else shard.items(episode_items(sets))
     print("episodes: " + ", ".join(f"{t} {len(s.episodes)}" for t, s in sets.items())
           + (f"; shard {shard}: {len(items)} of them" if shard is not None else "")
           + f"; systems: {', '.join(s.name for s in config.systems)}; {config.samples} sample(s) each"

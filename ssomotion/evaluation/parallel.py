@@ -217,23 +217,29 @@ def init_worker(checkpoint: str, smplx_dir: str | None, config: Any) -> Any:
 def work_group(evaluation: Any, group: Sequence[tuple[str, int, Any]]) -> list[Any]:
     """The records of one scene's episodes (:func:`scene_groups`); the scene is prepared
     once for them and let go afterwards."""
-    records = [evaluation.run_episode(task, index, episode, on_sample=lambda name: report(1))
-               for task, index, episode in group]
+    records = evaluation.run_group(group, on_sample=lambda name: report(1))
     for _, _, episode in group:
         evaluation.forget(episode)
     return records
 
 
-def scene_groups(items: Sequence[tuple[str, int, Any]]) -> list[list[int]]:
+def scenes_in_order(items: Sequence[tuple[str, int, Any]]) -> list[list[int]]:
     """Positions of ``items`` grouped by their episode's scene (``episode.scene``; an episode
-    without one is a group of its own), in item order within a group, the largest group
-    first: a worker takes a whole room, so each room is built, voxelised and measured once
-    per run instead of once per worker, and the longest rooms start first."""
+    without one is a group of its own), in item order within a group and the groups in the
+    order of their first item."""
     groups: dict[Any, list[int]] = {}
     for pos, (_, _, episode) in enumerate(items):
         key = getattr(episode, "scene", None)
         groups.setdefault(("scene", key) if key is not None else ("item", pos), []).append(pos)
-    return sorted(groups.values(), key=lambda g: (-len(g), g[0]))
+    return list(groups.values())
+
+
+def scene_groups(items: Sequence[tuple[str, int, Any]]) -> list[list[int]]:
+    """:func:`scenes_in_order`, the largest group first: a worker takes a whole room, so each
+    room is built, voxelised and measured once per run instead of once per worker, its
+    episodes are rolled out together (:meth:`~ssomotion.evaluation.runner.Evaluation.run_group`),
+    and the longest rooms start first."""
+    return sorted(scenes_in_order(items), key=lambda g: (-len(g), g[0]))
 
 
 def run_parallel(synth: Any, config: Any, items: Sequence[tuple[str, int, Any]], workers: int) -> list[Any]:

@@ -105,7 +105,7 @@ from ssomotion.synthesis.api import SceneContext, Synthesizer, scene_context
 from ssomotion.synthesis.config import DEFAULT_NAVIGATION
 from ssomotion.synthesis.instructions import ObjectRef, Task
 from ssomotion.synthesis.plan import PlannedTask
-from ssomotion.synthesis.rollout import Rollout, RolloutConfig
+from ssomotion.synthesis.rollout import Rollout, RolloutConfig, Track
 
 #: Benchmark names of the command line and the tasks each runs.
 BENCHMARKS: Mapping[str, tuple[str, ...]] = {
@@ -477,16 +477,42 @@ class RolloutJob:
     def synthesize(self, config: RolloutConfig) -> list[Sample]:
         """One rollout sample ``(T_k, 69)`` per sample of ``config`` (one batched
         :class:`Rollout`; each sample as long as it itself ran), with its timeouts and actions."""
-        result = new_rollout(self.synth, self.ctx, self.plan, self.start_params, config).run()
-        return [Sample(result.sample(k), SampleInfo(bool(result.sample_timeouts[k]),
-                                                    tuple(result.sample_actions[k][: int(result.lengths[k])])))
-                for k in range(config.num_samples)]
+        return synthesize_together([self], [config])[0]
 
     def baseline(self) -> np.ndarray:
         return self.straight()
 
     def score(self, sample: Sample) -> Scored:
         return self.scorer(sample)
+
+
+def _settings(config: RolloutConfig) -> RolloutConfig:
+    """``config`` without its samples and seeds."""
+    return dataclasses.replace(config, num_samples=1, seed=0, sample_seeds=None)
+
+
+def synthesize_together(jobs: Sequence[RolloutJob], configs: Sequence[RolloutConfig]) -> list[list[Sample]]:
+    """``[[Sample] per seed of configs[i]] per jobs[i]``: the samples of several episodes of
+    one scene from one batched rollout (:meth:`Rollout.of_tracks`, a track per sample, each
+    seeded by its own seed): a round of many samples costs less per sample than rounds of
+    few, and every sample is the one its episode gets alone (up to float rounding of
+    batched arithmetic). The jobs share their synthesizer and scene, and their configs
+    differ in their samples and seeds only."""
+    if len(jobs) != len(configs) or not jobs:
+        raise ValueRangeError(f"synthesize_together needs one config per job, got {len(jobs)} jobs, {len(configs)} configs")
+    first, base = jobs[0], _settings(configs[0])
+    for job, config in zip(jobs, configs):
+        if job.synth is not first.synth or job.ctx is not first.ctx or _settings(config) != base:
+            raise ValueRangeError("jobs rolled out together must share their synthesizer, scene and settings")
+    tracks = [Track(job.plan, job.start_params, seed) for job, config in zip(jobs, configs) for seed in config.seeds]
+    synth, ctx = first.synth, first.ctx
+    result = Rollout.of_tracks(synth.model, synth.diffusion, synth.body, ctx.occ, tracks, configs[0],
+                               sdf=ctx.sdf if configs[0].guidance else None, floor_z=ctx.floor_z).run()
+    samples = [Sample(result.sample(k), SampleInfo(bool(result.sample_timeouts[k]),
+                                                   tuple(result.sample_actions[k][: int(result.lengths[k])])))
+               for k in range(len(tracks))]
+    ends = np.cumsum([c.num_samples for c in configs])
+    return [samples[e - c.num_samples:e] for c, e in zip(configs, ends)]
 
 
 def _rows(x: torch.Tensor, n: int) -> torch.Tensor:
@@ -735,10 +761,10 @@ def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
 EpisodeItem = tuple[str, int, Any]
 
 
-def episode_items(sets: Mapping[str, EpisodeSet], keep: Callable[[int], bool] | None = None) -> list[EpisodeItem]:
+def episode_items(sets: Mapping[str, EpisodeSet]) -> list[EpisodeItem]:
     """Every ``(task, index, episode)`` of ``sets`` in run order (tasks in order, then
-    episodes), those whose index ``keep`` accepts when given (a shard's)."""
-    return [(task, i, e) for task, s in sets.items() for i, e in enumerate(s.episodes) if keep is None or keep(i)]
+    episodes)."""
+    return [(task, i, e) for task, s in sets.items() for i, e in enumerate(s.episodes)]
 
 
 class Evaluation:
@@ -794,35 +820,73 @@ class Evaluation:
         return self._rooms[seed]
 
     # ------------------------------------------------------------------ samples
-    def samples(self, job: Job, system: System, episode_index: int) -> Iterator[Sample]:
+    def rollout_config(self, system: System, episode_index: int) -> RolloutConfig:
+        """``system``'s rollout settings on an episode, seeded for its place in its set."""
+        seeds = [sample_seed(self.config.seed, episode_index, k) for k in range(self.config.samples)]
+        return system.rollout_config(self.config.rollout, seeds)
+
+    def samples(self, job: Job, system: System, episode_index: int) -> list[Sample]:
         """The motions of ``system`` on one episode: ``samples`` seeded samples (synthesized
         in one batched call), or the one baseline motion."""
         if system.is_baseline:
-            yield Sample(job.baseline())
-            return
-        seeds = [sample_seed(self.config.seed, episode_index, k) for k in range(self.config.samples)]
-        yield from job.synthesize(system.rollout_config(self.config.rollout, seeds))
+            return [Sample(job.baseline())]
+        return job.synthesize(self.rollout_config(system, episode_index))
 
     def run_episode(self, task: str, index: int, episode, on_sample: Callable[[str], None] | None = None) -> EpisodeRecord:
         """Every system on one episode (``index``: its place in its set, which seeds its
         samples; nothing else does, so the record is the same whichever process runs it and
         whatever ran before). ``on_sample(system name)`` is called after each sample."""
-        t0 = time.perf_counter()
-        try:
-            job = self.job(episode)
-        except SSOMotionError as e:
-            return EpisodeRecord(task, index, episode.id, skipped=str(e), seconds=round(time.perf_counter() - t0, 3))
-        samples: dict[str, list[Scored]] = {}
+        return self.run_group([(task, index, episode)], on_sample)[0]
+
+    def run_group(self, items: Sequence[EpisodeItem], on_sample: Callable[[str], None] | None = None
+                  ) -> list[EpisodeRecord]:
+        """:meth:`run_episode` of episodes of one scene (the items of a
+        :func:`~ssomotion.evaluation.parallel.scene_groups` group), each system's samples of
+        all the rollout episodes in one batched rollout (:func:`synthesize_together`). A
+        record's ``seconds``: its planning and scoring, and its share (by frames) of the
+        rollouts it took part in."""
+        records: list[EpisodeRecord | None] = [None] * len(items)
+        jobs: dict[int, Job] = {}
+        seconds: dict[int, float] = {}
+        for pos, (task, index, episode) in enumerate(items):
+            t0 = time.perf_counter()
+            try:
+                jobs[pos] = self.job(episode)
+            except SSOMotionError as e:
+                records[pos] = EpisodeRecord(task, index, episode.id, skipped=str(e),
+                                             seconds=round(time.perf_counter() - t0, 3))
+            seconds[pos] = time.perf_counter() - t0
+        made: dict[int, dict[str, list[Sample]]] = {pos: {} for pos in jobs}
         for system in self.config.systems:
-            out = samples[system.name] = []
-            for sample in self.samples(job, system, index):
-                scored = job.score(sample)
-                # plain Python numbers: what a shard's JSON gives back, so a merge aggregates the same values
-                out.append(Scored({k: v.item() if isinstance(v, np.generic) else v for k, v in scored.metrics.items()},
-                                  scored.pelvis_xy))
-                if on_sample is not None:
-                    on_sample(system.name)
-        return EpisodeRecord(task, index, episode.id, samples, seconds=round(time.perf_counter() - t0, 3))
+            together = [pos for pos, job in jobs.items() if isinstance(job, RolloutJob) and not system.is_baseline]
+            if together:
+                t0 = time.perf_counter()
+                outs = synthesize_together([jobs[p] for p in together],
+                                           [self.rollout_config(system, items[p][1]) for p in together])
+                share = np.array([sum(len(s.params) for s in out) for out in outs], float)
+                for pos, out, w in zip(together, outs, share / share.sum()):
+                    made[pos][system.name] = out
+                    seconds[pos] += w * (time.perf_counter() - t0)
+            for pos in [p for p in jobs if p not in together]:
+                t0 = time.perf_counter()
+                made[pos][system.name] = self.samples(jobs[pos], system, items[pos][1])
+                seconds[pos] += time.perf_counter() - t0
+        for pos, job in jobs.items():
+            t0 = time.perf_counter()
+            samples: dict[str, list[Scored]] = {}
+            for system in self.config.systems:
+                out = samples[system.name] = []
+                for sample in made[pos][system.name]:
+                    scored = job.score(sample)
+                    # plain Python numbers: what a shard's JSON gives back, so a merge aggregates the same values
+                    out.append(Scored({k: v.item() if isinstance(v, np.generic) else v
+                                       for k, v in scored.metrics.items()}, scored.pelvis_xy))
+                    if on_sample is not None:
+                        on_sample(system.name)
+            task, index, episode = items[pos]
+            records[pos] = EpisodeRecord(task, index, episode.id, samples,
+                                         seconds=round(seconds[pos] + time.perf_counter() - t0, 3))
+        return records
 
     def forget(self, episode) -> None:
         """Let go of what was prepared for ``episode``'s scene (a worker that is done with a
@@ -833,22 +897,24 @@ class Evaluation:
             self.object_sdfs.forget(scene)
 
     def run_items(self, items: Sequence[EpisodeItem]) -> list[EpisodeRecord]:
-        """:meth:`run_episode` on each item in this process, one progress bar per task."""
+        """The records of ``items`` (in their order), run here a scene at a time
+        (:meth:`run_group` on each :func:`~ssomotion.evaluation.parallel.scene_groups`
+        group, as a worker process runs them), one progress bar over all samples."""
         from tqdm.auto import tqdm
 
-        records: list[EpisodeRecord] = []
+        from ssomotion.evaluation.parallel import scene_groups
+
+        records: list[EpisodeRecord | None] = [None] * len(items)
         per_episode = samples_per_episode(self.config)
-        for task in dict.fromkeys(t for t, _, _ in items):
-            mine = [it for it in items if it[0] == task]
-            with tqdm(total=len(mine) * per_episode, desc=task, unit="sample", disable=not self.config.progress,
-                      dynamic_ncols=True) as bar:
-                for _, i, episode in mine:
-                    bar.set_postfix_str(episode.id)
-                    rec = self.run_episode(task, i, episode, on_sample=lambda name: bar.update(1))
+        with tqdm(total=len(items) * per_episode, desc="evaluate", unit="sample", disable=not self.config.progress,
+                  dynamic_ncols=True) as bar:
+            for group in scene_groups(items):
+                bar.set_postfix_str(items[group[0]][2].id)
+                for pos, rec in zip(group, self.run_group([items[p] for p in group], lambda name: bar.update(1))):
                     if rec.skipped is not None:
                         tqdm.write(f"skipped {rec.id}: {rec.skipped}")
                         bar.update(per_episode)
-                    records.append(rec)
+                    records[pos] = rec
         return records
 
     def run(self, sets: Mapping[str, EpisodeSet]) -> EvalRun:

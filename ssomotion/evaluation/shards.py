@@ -1,9 +1,12 @@
 """Sharded evaluation: ``ssomotion evaluate BENCHMARK --shard I/N`` and ``ssomotion evaluate merge``.
 
-A shard ``I/N`` runs the episodes whose index in their task's set satisfies
-``index % N == I`` (strided, so every shard gets a share of every task and room), with the
-same seeds as an unsharded run (:func:`~ssomotion.evaluation.runner.sample_seed` depends
-on the episode's index in its set, not on the shard). It writes ``shard.json`` (format
+A shard ``I/N`` runs whole scenes: the k-th scene of the run (scenes in the order of their
+first episode, :func:`~ssomotion.evaluation.parallel.scenes_in_order`; an episode without a
+scene is one of its own) belongs to shard ``k % N`` with all its episodes, because a scene's
+episodes are rolled out in one batch (:meth:`~ssomotion.evaluation.runner.Evaluation.run_group`)
+and a batch of other rows would round differently. The seeds are an unsharded run's
+(:func:`~ssomotion.evaluation.runner.sample_seed` depends on the episode's index in its
+set, not on the shard). It writes ``shard.json`` (format
 :data:`SHARD_FORMAT`) into its output folder::
 
     {
@@ -52,6 +55,7 @@ from ssomotion.evaluation.runner import (
     Scored,
     assemble,
     check_out,
+    episode_items,
 )
 from ssomotion.io import save_json
 from ssomotion.synthesis.rollout import RolloutConfig
@@ -63,7 +67,8 @@ _SPEC = re.compile(r"^\s*(\d+)\s*/\s*(\d+)\s*$")
 
 @dataclasses.dataclass(frozen=True)
 class Shard:
-    """Shard ``index`` of ``count``: the episodes with ``i % count == index``."""
+    """Shard ``index`` of ``count``: the episodes of every ``count``-th scene from the
+    ``index``-th (see the module docstring)."""
 
     index: int
     count: int
@@ -72,8 +77,12 @@ class Shard:
         if not 0 <= self.index < self.count:
             raise ValueRangeError(f"--shard must be I/N with 0 <= I < N, got {self.index}/{self.count}")
 
-    def keeps(self, i: int) -> bool:
-        return i % self.count == self.index
+    def items(self, items: Sequence[tuple[str, int, Any]]) -> list[tuple[str, int, Any]]:
+        """This shard's share of a run's ``(task, index, episode)`` items, in their order."""
+        from ssomotion.evaluation.parallel import scenes_in_order
+
+        mine = {pos for k, group in enumerate(scenes_in_order(items)) if k % self.count == self.index for pos in group}
+        return [item for pos, item in enumerate(items) if pos in mine]
 
     def __str__(self) -> str:
         return f"{self.index}/{self.count}"
@@ -236,10 +245,12 @@ def merge_shards(paths: Sequence[str | Path]) -> EvalRun:
         config = config_of(first)
         info = ModelInfo.from_json(first["checkpoint"])
         records: list[EpisodeRecord] = []
+        everything = episode_items(sets)
         for name, doc in docs:
             shard = Shard(int(doc["shard"]["index"]), int(doc["shard"]["count"]))
+            mine = {(task, index) for task, index, _ in shard.items(everything)}
             for r in map(record_from_json, doc["episodes"]):
-                if not shard.keeps(r.index):
+                if (r.task, r.index) not in mine:
                     raise SSOMotionError(f"cannot merge: {name} (shard {shard}) holds {r.task} episode {r.index}, "
                                          "which is not in that shard")
                 records.append(r)

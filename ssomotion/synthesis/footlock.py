@@ -26,6 +26,7 @@ touching the path:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import torch
@@ -171,25 +172,55 @@ def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockCo
     params: ``(T, 69)`` world motion; floor_z: floor height, metres; active: ``(T,) bool``
     the frames that may change (default: all); the others come back exactly as given.
     """
-    p = np.asarray(params, np.float32)
-    if p.ndim != 2 or p.shape[1] != 69:
-        raise ValueRangeError(f"foot lock needs a (T, 69) motion, got {p.shape}")
-    if len(p) < 3 or config.iterations == 0:
-        return p.copy()
-    x = torch.as_tensor(p)
+    return lock_feet_all(body, [params], floor_z, config, [active])[0]
+
+
+#: Frames fitted each side of a motion's active frames (their second differences reach
+#: into the frames next to them); the frames further out cannot move and are left out.
+CROP_MARGIN = 2
+
+
+def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, config: FootLockConfig = FootLockConfig(),
+                  active: Sequence[np.ndarray | None] | None = None) -> list[np.ndarray]:
+    """:func:`lock_feet` of several motions ``(T_i, 69)`` on one floor (``active[i]`` the
+    frames of motion i that may change), fitted in one batch: the motions are stacked along
+    the frame axis through one forward-kinematics pass per iteration, and every term is a
+    per-motion mean, so each motion's gradient -- and with Adam's per-number steps, its
+    result -- is the one it gets alone. Only a motion's active frames (and
+    :data:`CROP_MARGIN` each side) are fitted: the others cannot move, and left out they no
+    longer cost a forward-kinematics pass."""
+    out, todo = [], []
     pairs = torch.tensor(FOOT_PAIRS)  # (2, 2)
-    with torch.no_grad():
-        feet = body.joints(x)[:, pairs]  # (T, 2, 2, 3)
-    free = np.ones(len(p), bool) if active is None else np.asarray(active, bool).reshape(-1)
-    if free.shape != (len(p),):
-        raise ValueRangeError(f"foot lock: active must have one flag per frame ({len(p)}), got {free.shape}")
-    stance = np.where(free, stance_feet(feet[:, :, 1, 2].numpy(), floor_z, config), -1)
-    if (stance < 0).all():
-        return p.copy()
-    target = torch.as_tensor(foot_targets(feet.numpy(), stance, config.overlap, free), dtype=x.dtype)
-    gate = torch.as_tensor(free, dtype=x.dtype)[:, None]  # (T, 1): inactive frames keep their angles
+    for i, params in enumerate(motions):
+        p = np.asarray(params, np.float32)
+        if p.ndim != 2 or p.shape[1] != 69:
+            raise ValueRangeError(f"foot lock needs a (T, 69) motion, got {p.shape}")
+        out.append(p.copy())
+        if len(p) < 3 or config.iterations == 0:
+            continue
+        free = np.ones(len(p), bool) if active is None or active[i] is None else np.asarray(active[i], bool).reshape(-1)
+        if free.shape != (len(p),):
+            raise ValueRangeError(f"foot lock: active must have one flag per frame ({len(p)}), got {free.shape}")
+        with torch.no_grad():
+            feet = body.joints(torch.as_tensor(p))[:, pairs]  # (T, 2, 2, 3)
+        stance = np.where(free, stance_feet(feet[:, :, 1, 2].numpy(), floor_z, config), -1)
+        if (stance >= 0).any():
+            on = np.flatnonzero(free)  # fit the active frames and CROP_MARGIN each side (the rest cannot move)
+            a, b = max(int(on[0]) - CROP_MARGIN, 0), min(int(on[-1]) + 1 + CROP_MARGIN, len(p))
+            todo.append((i, a, b, free[a:b], foot_targets(feet.numpy(), stance, config.overlap, free)[a:b]))
+    if not todo:
+        return out
+    sizes = [b - a for _, a, b, _, _ in todo]
+    full = np.array([len(out[i]) for i, _, _, _, _ in todo], float)  # the means are over the whole motion's frames
+    x = torch.as_tensor(np.concatenate([out[i][a:b] for i, a, b, _, _ in todo]))
+    target = torch.as_tensor(np.concatenate([t for *_, t in todo]), dtype=x.dtype)
+    gate = torch.as_tensor(np.concatenate([f for _, _, _, f, _ in todo]), dtype=x.dtype)[:, None]  # inactive frames keep their angles
+    motion = np.repeat(np.arange(len(todo)), sizes)
+    per_frame = torch.tensor(1.0 / full[motion], dtype=x.dtype)
+    same = motion[2:] == motion[:-2]  # second differences inside one motion
+    per_triple = torch.tensor(np.where(same, 1.0 / (full[motion[:-2]] - 2), 0.0), dtype=x.dtype)
     dims = torch.tensor([3 * j + k for j in LEG_JOINTS for k in range(3)])  # joint j's axis-angle: params[3j : 3j + 3]
-    delta = torch.zeros(len(p), len(dims), requires_grad=True)
+    delta = torch.zeros(len(x), len(dims), requires_grad=True)
     weight = torch.full((len(dims),), config.pose_weight)
     weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in ANKLES]] += config.ankle_weight
     feet_points = _foot_skinner(body) if config.floor_weight > 0 else None
@@ -198,15 +229,19 @@ def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockCo
         with torch.enable_grad():
             q = x.index_add(1, dims, delta * gate)
             if feet_points is None:
-                err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
+                err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3))
             else:
                 joints, pts = feet_points(q)
-                err = (joints[:, pairs] - target).pow(2).sum((1, 2, 3)).mean()
-                err = err + config.floor_weight * torch.relu(floor_z - pts[..., 2]).pow(2).sum(-1).mean()
-            loss = err + (weight * delta.pow(2)).sum(1).mean()
-            loss = loss + config.smooth_weight * (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1).mean()
+                err = (joints[:, pairs] - target).pow(2).sum((1, 2, 3))
+                err = err + config.floor_weight * torch.relu(floor_z - pts[..., 2]).pow(2).sum(-1)
+            loss = ((err + (weight * delta.pow(2)).sum(1)) * per_frame).sum()
+            bend = (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1)
+            loss = loss + config.smooth_weight * (bend * per_triple).sum()
             opt.zero_grad(set_to_none=True)
             loss.backward()
         opt.step()
     with torch.no_grad():
-        return x.index_add(1, dims, delta * gate).numpy()
+        q = x.index_add(1, dims, delta * gate).numpy()
+    for (i, a, b, _, _), lo, hi in zip(todo, np.cumsum(sizes) - sizes, np.cumsum(sizes)):
+        out[i][a:b] = q[lo:hi]
+    return out

@@ -34,6 +34,7 @@ loss (the input otherwise).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -129,6 +130,11 @@ def interaction_runs(actions: Sequence[str], tasks: Sequence[int], plan, config:
 class InteractionRefiner:
     """Refines interaction runs of motions of one body in one scene (see the module).
 
+    Several motions are refined in one batch (:meth:`refine_many`): their windows are
+    stacked along the frame axis and go through one forward-kinematics pass per iteration,
+    and every term is a per-window mean, so each window's gradient -- and with Adam's
+    per-number steps, its result -- is the one it gets when refined alone.
+
     Args:
         body: a :class:`~ssomotion.body.model.BodyModel`.
         sdf: the furniture's :class:`~ssomotion.model.sdf.SceneSDF` (world frame), or None
@@ -148,84 +154,156 @@ class InteractionRefiner:
     def refine(self, params: np.ndarray, runs_: Sequence[Run]) -> np.ndarray:
         """``(T, 69)`` ``params`` with each run refined in turn (frames outside the runs
         come back exactly as given)."""
-        p = np.asarray(params, np.float32).copy()
-        if p.ndim != 2 or p.shape[1] != 69:
-            raise ValueRangeError(f"refinement needs a (T, 69) motion, got {p.shape}")
-        for run in runs_:
-            if run.end - run.start < 2 or self.config.iterations == 0:
-                continue
-            a = max(run.start - self.config.context, 0)
-            b = min(run.end + self.config.context, len(p))
-            p[a:b] = self._fit(p[a:b], run.start - a, run.end - a, run)
-        return p
+        return self.refine_many([params], [runs_])[0]
 
-    def loss_terms(self, q: Tensor, free: Tensor, goal_joints: Tensor | None, hold: int,
-                   upright: bool = True) -> dict[str, Tensor]:
-        """The weighted terms of window ``q (N, 69)``: ``free (N,) bool`` the frames that may
-        move (the target acts on the last ``hold`` of them); ``upright``: with the lean term
-        (a sit, not a lie-down)."""
-        cfg = self.config
-        joints, pts = self.skinner(q)  # (N, 22, 3), (N, P, 3)
-        out = {}
-        if self.sdf is not None:
-            depth = torch.relu(-self.sdf.query(pts) - cfg.penetration_tol)
-            out["penetration"] = cfg.w_penetration * depth.pow(2).sum(-1).mean()
-        out["floor"] = cfg.w_floor * torch.relu(self.floor_z - pts[..., 2]).pow(2).sum(-1).mean()
-        if len(q) >= 3:
-            acc = joints[2:] - 2 * joints[1:-1] + joints[:-2]
-            out["acc"] = cfg.w_acc * acc.pow(2).sum((-1, -2)).mean()
-        speed = (joints[1:, 0] - joints[:-1, 0]).norm(dim=-1)
-        out["speed"] = cfg.w_speed * torch.relu(speed - cfg.max_speed / cfg.fps).pow(2).mean()
-        if upright and cfg.w_lean > 0:
-            trunk = joints[:, NECK] - joints[:, PELVIS]
-            across = joints[:, LEFT_HIP, :2] - joints[:, RIGHT_HIP, :2]
-            ahead = (trunk[:, 0] * across[:, 1] - trunk[:, 1] * across[:, 0]) / across.norm(dim=-1).clamp_min(1e-6)
-            back = torch.atan2(-ahead, trunk[:, 2])  # rad the trunk leans back (whole_motion.lean_back)
-            out["lean"] = cfg.w_lean * torch.relu(back - math.radians(cfg.max_lean_deg)).pow(2).mean()
-        if goal_joints is not None:
-            idx = torch.nonzero(free).reshape(-1)[-hold:]
-            out["target"] = cfg.w_target * (joints[idx] - goal_joints).pow(2).sum((-1, -2)).mean()
+    def refine_many(self, motions: Sequence[np.ndarray], runs_per: Sequence[Sequence[Run]]) -> list[np.ndarray]:
+        """Each ``motions[i] (T_i, 69)`` with its runs ``runs_per[i]`` refined in turn, the
+        k-th runs of all motions in one batch."""
+        out = []
+        for p in motions:
+            p = np.asarray(p, np.float32).copy()
+            if p.ndim != 2 or p.shape[1] != 69:
+                raise ValueRangeError(f"refinement needs a (T, 69) motion, got {p.shape}")
+            out.append(p)
+        if self.config.iterations == 0:
+            return out
+        todo = [[r for r in rs if r.end - r.start >= 2] for rs in runs_per]
+        for k in range(max((len(rs) for rs in todo), default=0)):
+            wave = [(i, rs[k]) for i, rs in enumerate(todo) if k < len(rs)]
+            spans = [(max(r.start - self.config.context, 0), min(r.end + self.config.context, len(out[i]))) for i, r in wave]
+            fitted = self._fit([_Window(out[i][a:b], r.start - a, r.end - a, r) for (i, r), (a, b) in zip(wave, spans)])
+            for (i, _), (a, b), q in zip(wave, spans, fitted):
+                out[i][a:b] = q
         return out
 
-    def _fit(self, window: np.ndarray, lo: int, hi: int, run: Run) -> np.ndarray:
+    def _fit(self, windows: Sequence["_Window"]) -> list[np.ndarray]:
+        """The windows fitted together (each kept as given unless its loss went down)."""
         from ssomotion.model.guidance import temporal_basis
 
         cfg = self.config
-        n = len(window)
-        x = torch.as_tensor(window)
-        basis = temporal_basis(n, lo, cfg.knot_frames, free_to=hi if hi < n else None)  # (N, K)
-        free = torch.zeros(n, dtype=torch.bool)
-        free[lo:hi] = True
-        gate = free.to(x.dtype)[:, None]
-        goal_joints = None
-        if run.goal is not None:
-            with torch.no_grad():
-                goal_joints = self.body.joints(torch.as_tensor(run.goal)[None])[0]
+        lay = _Layout.of(windows, self.body)
+        x = torch.as_tensor(np.concatenate([w.params for w in windows]))
+        basis = torch.block_diag(*[temporal_basis(len(w.params), w.lo, cfg.knot_frames,
+                                                  free_to=w.hi if w.hi < len(w.params) else None) for w in windows])
+        gate = lay.free.to(x.dtype)[:, None]
         coef = torch.zeros(basis.shape[1], 69, requires_grad=True)
-        resid = torch.zeros(n, 69, requires_grad=True)
+        resid = torch.zeros(len(x), 69, requires_grad=True)
         opt = torch.optim.Adam([coef, resid], lr=cfg.lr)
-        hold = min(run.hold, hi - lo)
-
-        def total(q: Tensor, smooth: Tensor, r: Tensor) -> Tensor:
-            terms = self.loss_terms(q, free, goal_joints, hold, upright=run.action != "lie")
-            prior = cfg.w_prior * smooth.pow(2).sum(-1).mean() + cfg.w_residual * r.pow(2).sum(-1).mean()
-            return sum(terms.values()) + prior
-
         with torch.no_grad():
-            start_loss = float(total(x, torch.zeros_like(x), torch.zeros_like(x)))
+            start_loss = self.window_losses(x, torch.zeros_like(x), torch.zeros_like(x), lay)
         for _ in range(cfg.iterations):
             with torch.enable_grad():
                 smooth = (basis @ coef) * gate  # the gate makes the fixed frames exact (the basis is ~1e-17 there)
                 r = resid * gate
-                loss = total(x + smooth + r, smooth, r)
+                loss = self.window_losses(x + smooth + r, smooth, r, lay).sum()
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
             opt.step()
         with torch.no_grad():
             smooth, r = (basis @ coef) * gate, resid * gate
             q = x + smooth + r
-            end_loss = float(total(q, smooth, r))
-        return q.numpy() if end_loss < start_loss else window
+            better = (self.window_losses(q, smooth, r, lay) < start_loss).tolist()
+        q = q.numpy()
+        return [q[a:b] if ok else w.params for w, (a, b), ok in zip(windows, lay.spans, better)]
+
+    def window_losses(self, q: Tensor, smooth: Tensor, resid: Tensor, lay: "_Layout") -> Tensor:
+        """``(W,)`` the loss of each window of the stacked ``q (N, 69)`` (its smooth and
+        per-frame displacements ``smooth``, ``resid`` for the prior): the terms of
+        :meth:`frame_terms` and the prior, each a mean over the window's frames."""
+        cfg = self.config
+        terms = self.frame_terms(q, lay)
+        prior = cfg.w_prior * smooth.pow(2).sum(-1) + cfg.w_residual * resid.pow(2).sum(-1)
+        terms["prior"] = (prior, lay.per_frame)
+        total = q.new_zeros(len(lay.spans))
+        for value, weight in terms.values():
+            total = total.index_add(0, lay.window[: len(value)], value * weight)
+        return total
+
+    def frame_terms(self, q: Tensor, lay: "_Layout") -> dict[str, tuple[Tensor, Tensor]]:
+        """``{name: (value, weight)}``: per frame (or frame triple / pair, rows starting at a
+        frame) of the stacked windows ``q (N, 69)``, the weighted term's value and the
+        weight that makes its sum over a window that window's mean (0 where a row is not
+        counted: a difference across two windows, a lie-down's lean)."""
+        cfg = self.config
+        joints, pts = self.skinner(q)  # (N, 22, 3), (N, P, 3)
+        out = {}
+        if self.sdf is not None:
+            depth = torch.relu(-self.sdf.query(pts) - cfg.penetration_tol)
+            out["penetration"] = (cfg.w_penetration * depth.pow(2).sum(-1), lay.per_frame)
+        out["floor"] = (cfg.w_floor * torch.relu(self.floor_z - pts[..., 2]).pow(2).sum(-1), lay.per_frame)
+        acc = joints[2:] - 2 * joints[1:-1] + joints[:-2]
+        out["acc"] = (cfg.w_acc * acc.pow(2).sum((-1, -2)), lay.per_triple)
+        speed = (joints[1:, 0] - joints[:-1, 0]).norm(dim=-1)
+        out["speed"] = (cfg.w_speed * torch.relu(speed - cfg.max_speed / cfg.fps).pow(2), lay.per_pair)
+        if cfg.w_lean > 0:
+            trunk = joints[:, NECK] - joints[:, PELVIS]
+            across = joints[:, LEFT_HIP, :2] - joints[:, RIGHT_HIP, :2]
+            ahead = (trunk[:, 0] * across[:, 1] - trunk[:, 1] * across[:, 0]) / across.norm(dim=-1).clamp_min(1e-6)
+            back = torch.atan2(-ahead, trunk[:, 2])  # rad the trunk leans back (whole_motion.lean_back)
+            out["lean"] = (cfg.w_lean * torch.relu(back - math.radians(cfg.max_lean_deg)).pow(2), lay.per_upright)
+        out["target"] = (cfg.w_target * (joints - lay.goal_joints).pow(2).sum((-1, -2)), lay.per_target)
+        return out
+
+
+@dataclass(frozen=True)
+class _Window:
+    """A run's frames with its fixed context: ``params (N, 69)``, free frames ``[lo, hi)``."""
+
+    params: np.ndarray
+    lo: int
+    hi: int
+    run: Run
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where the windows lie in their stack (N frames in all) and each row's weight in its
+    window's means: ``window (N,)`` the window of each frame; ``free (N,) bool``;
+    ``per_frame (N,)`` 1/n; ``per_pair (N-1,)`` / ``per_triple (N-2,)`` 1/(n-1) / 1/(n-2)
+    for a difference inside one window, 0 across two; ``per_upright (N,)`` 1/n in sits
+    (lean term), 0 in lie-downs; ``per_target (N,)`` 1/hold on the last ``hold`` free frames
+    of a window with a target pose, whose joints are ``goal_joints (N, 22, 3)`` there."""
+
+    spans: tuple[tuple[int, int], ...]
+    window: Tensor
+    free: Tensor
+    per_frame: Tensor
+    per_pair: Tensor
+    per_triple: Tensor
+    per_upright: Tensor
+    per_target: Tensor
+    goal_joints: Tensor
+
+    @classmethod
+    def of(cls, windows: Sequence[_Window], body) -> "_Layout":
+        sizes = [len(w.params) for w in windows]
+        n = sum(sizes)
+        ends = np.cumsum(sizes)
+        spans = tuple((int(e - s), int(e)) for s, e in zip(sizes, ends))
+        window = np.repeat(np.arange(len(windows)), sizes)
+        free = np.zeros(n, bool)
+        per_frame = np.repeat([1.0 / s for s in sizes], sizes)
+        upright = np.zeros(n)
+        target = np.zeros(n)
+        goal = np.zeros((n, 22, 3), np.float32)
+        for w, (a, b) in zip(windows, spans):
+            free[a + w.lo:a + w.hi] = True
+            if w.run.action != "lie":
+                upright[a:b] = 1.0 / (b - a)
+            if w.run.goal is not None:
+                hold = min(w.run.hold, w.hi - w.lo)
+                with torch.no_grad():
+                    goal[a + w.hi - hold:a + w.hi] = body.joints(torch.as_tensor(w.run.goal)[None])[0].numpy()
+                target[a + w.hi - hold:a + w.hi] = 1.0 / hold
+
+        def within(gap: int) -> np.ndarray:
+            same = window[gap:] == window[:-gap]
+            count = np.array([max(s - gap, 1) for s in sizes])[window[:-gap]]
+            return np.where(same, 1.0 / count, 0.0)
+
+        f = functools.partial(torch.tensor, dtype=torch.float32)
+        return cls(spans, torch.as_tensor(window), torch.as_tensor(free), f(per_frame), f(within(1)), f(within(2)),
+                   f(upright), f(target), torch.as_tensor(goal))
 
 
 def refine_interactions(body, params: np.ndarray, actions: Sequence[str], tasks: Sequence[int], plan, sdf,
@@ -233,7 +311,15 @@ def refine_interactions(body, params: np.ndarray, actions: Sequence[str], tasks:
     """``(T, 69)`` ``params`` with its interaction runs refined (see the module docstring):
     ``actions (T,)`` / ``tasks (T,)`` per frame, ``plan`` the planned tasks (their targets
     and holds), ``sdf`` the furniture SDF (None: no penetration term), ``floor_z`` metres."""
-    found = interaction_runs(actions, tasks, plan, config)
-    if not found:
-        return np.asarray(params, np.float32).copy()
-    return InteractionRefiner(body, sdf, floor_z, config).refine(params, found)
+    return refine_all(body, [params], [actions], [tasks], [plan], sdf, floor_z, config)[0]
+
+
+def refine_all(body, motions: Sequence[np.ndarray], actions: Sequence[Sequence[str]], tasks: Sequence[Sequence[int]],
+               plans: Sequence, sdf, floor_z: float, config: RefineConfig = RefineConfig()) -> list[np.ndarray]:
+    """:func:`refine_interactions` of several motions in one scene (per motion: its
+    frames' actions and tasks and its plan), refined in one batch with the result of each
+    alone (:class:`InteractionRefiner`)."""
+    found = [interaction_runs(a, t, p, config) for a, t, p in zip(actions, tasks, plans)]
+    if not any(found):
+        return [np.asarray(m, np.float32).copy() for m in motions]
+    return InteractionRefiner(body, sdf, floor_z, config).refine_many(motions, found)

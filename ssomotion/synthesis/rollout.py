@@ -17,6 +17,12 @@ still running (possibly on different tasks), and a sample that has finished its 
 drops out. So sample k of a K-sample rollout is the 1-sample rollout seeded with its seed
 (up to float rounding of batched arithmetic), and its length is its own.
 
+The samples may also follow different plans from different starts in the same scene
+(:meth:`Rollout.of_tracks`, one :class:`Track` each): an evaluation rolls out all of a
+room's episodes in one batch, whose rounds cost less per sample than small ones. The
+clean-ups after the rounds (foot lock, refinement) are batched over the samples too,
+each with the result it gets alone.
+
 :class:`Rollout` is an iterator of events (:class:`RoundStarted`, :class:`DenoiseStepEvent`,
 :class:`RoundDone`, :class:`TaskSwitched`, :class:`Finished`) so the viewer can show
 everything live and cancel between steps by simply no longer iterating.
@@ -39,10 +45,10 @@ from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, FPS, HINT_DIM, GuidanceConfig, SamplerConfig
 from ssomotion.model.diffusion import GaussianDiffusion
 from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, TriPlaneMaps, triplane_fast
-from ssomotion.synthesis.footlock import FootLockConfig, lock_feet
+from ssomotion.synthesis.footlock import FootLockConfig, lock_feet_all
 from ssomotion.synthesis.offsets import inertialise, land, turn_to
 from ssomotion.synthesis.plan import PlannedTask
-from ssomotion.synthesis.refine import RefineConfig, refine_interactions
+from ssomotion.synthesis.refine import RefineConfig, refine_all
 from ssomotion.synthesis.smooth import SmoothConfig, smooth_path, task_ends
 from ssomotion.synthesis.solid import furniture_sdf
 
@@ -265,6 +271,16 @@ Event = RoundStarted | DenoiseStepEvent | RoundDone | TaskSwitched | Finished
 
 
 # --------------------------------------------------------------------------- rollout
+@dataclass(frozen=True)
+class Track:
+    """One sample of a multi-plan rollout (:meth:`Rollout.of_tracks`): its ``plan``, its
+    ``start_params (69,)`` world start pose and its noise ``seed``."""
+
+    plan: Sequence[PlannedTask]
+    start_params: np.ndarray
+    seed: int
+
+
 @dataclass
 class Rollout:
     """Roll ``plan`` out from ``start_params`` in a scene.
@@ -282,6 +298,8 @@ class Rollout:
         foot_lock_config: the foot lock's settings (used when ``config.foot_lock``).
         refine_config: the interaction refinement's settings (used when ``config.refine``).
         smooth_config: the pelvis-path smoothing's settings (used when ``config.smooth_path``).
+        tracks: per sample its own plan, start and seed (:meth:`of_tracks`); None: every
+            sample rolls ``plan`` out from ``start_params``, seeded by ``config.seeds``.
     """
 
     model: object
@@ -297,16 +315,35 @@ class Rollout:
     foot_lock_config: FootLockConfig = field(default_factory=FootLockConfig)
     refine_config: RefineConfig = field(default_factory=RefineConfig)
     smooth_config: SmoothConfig = field(default_factory=SmoothConfig)
+    tracks: Sequence[Track] | None = None
 
     def __post_init__(self) -> None:
-        if not self.plan:
-            raise ValueRangeError("nothing to roll out: the plan has no tasks")
         if self.config.history >= self.config.round_frames:
             raise ValueRangeError("history must be shorter than a round")
-        p = np.asarray(self.start_params, np.float64).reshape(-1)
-        if p.shape != (69,) or not np.isfinite(p).all():
-            raise ValueRangeError("start pose must be 69 finite numbers (orient 3, body pose 63, translation 3)")
-        self._seeds = self.config.seeds
+        if self.tracks is None:
+            self._tracks = [Track(self.plan, self.start_params, seed) for seed in self.config.seeds]
+        else:
+            if len(self.tracks) != self.config.num_samples:
+                raise ValueRangeError(f"{len(self.tracks)} tracks for {self.config.num_samples} samples")
+            self._tracks = list(self.tracks)
+        for tr in self._tracks:
+            if not tr.plan:
+                raise ValueRangeError("nothing to roll out: the plan has no tasks")
+            p = np.asarray(tr.start_params, np.float64).reshape(-1)
+            if p.shape != (69,) or not np.isfinite(p).all():
+                raise ValueRangeError("start pose must be 69 finite numbers (orient 3, body pose 63, translation 3)")
+
+    @classmethod
+    def of_tracks(cls, model, diffusion, body, occ, tracks: Sequence[Track], config: RolloutConfig = RolloutConfig(),
+                  **kwargs) -> "Rollout":
+        """One batched rollout of ``tracks`` (each its own plan, start and seed) in one
+        scene; ``config.num_samples`` and its seeds are the tracks'; ``kwargs`` as for the
+        constructor (sdf, floor_z, the clean-ups' configs)."""
+        if not tracks:
+            raise ValueRangeError("nothing to roll out: no tracks")
+        config = dataclasses.replace(config, num_samples=len(tracks), sample_seeds=tuple(int(t.seed) for t in tracks))
+        return cls(model, diffusion, body, occ, tracks[0].plan, tracks[0].start_params, config, tracks=tuple(tracks),
+                   **kwargs)
 
     # ------------------------------------------------------------------ public
     def __iter__(self) -> Iterator[Event]:
@@ -322,20 +359,20 @@ class Rollout:
     def events(self) -> Iterator[Event]:
         cfg = self.config
         h, new_frames = cfg.history, cfg.round_frames - cfg.history
-        start = np.repeat(np.asarray(self.start_params, np.float64)[None], h, 0)  # (H, 69)
-        tracks = [_Track(i, start, torch.Generator().manual_seed(seed), [self.plan[0].action] * h, [0] * h)
-                  for i, seed in enumerate(self._seeds)]
+        tracks = [_Track(i, np.repeat(np.asarray(spec.start_params, np.float64)[None], h, 0),  # (H, 69)
+                         torch.Generator().manual_seed(int(spec.seed)), [spec.plan[0].action] * h, [0] * h, spec.plan)
+                  for i, spec in enumerate(self._tracks)]
         for tr in tracks:
             yield from self._advance(tr)
         rnd = 0
-        while running := [tr for tr in tracks if tr.task < len(self.plan)]:
+        while running := [tr for tr in tracks if tr.task < len(tr.plan)]:
             new, started, steps, target_known = self._round(rnd, running)
             yield started
             yield from steps
             x = new.pop().astype(np.float64)  # (R, S, 69) the final world motion of the round
             joined = self._join(np.stack([tr.motion[-h:] for tr in running]), x)  # (R, S, 69)
             for tr, b, known in zip(running, joined, target_known):
-                task = self.plan[tr.task]
+                task = tr.plan[tr.task]
                 if cfg.land:
                     b = self._land(tr, task, b, known)
                 tr.motion = np.concatenate([tr.motion[:-h], b])
@@ -350,14 +387,16 @@ class Rollout:
             for tr in tracks:
                 tr.motion = smooth_path(tr.motion, task_ends(tr.tasks), FPS, self.smooth_config)
         if cfg.foot_lock:
-            for tr in tracks:
-                active = np.isin(np.asarray(tr.actions), self.foot_lock_config.actions)
-                tr.motion = lock_feet(self.body, tr.motion, self.floor_z, self.foot_lock_config, active).astype(np.float64)
+            active = [np.isin(np.asarray(tr.actions), self.foot_lock_config.actions) for tr in tracks]
+            locked = lock_feet_all(self.body, [tr.motion for tr in tracks], self.floor_z, self.foot_lock_config, active)
+            for tr, m in zip(tracks, locked):
+                tr.motion = m.astype(np.float64)
         if cfg.refine:
-            sdf = furniture_sdf(self.occ)
-            for tr in tracks:
-                tr.motion = refine_interactions(self.body, tr.motion, tr.actions, tr.tasks, self.plan, sdf, self.floor_z,
-                                                self.refine_config).astype(np.float64)
+            refined = refine_all(self.body, [tr.motion for tr in tracks], [tr.actions for tr in tracks],
+                                 [tr.tasks for tr in tracks], [tr.plan for tr in tracks], furniture_sdf(self.occ),
+                                 self.floor_z, self.refine_config)
+            for tr, m in zip(tracks, refined):
+                tr.motion = m.astype(np.float64)
         if cfg.smooth_path and cfg.refine:  # the refinement's moves, smoothed with every other frame kept
             for tr in tracks:
                 keep = np.flatnonzero(~np.isin(np.asarray(tr.actions), INTERACTIONS))
@@ -368,14 +407,14 @@ class Rollout:
         """Move sample ``tr`` past its current task when that is over: reached at its last
         frame (after at least one round) or out of rounds (a timeout; a task with a cap of
         0 rounds times out before any). One :class:`TaskSwitched` per task left."""
-        while tr.task < len(self.plan):
-            task = self.plan[tr.task]
+        while tr.task < len(tr.plan):
+            task = tr.plan[tr.task]
             reached = tr.rounds > 0 and self._reached(task, tr.motion[-1])
             if not reached and tr.rounds < self._cap(task):
                 return
             if not reached:
                 tr.timeouts.append(tr.task)
-            nxt = tr.task + 1 if tr.task + 1 < len(self.plan) else None
+            nxt = tr.task + 1 if tr.task + 1 < len(tr.plan) else None
             yield TaskSwitched(tr.task, nxt, "reached" if reached else "timeout", tr.index)
             tr.task, tr.rounds = tr.task + 1, 0
 
@@ -412,7 +451,7 @@ class Rollout:
             hist_c.append(clip.transformed(r, t, self.body).params)
             hist_j.append(joints @ r.T + t)  # the same rigid move as the params: (H, 22, 3) canonical
         maps = [triplane_fast(self.occ, f) for f in anchors]
-        tasks = [self.plan[tr.task] for tr in running]
+        tasks = [tr.plan[tr.task] for tr in running]
         rounds_left = [self._cap(task) - tr.rounds for task, tr in zip(tasks, running)]
         batch = self._batch(tasks, to_can, hist_c, hist_j, maps, rounds_left, [tr.motion[-1] for tr in running])
         samples = tuple(tr.index for tr in running)
@@ -624,6 +663,7 @@ class _Track:
         gen: its noise generator.
         actions, tasks: action name / task index of each of its frames.
         timeouts: the tasks it timed out on.
+        plan: its planned tasks.
         task: the task it is on (``len(plan)``: finished).
         rounds: rounds it has run on that task.
     """
@@ -633,6 +673,7 @@ class _Track:
     gen: torch.Generator
     actions: list[str]
     tasks: list[int]
+    plan: Sequence[PlannedTask]
     timeouts: list[int] = field(default_factory=list)
     task: int = 0
     rounds: int = 0
