@@ -36,6 +36,15 @@ def pytest_configure(config) -> None:
     import torch._dynamo  # noqa: F401
 
 
+@pytest.fixture(scope="session")
+def tiny_ckpt(tmp_path_factory) -> Path:
+    """One tiny random control checkpoint (:func:`synth_helpers.tiny_checkpoint`) for the
+    whole test run; tests read it and never change it."""
+    from synth_helpers import tiny_checkpoint
+
+    return tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt")
+
+
 @pytest.fixture
 def mocap_dir() -> Path:
     return require_shared(MOCAP)

@@ -6,7 +6,6 @@ import json
 
 import pytest
 
-from synth_helpers import tiny_checkpoint
 from ssomotion.cli import main
 
 
@@ -21,8 +20,8 @@ def test_cost_json_reproduces_the_papers_table(capsys):
     assert res["params"]["total"] > res["params"]["base"] > 0
 
 
-def test_bench_synthesis_json(tmp_path, capsys):
-    ckpt = tiny_checkpoint(tmp_path / "tiny.pt")
+def test_bench_synthesis_json(tmp_path, capsys, tiny_ckpt):
+    ckpt = tiny_ckpt
     assert main(["bench", "synthesis", "--checkpoint", str(ckpt), "--repeats", "1", "--long-steps", "3", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert set(res) >= {"round_ms_3", "round_ms_50", "round_ms_20", "rtf_50", "round_ms_50_via_model", "round_ms_50_unguided", "round_ms_50_walk"}

@@ -198,13 +198,12 @@ def test_paper_metrics_are_the_same_with_the_figures_beside_them(body, demo):
 
 
 # --------------------------------------------------------------------------- the command
-def test_evaluate_gates_command_writes_the_gate_table(tmp_path, capsys):
+def test_evaluate_gates_command_writes_the_gate_table(tmp_path, capsys, tiny_ckpt):
     """`ssomotion evaluate gates` runs walks, sits and lie-downs in every kind of gate room
     and scores every sample (a random tiny model fails: exit code 1, and says which)."""
-    from synth_helpers import tiny_checkpoint
     from ssomotion.cli import main
 
-    ckpt = tiny_checkpoint(tmp_path / "tiny.pt")
+    ckpt = tiny_ckpt
     out = tmp_path / "gates"
     code = main(["evaluate", "gates", "--rooms", "0", "--prox-rooms", "1", "--episodes", "1", "--samples", "1",
                  "--steps", "2", "--extra-rounds", "0", "--checkpoint", str(ckpt), "--quiet", "-o", str(out)])

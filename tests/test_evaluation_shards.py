@@ -18,7 +18,6 @@ import pytest
 from ssomotion.cli import main
 from ssomotion.evaluation.reference import TASK_METRICS
 from ssomotion.evaluation.runner import ABLATIONS, FULL_MODEL
-from synth_helpers import tiny_checkpoint
 
 SMOKE = ["--episodes", "2", "--samples", "1", "--steps", "1", "--extra-rounds", "0", "--quiet"]
 SYSTEMS = [FULL_MODEL.name] + [s.name for s in ABLATIONS]
@@ -26,8 +25,8 @@ TASKS = ("locomotion", "sit", "lie", "prediction")
 
 
 @pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory) -> Path:
-    return tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt")
+def checkpoint(tiny_ckpt) -> Path:
+    return tiny_ckpt
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from synth_helpers import tiny_checkpoint
 from ssomotion.body.motion import Motion
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.synthesis.api import Synthesizer, run_rollout, save_motion
@@ -18,8 +17,8 @@ from ssomotion.synthesis.rollout import (
 
 
 @pytest.fixture(scope="module")
-def synth(tmp_path_factory):
-    return Synthesizer(tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt"))
+def synth(tiny_ckpt):
+    return Synthesizer(tiny_ckpt)
 
 
 @pytest.fixture(scope="module")

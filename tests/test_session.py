@@ -384,11 +384,10 @@ def test_no_checkpoint_means_disabled_with_reason(demo_prepared, tmp_path):
     assert not session.start_rollout() and session.status.is_error
 
 
-def test_synthesis_backend_drives_the_session(demo_prepared, tmp_path):
+def test_synthesis_backend_drives_the_session(demo_prepared, tmp_path, tiny_ckpt):
     """The real synthesis backend (a tiny random checkpoint) through the session protocol."""
-    from synth_helpers import tiny_checkpoint
 
-    ckpt = tiny_checkpoint(tmp_path / "tiny.pt")
+    ckpt = tiny_ckpt
     backend, reason = find_rollout_backend(ckpt)
     assert backend is not None and reason == ""
     backend.steps = 2

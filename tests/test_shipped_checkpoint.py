@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from synth_helpers import tiny_checkpoint
 from ssomotion.cli import main
 from ssomotion.model.checkpoint import Checkpoint, read_checkpoint, save_checkpoint
 from ssomotion.synthesis.api import DEFAULT_CHECKPOINT
 
 
-def test_export_keeps_ema_weights_and_drops_training_state(tmp_path):
-    src = read_checkpoint(tiny_checkpoint(tmp_path / "t.pt"))
+def test_export_keeps_ema_weights_and_drops_training_state(tmp_path, tiny_ckpt):
+    src = read_checkpoint(tiny_ckpt)
     ema = {k: v + 1.0 if v.is_floating_point() else v for k, v in src.model_state.items()}
     full = Checkpoint(**{**src.__dict__, "ema_state": ema, "optimizer_state": {"state": {}, "param_groups": []}, "path": None})
     save_checkpoint(tmp_path / "full.pt", full)

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import torch
 
-from synth_helpers import tiny_checkpoint
 from ssomotion.body.model import BodyModel
 from ssomotion.body.poses import named_pose
 from ssomotion.errors import ValueRangeError
@@ -103,8 +102,8 @@ def test_lock_leaves_a_motion_without_stance_alone(body):
         lock_feet(body, p[:, :60])
 
 
-def test_rollout_locks_feet_at_the_end_unless_switched_off(tmp_path):
-    synth = Synthesizer(tiny_checkpoint(tmp_path / "tiny.pt"))
+def test_rollout_locks_feet_at_the_end_unless_switched_off(tiny_ckpt):
+    synth = Synthesizer(tiny_ckpt)
     ctx = synth.prepare(None)
     runs_ = {}
     for lock in (False, True):

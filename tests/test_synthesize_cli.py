@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synth_helpers import tiny_checkpoint
 from ssomotion.cli import build_parser, main
 from ssomotion.commands.synthesize import resolve_inputs
 from ssomotion.errors import InputFileError
@@ -22,8 +21,8 @@ FAST = ["--steps", "1", "--no-guidance"]
 
 
 @pytest.fixture(scope="module")
-def ckpt(tmp_path_factory) -> Path:
-    return tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt")
+def ckpt(tiny_ckpt) -> Path:
+    return tiny_ckpt
 
 
 @pytest.fixture(scope="module")

@@ -596,17 +596,15 @@ def test_big_scenes_play_from_the_coarser_preview(qapp, monkeypatch):
         plotter.close()
 
 
-def test_synthesize_steps_rounds_and_denoising_in_the_window(qapp, tmp_path):
+def test_synthesize_steps_rounds_and_denoising_in_the_window(qapp, tiny_ckpt):
     """A tiny random checkpoint: Synthesize makes a motion and the timeline grows with it; D
     steps the denoising, each step moving the ghost skeletons (the predicted x0)."""
     from PySide6.QtCore import Qt
     from PySide6.QtTest import QTest
-    from synth_helpers import tiny_checkpoint
-
     from viewer.session import Session
     from viewer.window import MainWindow
 
-    ckpt = tiny_checkpoint(tmp_path / "tiny.pt")
+    ckpt = tiny_ckpt
     s = Session(body=CapsulePoser("viewer tests"), checkpoint=ckpt)
     assert s.rollout_backend is not None
     s.rollout_backend.steps = 4  # four denoising steps per round keep it quick

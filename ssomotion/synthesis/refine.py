@@ -69,7 +69,10 @@ class RefineConfig:
         w_target: per m^2 of joint offset from the target, summed over joints.
         max_lean_deg, w_lean: the trunk (pelvis -> neck) may lean back this far from the
             vertical before the lean term acts, per rad^2 beyond it (a body that sits down
-            leaning back falls; the training sits lean back at most 5.9 degrees).
+            leaning back falls; the training sits lean back at most 5.9 degrees). 10 and 200
+            left a fall of up to 34 degrees in the frames where the body lands on the seat
+            (12 of 30 gate sit samples in five rooms over the gate's 20); 5 and 2000 left at
+            most 18, the furniture depth and the facing as they were.
         w_prior, w_residual: per unit^2 of the smooth displacement / the per-frame residual,
             summed over the 69 numbers.
         fps: frames per second of the motion.
@@ -88,8 +91,8 @@ class RefineConfig:
     w_acc: float = 1e4
     w_speed: float = 1e4
     w_target: float = 30.0
-    max_lean_deg: float = 10.0
-    w_lean: float = 200.0
+    max_lean_deg: float = 5.0
+    w_lean: float = 2000.0
     w_prior: float = 0.01
     w_residual: float = 1.0
     fps: float = 30.0
