@@ -1,12 +1,15 @@
 """The viewer at 1280 x 800 (issue 16, item 3) under a display: the laptop layout and its
 memory, "Synthesize to the end", the start pose following a loaded motion, the follow
-camera, A/B comparison, "Record video…" and "Export motion…". A real window, real clicks
-and keys (QTest), file dialogs answered by typing into them, and screenshots checked."""
+camera, A/B comparison (also ``ssomotion view --second``), "Record video…" and "Export
+motion…". A real window, real clicks and keys (QTest), file dialogs answered by typing into
+them, and screenshots checked."""
 
 from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -17,13 +20,6 @@ from viewer.body import CapsulePoser, preload
 preload()  # torch before any OpenGL context
 
 SIZE = (1280, 800)
-
-
-@pytest.fixture(scope="module")
-def tiny_ckpt(tmp_path_factory):
-    from synth_helpers import tiny_checkpoint
-
-    return tiny_checkpoint(tmp_path_factory.mktemp("ckpt") / "tiny.pt")
 
 
 def open_window(session, layout=None):
@@ -510,3 +506,132 @@ def test_export_motion_action_writes_both_formats_and_reports_errors(laptop, tmp
     assert not win.export_motion(tmp_path / "y.npz", up="y") and "Z up" in s.status.text
     s.apply_motion(None)
     settle(win)
+
+
+# --------------------------------------------------------------------------- ssomotion view --second
+REPO = Path(__file__).resolve().parents[1]
+
+
+def view_main(*args, timeout: float = 300):
+    """``ssomotion view ARGS`` through :func:`ssomotion.cli.main`, in a fresh interpreter (its
+    own QApplication and window, as from the shell) on this test's display."""
+    import subprocess
+    import sys
+
+    code = "import sys; from ssomotion.cli import main; raise SystemExit(main(['view'] + sys.argv[1:]))"
+    env = dict(os.environ, QT_QPA_PLATFORM="xcb")
+    return subprocess.run([sys.executable, "-c", code, *map(str, args)], cwd=REPO, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def save_params(path, params, fps=30.0):
+    """A motion file with ``params`` only: the viewer computes the joints with its own body."""
+    np.savez(path, params=params, fps=np.float64(fps))
+    return path
+
+
+def test_view_command_draws_the_second_motion_as_the_ghost(tmp_path):
+    """``ssomotion view --motion A --second B --screenshot``: the window at 1280 x 800 (B's long
+    penetration read-out does not widen it) with B as the translucent blue ghost; the same
+    command without ``--second`` differs in the 3D view only there."""
+    require_display()
+    from PIL import Image
+
+    from viewer.compare import GHOST_RGB
+
+    body = CapsulePoser("viewer tests")
+    a = save_params(tmp_path / "a.npz", walk(body, (-0.3, -0.9), (0.5, -0.9), -90.0, n=31))
+    b = bed_motion(body)  # frame 11 beside the bed; two frames in it
+    b[3:6, 68] -= 0.1  # and three under the floor: a long read-out for B, both channels
+    b = save_params(tmp_path / "second_motion_of_the_comparison.npz", b)
+    shots = {}
+    for name, extra in (("ab", ["--second", b]), ("a", [])):
+        out = tmp_path / f"{name}.png"
+        r = view_main("--motion", a, *extra, "--frame", 11, "--screenshot", out, "--size", "1280x800")
+        assert r.returncode == 0, r.stderr[-2000:]
+        assert f"wrote {out} (1280x800" in r.stdout
+        img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+        assert img.shape == (800, 1280, 3)
+        shots[name] = img
+    # inside the 3D view (the left 55 % at least, under the menu bar, above the timeline)
+    area = (slice(40, 520), slice(0, 700))
+    diff = np.abs(shots["ab"] - shots["a"]).max(-1)[area] > 20
+    assert 300 < diff.sum() < 0.05 * diff.size, diff.sum()  # the ghost, not another layout or camera
+    tint = (shots["ab"] - shots["a"])[area][diff]
+    blue = np.asarray(GHOST_RGB)
+    assert (tint @ (blue - blue.mean())).mean() > 0  # shifted toward the ghost's blue
+
+
+def test_view_command_rejects_a_bad_second_motion_in_one_line(tmp_path, capsys):
+    """A missing or non-motion ``--second`` (and a bad ``--frame``): one line naming it, exit
+    code 2, no screenshot; before any window opens."""
+    from ssomotion.cli import main
+
+    a = save_params(tmp_path / "a.npz", walk(CapsulePoser("viewer tests"), (-0.3, -0.9), (0.5, -0.9), -90.0, n=31))
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, poses=np.zeros((3, 165)))
+    shot = tmp_path / "shot.png"
+    cases = [
+        (["--second", tmp_path / "nope.npz"], ["nope.npz", "no such motion file"]),
+        (["--second", bad], ["bad.npz", "not a motion file"]),
+        (["--second", a, "--frame", 32], ["--frame 32", "31 frames"]),
+        (["--frame", 0], ["--frame"]),
+    ]
+    for extra, expect in cases:
+        argv = ["view", "--motion", str(a), *map(str, extra), "--screenshot", str(shot), "--size", "1280x800"]
+        assert main(argv) == 2, extra
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("ssomotion view: error:") and all(e in err[0] for e in expect), err
+        assert not shot.exists()
+    assert main(["view", "--frame", "3", "--screenshot", str(shot)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "needs --motion" in err[0] and not shot.exists()
+
+
+#: Run ``ssomotion view ARGS`` (no --screenshot: the interactive window) through cli.main, and
+#: quit it once slot B is filled, printing what the window shows.
+INTERACTIVE = """
+import sys, time
+from PySide6.QtCore import QTimer
+from PySide6.QtWidgets import QApplication
+app = QApplication(['ssomotion view'])
+t0 = time.monotonic()
+
+def check():
+    from viewer.window import MainWindow
+    wins = [w for w in app.topLevelWidgets() if isinstance(w, MainWindow)]
+    w = wins[0] if wins else None
+    if w is None or w.busy or w.compare.motion is None:
+        if time.monotonic() - t0 > 120:
+            print('timed out:', w and w.session.status.text, flush=True)
+            app.exit(3)
+        else:
+            QTimer.singleShot(200, check)
+        return
+    print('shown', w.session.frame_index, w.compare.label, w.width(), not w.maps_dock.visibleRegion().isEmpty(), flush=True)
+    app.quit()
+
+QTimer.singleShot(500, check)
+from ssomotion.cli import main
+raise SystemExit(main(['view'] + sys.argv[1:]))
+"""
+
+
+def test_view_command_opens_the_window_with_the_second_motion(tmp_path):
+    """``ssomotion view --motion A --second B --frame N --tab maps`` without ``--screenshot``:
+    the window loads A, then B from A's result (A's worker thread may still be returning
+    then; freeing it under it aborted the process: "QThread: Destroyed while thread is still
+    running"), on frame N with the maps in front."""
+    import subprocess
+    import sys
+
+    require_display()
+    body = CapsulePoser("viewer tests")
+    a = save_params(tmp_path / "a.npz", walk(body, (-0.3, -0.9), (0.5, -0.9), -90.0, n=130))
+    b = save_params(tmp_path / "b.npz", bed_motion(body, n=130))  # as long as a synthesised sit (B's job outlasts A's thread)
+    env = dict(os.environ, QT_QPA_PLATFORM="xcb", XDG_CONFIG_HOME=str(tmp_path / "config"))
+    r = subprocess.run([sys.executable, "-c", INTERACTIVE, "--motion", str(a), "--second", str(b), "--frame", "7",
+                        "--tab", "maps", "--size", "1280x800"], cwd=REPO, env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-2000:]
+    assert "shown 6 b.npz 1280 True" in r.stdout, r.stdout

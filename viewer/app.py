@@ -30,6 +30,10 @@ class ViewOptions:
     Attributes:
         scene: scene or SSO file; None = the demo room.
         motion: motion ``.npz`` to play.
+        second: a second motion ``.npz`` shown as the A/B ghost (slot B, :mod:`viewer.compare`).
+        frame: the motion frame to show, 1-based as the timeline counts (None: the first).
+        tab: the side dock in front when the controls and the maps are tabbed (``"controls"`` or
+            ``"maps"``; None: as the layout has it, the controls in the default one).
         checkpoint: synthesis checkpoint.
         screenshot: save the window to this PNG and exit.
         start: ``(x, y, heading_deg)``; goal: ``(x, y)``; task: ``(action, instance)``;
@@ -39,6 +43,9 @@ class ViewOptions:
 
     scene: Path | None = None
     motion: Path | None = None
+    second: Path | None = None
+    frame: int | None = None
+    tab: str | None = None
     checkpoint: Path | None = None
     screenshot: Path | None = None
     start: tuple[float, float, float] | None = None
@@ -52,9 +59,11 @@ class ViewOptions:
 def run_view(opts: ViewOptions) -> int:
     """Entry point of ``ssomotion view`` (returns the exit code; user errors raise
     :class:`SSOMotionError`). Without a scene, a motion's own ``scene`` entry is opened
-    when that file exists, else the demo room."""
+    when that file exists, else the demo room. ``second`` (the A/B ghost) is shown in the
+    scene of the first motion."""
     if opts.scene is None and opts.motion is not None:
         opts = replace(opts, scene=scene_of_motion(opts.motion))
+    check_motions(opts)
     if have_display():
         return run_window(opts)
     if opts.screenshot is not None and PrivateXvfb.available():
@@ -64,6 +73,19 @@ def run_view(opts: ViewOptions) -> int:
     why = "DISPLAY is not set" + ("" if PrivateXvfb.available() else " and Xvfb is not installed")
     print(f"ssomotion view: no display ({why}); rendering the 3D view and the maps off-screen to {out}", flush=True)
     return run_headless(opts, out)
+
+
+def check_motions(opts: ViewOptions) -> None:
+    """Read ``second`` and check ``frame`` against ``motion`` before any window opens: a file
+    that is not a motion, or a frame past the motion's end, is one line (:class:`SSOMotionError`)."""
+    from viewer.motion import load_motion
+
+    if opts.second is not None:
+        load_motion(opts.second)
+    if opts.frame is not None and opts.motion is not None:
+        n = len(load_motion(opts.motion))
+        if not 1 <= opts.frame <= n:
+            raise SSOMotionError(f"--frame {opts.frame}: {opts.motion} has {n} frames (1..{n})")
 
 
 def scene_of_motion(path: Path) -> Path | None:
@@ -141,8 +163,18 @@ def run_window(opts: ViewOptions) -> int:
                 apply_setup(session, opts)
             except SSOMotionError:
                 pass  # the message is in the status bar
+
+            def after_motion() -> None:
+                if opts.frame is not None:
+                    session.seek(opts.frame - 1)
+                if opts.second is not None:
+                    win.load_second(opts.second)
+
             if opts.motion is not None:
-                win.load_motion(opts.motion)
+                win.load_motion(opts.motion, then=after_motion)
+            else:
+                after_motion()
+            raise_tab(win, opts.tab)
 
         win.load_scene(opts.scene, then=after_scene)
         return int(app.exec())
@@ -175,8 +207,32 @@ def _load_blocking(win, opts: ViewOptions) -> None:
         win.wait_idle()
         if s.motion is None:
             raise SSOMotionError(s.status.text or f"could not load {opts.motion}")
+    if opts.second is not None:
+        win.load_second(opts.second)
+        win.wait_idle()
+        if win.compare.motion is None:
+            raise SSOMotionError(s.status.text or f"could not load {opts.second}")
     apply_setup(s, opts)
+    seek_frame(s, opts)
     win.wait_idle()
+    raise_tab(win, opts.tab)
+    win.wait_idle()
+
+
+def seek_frame(session, opts: ViewOptions) -> None:
+    """Show motion frame ``opts.frame`` (1-based); raises :class:`SSOMotionError` past the motion's end."""
+    if opts.frame is None or session.motion is None:
+        return
+    n = len(session.motion)
+    if not 1 <= opts.frame <= n:
+        raise SSOMotionError(f"--frame {opts.frame}: {opts.motion} has {n} frames (1..{n})")
+    session.seek(opts.frame - 1)
+
+
+def raise_tab(win, tab: str | None) -> None:
+    """Bring the controls or the maps dock to the front (matters when they share a tabbed column)."""
+    if tab is not None:
+        (win.maps_dock if tab == "maps" else win.controls_dock).raise_()
 
 
 def run_headless(opts: ViewOptions, out: Path) -> int:
@@ -196,8 +252,16 @@ def run_headless(opts: ViewOptions, out: Path) -> int:
         raise SSOMotionError(s.status.text)
     if opts.motion is not None and not s.load_motion(opts.motion):
         raise SSOMotionError(s.status.text)
+    ghost = []
+    if opts.second is not None:
+        from viewer.compare import Comparison, GhostBody, prepare_second
+
+        comparison = Comparison(s)
+        comparison.apply(prepare_second(s, opts.second))
+        ghost.append(GhostBody(comparison))
     apply_setup(s, opts)
-    view = render_offscreen(s, opts.size)
+    seek_frame(s, opts)
+    view = render_offscreen(s, opts.size, extra=ghost)
     with tempfile.TemporaryDirectory() as tmp:
         sheet = Image.open(contact_sheet(s.maps, Path(tmp) / "sheet.png")).convert("RGB")
         sheet.load()

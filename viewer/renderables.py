@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numba
 import numpy as np
@@ -843,11 +843,14 @@ class SceneView:
         return self.scene_mesh.hidden_faces
 
 
-def render_offscreen(session: Session, size: tuple[int, int] = (1400, 900)) -> np.ndarray:
-    """Render the 3D view of ``session`` without a window: ``(H, W, 3) uint8``."""
+def render_offscreen(session: Session, size: tuple[int, int] = (1400, 900), extra: Sequence[Renderable] = ()) -> np.ndarray:
+    """Render the 3D view of ``session`` without a window: ``(H, W, 3) uint8``; ``extra``
+    renderables (e.g. :class:`viewer.compare.GhostBody`) are drawn after the body."""
     plotter = pv.Plotter(off_screen=True, window_size=list(size))
     try:
         view = SceneView(plotter, session)
+        at = view.renderables.index(view.body) + 1
+        view.renderables[at:at] = list(extra)
         view.set_antialiasing(True)
         view.sync()
         plotter.render()

@@ -733,6 +733,9 @@ class PenetrationPanel(QWidget):
         self.second_plot = PenetrationPlot()
         self.second_plot.seek.connect(session.seek)
         self.second_title = QLabel("")
+        # one line that never widens the window (at 1280 px it is cut at the box's edge;
+        # the tool tip has all of it), so loading B changes neither the window nor the 3D view
+        self.second_title.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         self.second_box = QWidget()
         col = QVBoxLayout(self.second_box)
         col.setContentsMargins(0, 0, 0, 0)
@@ -752,8 +755,11 @@ class PenetrationPanel(QWidget):
         if profile is None:
             return
         self.second_plot.set_state(profile, current)
-        _set_text(self.second_title, f"<b>B</b> {label}: " + " · ".join(
-            channel_line(profile, name) for name in CHANNELS if not (name == "floor" and profile.note)))
+        text = f"<b>B</b> {label}: " + " · ".join(
+            channel_line(profile, name) for name in CHANNELS if not (name == "floor" and profile.note))
+        if text != self.second_title.text():
+            self.second_title.setText(text)
+            self.second_title.setToolTip(text)
 
     def refresh(self, session: Session) -> None:
         running = session.rollout is not None and not session.rollout.finished

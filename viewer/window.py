@@ -393,7 +393,6 @@ class MainWindow(QMainWindow):
         def finish() -> None:
             self.worker = None
             self.timeline.set_busy(None)
-            w.deleteLater()
 
         def done(result) -> None:
             finish()
@@ -410,6 +409,9 @@ class MainWindow(QMainWindow):
             finish()
             self.session.info(f"{name}: cancelled (state kept)")
 
+        # freed once its thread has ended, not when its result arrives: ``done`` may chain the
+        # next job (scene, then motion, then B) while this thread is still returning from run()
+        w.finished.connect(w.deleteLater)
         w.progress.connect(lambda f, t: self.timeline.set_busy(t, f))
         w.done.connect(done)
         w.failed.connect(failed)

@@ -19,10 +19,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Open the viewer on SCENE (any scene file, an SSO .npz / compact_occ.npy; default: the demo "
                     "room). Click the floor to set a walk goal, click furniture for sit / lie / walk to, "
                     "Shift+click to move the start and Shift+drag to turn it. Keys: Space play/pause, Left/Right "
-                    "step frame, Shift+Left/Right turn the start, N step round, D step denoising, R reset, "
-                    "P screenshot. Without a display it renders off-screen instead.")  # fmt: skip
+                    "step frame, Shift+Left/Right turn the start, N step round, Shift+N synthesize to the end, "
+                    "D step denoising, F follow camera, R reset, P screenshot. Without a display it renders "
+                    "off-screen instead.")  # fmt: skip
     p.add_argument("scene", nargs="?", type=Path, metavar="SCENE", help="scene or SSO file (default: the demo room)")
     p.add_argument("--motion", type=Path, metavar="M.npz", help="a motion .npz to play (params (T, 69), joints, fps, ...)")
+    p.add_argument("--second", type=Path, metavar="M.npz",
+                   help="a second motion .npz shown beside it as the A/B ghost (slot B, frame-synced; as File > Open "
+                        "second motion…)")
+    p.add_argument("--frame", type=int, metavar="N",
+                   help="show frame N of --motion (1 = the first, as the timeline counts; default 1)")
+    p.add_argument("--tab", choices=("controls", "maps"),
+                   help="the side panel in front when the controls and the maps share a tabbed column (the laptop "
+                        "layout, e.g. --size 1280x800; the default layout has the controls in front)")
     p.add_argument("--checkpoint", type=Path, metavar="C", help="synthesis checkpoint (enables Synthesize / Step)")
     p.add_argument("--screenshot", type=Path, metavar="PATH",
                    help="load everything, save the whole window as PNG to PATH and exit")
@@ -66,16 +75,21 @@ def _size(text: str) -> tuple[int, int]:
 
 def run(args: argparse.Namespace) -> int:
     size = _size(args.size)
-    for path, what in ((args.scene, "scene"), (args.motion, "motion"), (args.checkpoint, "checkpoint")):
+    for path, what in ((args.scene, "scene"), (args.motion, "motion"), (args.second, "motion"), (args.checkpoint, "checkpoint")):
         if path is not None and not path.exists():
             raise InputFileError(path, f"no such {what} file")
+    if args.frame is not None and args.motion is None:
+        raise ValueRangeError(f"--frame {args.frame}: needs --motion")
+    if args.frame is not None and args.frame < 1:
+        raise ValueRangeError(f"--frame: expected a frame number from 1 (the first frame), got {args.frame}")
     task, maps = _task(args.task), _maps(args.maps)
     try:
         from viewer.app import ViewOptions, run_view
     except ImportError as e:
         raise SSOMotionError(f"the viewer needs pyvistaqt and PySide6 ({e}); pip install -e '.[viewer]'") from None
     return run_view(ViewOptions(
-        scene=args.scene, motion=args.motion, checkpoint=args.checkpoint, screenshot=args.screenshot,
+        scene=args.scene, motion=args.motion, second=args.second, frame=args.frame, tab=args.tab,
+        checkpoint=args.checkpoint, screenshot=args.screenshot,
         start=tuple(args.start) if args.start else None, goal=tuple(args.goal) if args.goal else None,
         task=task, instruction=args.instruction, maps=maps, size=size,
     ))  # fmt: skip
