@@ -456,11 +456,11 @@ class Job(Protocol):
     def score(self, sample: Sample) -> Scored: ...
 
 
-def new_rollout(synth: Synthesizer, ctx: SceneContext, plan: Sequence[PlannedTask], start_params: np.ndarray,
-                config: RolloutConfig) -> Rollout:
-    """The :class:`Rollout` of a plan from a start pose, as :meth:`Synthesizer.rollout` sets it up."""
-    return Rollout(synth.model, synth.diffusion, synth.body, ctx.occ, plan, start_params, config,
-                   sdf=ctx.sdf if config.guidance else None, floor_z=ctx.floor_z)
+def new_rollout(synth: Synthesizer, ctx: SceneContext, tracks: Sequence[Track], config: RolloutConfig) -> Rollout:
+    """The batched :class:`Rollout` of ``tracks`` in a scene (:meth:`Rollout.of_tracks`),
+    set up as :meth:`Synthesizer.rollout` sets one up (the scene SDF only when guided)."""
+    return Rollout.of_tracks(synth.model, synth.diffusion, synth.body, ctx.occ, tracks, config,
+                             sdf=ctx.sdf if config.guidance else None, floor_z=ctx.floor_z)
 
 
 @dataclass
@@ -505,9 +505,7 @@ def synthesize_together(jobs: Sequence[RolloutJob], configs: Sequence[RolloutCon
         if job.synth is not first.synth or job.ctx is not first.ctx or _settings(config) != base:
             raise ValueRangeError("jobs rolled out together must share their synthesizer, scene and settings")
     tracks = [Track(job.plan, job.start_params, seed) for job, config in zip(jobs, configs) for seed in config.seeds]
-    synth, ctx = first.synth, first.ctx
-    result = Rollout.of_tracks(synth.model, synth.diffusion, synth.body, ctx.occ, tracks, configs[0],
-                               sdf=ctx.sdf if configs[0].guidance else None, floor_z=ctx.floor_z).run()
+    result = new_rollout(first.synth, first.ctx, tracks, configs[0]).run()
     samples = [Sample(result.sample(k), SampleInfo(bool(result.sample_timeouts[k]),
                                                    tuple(result.sample_actions[k][: int(result.lengths[k])])))
                for k in range(len(tracks))]
@@ -863,10 +861,11 @@ class Evaluation:
                 t0 = time.perf_counter()
                 outs = synthesize_together([jobs[p] for p in together],
                                            [self.rollout_config(system, items[p][1]) for p in together])
+                elapsed = time.perf_counter() - t0
                 share = np.array([sum(len(s.params) for s in out) for out in outs], float)
                 for pos, out, w in zip(together, outs, share / share.sum()):
                     made[pos][system.name] = out
-                    seconds[pos] += w * (time.perf_counter() - t0)
+                    seconds[pos] += w * elapsed
             for pos in [p for p in jobs if p not in together]:
                 t0 = time.perf_counter()
                 made[pos][system.name] = self.samples(jobs[pos], system, items[pos][1])
