@@ -77,6 +77,34 @@ def _gliding_stand(body, speed: float = 0.3, frames: int = 20) -> np.ndarray:
     return p
 
 
+def test_targets_are_bounded_anchored_at_kept_frames_and_within_reach():
+    frames = 20
+    feet = np.zeros((frames, 2, 2, 3))
+    feet[..., 0] = np.arange(frames)[:, None, None] * 0.03  # both feet slide 0.57 m along x: no step
+    stance = np.zeros(frames, int)  # the left foot "stands" the whole time
+    free = np.ones(frames, bool)
+    free[:3] = False  # a kept start
+    # unbounded, a run holding kept frames is locked where the foot stands in them (x = 0.03 on average) ...
+    tg = foot_targets(feet, stance, free=free)
+    np.testing.assert_allclose(tg[3:, 0, :, 0], 0.03)
+    np.testing.assert_array_equal(tg[:3], feet[:3])  # ... and the kept frames are not moved
+    # ... so the end of the run is dragged 0.54 m back; bounded, no target is more than 0.1 m off
+    bounded = foot_targets(feet, stance, free=free, max_offset=0.1)
+    shift = np.linalg.norm(bounded - feet, axis=-1)
+    assert shift.max() == pytest.approx(0.1) and shift[-1, 0].min() == pytest.approx(0.1)
+    np.testing.assert_array_equal(bounded[:3], feet[:3])
+    assert np.abs(np.diff(bounded[:, 0, 0, 0])).max() <= 0.03 + 1e-12  # the targets move on no faster than the foot
+    # reach: a foot 0.6 m behind the pelvis is drawn in to 0.45 m (kept frames are not)
+    pelvis = np.zeros((frames, 3))
+    pelvis[:, 0] = feet[:, 0, 0, 0] + 0.6
+    near = foot_targets(feet, np.full(frames, -1), free=free, pelvis=pelvis, reach=0.45)
+    gap = np.linalg.norm(near[..., :2] - pelvis[:, None, None, :2], axis=-1)
+    np.testing.assert_allclose(gap[3:], 0.45)
+    np.testing.assert_array_equal(near[:3], feet[:3])
+    with pytest.raises(ValueRangeError, match="max_offset and reach"):
+        FootLockConfig(reach=0.0)
+
+
 def test_lock_plants_a_sliding_foot_and_changes_only_the_legs(body):
     p = _gliding_stand(body)
     j0 = body.joints(torch.as_tensor(p)).numpy()
@@ -116,6 +144,8 @@ def test_rollout_locks_feet_at_the_end_unless_switched_off(tiny_ckpt):
     other = [d for d in range(69) if d not in leg]
     np.testing.assert_allclose(on[:, other], off[:, other], atol=1e-6)
     assert not np.allclose(on[:, leg], off[:, leg])
+    h = RolloutConfig().history
+    np.testing.assert_array_equal(on[:h], off[:h])  # the start pose's frames stay as given
 
 
 def test_inactive_frames_come_back_exactly(body):
@@ -149,6 +179,44 @@ def test_the_lock_keeps_toes_and_heels_above_the_floor(body):
     on = lowest(lock_feet(body, clip, 0.0, FootLockConfig()))
     off = lowest(lock_feet(body, clip, 0.0, FootLockConfig(floor_weight=0.0)))
     assert on[10:].mean() > off[10:].mean() + 0.005
+
+
+def _box_sdf(lo, hi, voxel: float = 0.02):
+    """The SDF of one box ``[lo, hi]`` (metres) on a 2 cm grid around it."""
+    from ssomotion.model.sdf import SceneSDF, signed_distance
+
+    origin = np.asarray(lo, float) - 0.3
+    shape = np.ceil((np.asarray(hi, float) + 0.3 - origin) / voxel).astype(int)
+    centres = origin + voxel * np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1)
+    solid = np.all((centres >= lo) & (centres <= hi), axis=-1)
+    return SceneSDF(signed_distance(solid, voxel), origin, voxel)
+
+
+def test_the_lock_keeps_the_legs_out_of_furniture_beside_them(body):
+    """A low box over the outer side of the left shin of a gliding body (10 cm deep): with the furniture SDF
+    the fit turns the leg out of it (without, the leg stays in)."""
+    from ssomotion.synthesis.footlock import leg_point_ids
+    from ssomotion.model.guidance import posed_vertices
+
+    p = _gliding_stand(body)
+    j0 = body.joints(torch.as_tensor(p)).numpy()
+    floor = float(j0[:, [10, 11], 2].min()) - 0.01
+    ids = leg_point_ids(body, 192)
+    assert 20 < len(ids) < 150  # the legs' share of the body's surface samples
+    left = float(j0[:, 7, 1].max())  # left ankle: the box's inner face 4 cm inside it, on its outer side
+    sdf = _box_sdf((j0[:, 7, 0].min() - 0.3, left - 0.04, floor), (j0[:, 7, 0].max() + 0.3, left + 0.4, floor + 0.35))
+
+    def depth(q):
+        pts = posed_vertices(body, torch.as_tensor(q), ids)
+        return float(torch.relu(-sdf.query(pts)).max())
+
+    plain, kept = lock_feet(body, p, floor), lock_feet(body, p, floor, sdf=sdf)
+    assert depth(p) > 0.03 and depth(plain) > 0.03
+    assert depth(kept) < 0.03 and depth(kept) < depth(p) / 3, (depth(p), depth(kept))
+    # the stance foot is still planted
+    j1 = body.joints(torch.as_tensor(kept)).numpy()
+    assert contact_score(j1) > 0.9
+    np.testing.assert_allclose(j1[:, 0], j0[:, 0], atol=1e-6)  # the pelvis path is the same
 
 
 def test_motions_locked_together_each_get_their_own_result(body):

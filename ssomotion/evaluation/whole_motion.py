@@ -27,8 +27,10 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+import torch
 
-from ssomotion.body.skeleton import LEFT_HIP, NECK, PELVIS, RIGHT_HIP
+from ssomotion.body import posture
+from ssomotion.body.skeleton import LEFT_HIP, PELVIS, RIGHT_HIP
 from ssomotion.evaluation.metrics import distance_to_polygon
 from ssomotion.penetration import PenetrationMeasure, PenetrationProfile, vertex_penetration
 
@@ -84,11 +86,9 @@ def lean_back(joints: np.ndarray) -> np.ndarray:
     """``(...,)`` degrees the trunk (pelvis -> neck) of joints ``(..., J, 3)`` leans back
     from the vertical, in the plane of the body's facing (negative: forward). A person
     sitting down leans forward (the synthetic sit clips up to 45 degrees) and sits upright or
-    against a backrest; leaning far back on the way down is falling."""
-    j = np.asarray(joints, np.float64)
-    trunk = j[..., NECK, :] - j[..., PELVIS, :]
-    ahead = (trunk[..., :2] * facing(j)).sum(-1)
-    return np.degrees(np.arctan2(-ahead, trunk[..., 2]))
+    against a backrest; leaning far back on the way down is falling (the refinement's lean
+    term uses the same :func:`ssomotion.body.posture.lean_back`)."""
+    return np.degrees(posture.lean_back(torch.as_tensor(np.asarray(joints, np.float64))).numpy())
 
 
 def angle_between(a: Sequence[float], b: Sequence[float]) -> float:

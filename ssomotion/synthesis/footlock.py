@@ -31,6 +31,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
+from ssomotion.body.skeleton import PELVIS
 from ssomotion.errors import ValueRangeError
 
 #: Leg joints whose rotations the fit changes (SMPL-X hips, knees, ankles).
@@ -63,6 +64,22 @@ class FootLockConfig:
         actions: the rollout locks the frames of these actions only. Ours: walks -- locked
             sits pressed the legs into the seat's front (gate sit penetration mean 2.21 with
             the sit frames locked).
+        max_offset: m; no foot joint's target is farther than this from where the model put
+            it (None, the default: no bound). Bounds of 0.1 and 0.2 m left the feet sliding
+            (gate foot contact of the walk frames 0.77 and 0.82 against 0.91 unbounded, 5
+            gate rooms) and did not keep the legs out of the furniture.
+        reach: m; no foot joint's target is farther than this from the pelvis in the plane
+            (None: no bound). A walking foot lands about a half stride (0.4 m) from under
+            the pelvis; locks at a run's mean put feet up to 0.85 m out where the model
+            shuffles (feet sliding with the pelvis); 0.5 m left at most 0.57 at the same
+            contact (0.909 against 0.912).
+        furniture_weight, furniture_tol, leg_points: with a furniture SDF
+            (:func:`lock_feet_all`'s ``sdf``), ``furniture_weight * ReLU(depth -
+            furniture_tol)^2`` per m^2, summed over the toes, heels and the leg points among
+            ``leg_points`` farthest-point samples of the body (:func:`leg_point_ids`): the
+            fit keeps the legs out of low furniture beside the path (ours; the model's own
+            walks put a foot 10-17 cm into a stool or a box beside the start in some gate
+            rooms). 0: off.
     """
 
     height: float = 0.08
@@ -76,8 +93,15 @@ class FootLockConfig:
     smooth_weight: float = 0.01
     floor_weight: float = 10.0
     actions: tuple[str, ...] = ("walk",)
+    max_offset: float | None = None
+    reach: float | None = 0.5
+    furniture_weight: float = 10.0
+    furniture_tol: float = 0.01
+    leg_points: int = 192
 
     def __post_init__(self) -> None:
+        if (self.max_offset is not None and self.max_offset <= 0) or (self.reach is not None and self.reach <= 0):
+            raise ValueRangeError(f"foot lock max_offset and reach must be > 0 (or None), got {self.max_offset}, {self.reach}")
         if self.height <= 0 or self.switch < 0 or self.min_frames < 1 or self.iterations < 0 or self.lr <= 0:
             raise ValueRangeError(f"foot lock needs height > 0, switch >= 0, min_frames >= 1, iterations >= 0 and "
                                   f"lr > 0, got {self.height}, {self.switch}, {self.min_frames}, {self.iterations}, {self.lr}")
@@ -121,31 +145,37 @@ def stance_feet(foot_z: np.ndarray, floor_z: float = 0.0, config: FootLockConfig
     return merged
 
 
-def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: np.ndarray | None = None) -> np.ndarray:
+def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: np.ndarray | None = None,
+                 max_offset: float | None = None, pelvis: np.ndarray | None = None, reach: float | None = None) -> np.ndarray:
     """``(T, 2, 2, 3)`` targets of the (ankle, foot) joints of both sides.
 
     feet: ``(T, 2, 2, 3)`` their synthesised positions (side, joint); stance: ``(T,)`` from
     :func:`stance_feet`. A stance run holds its side at the run's mean position (from
-    ``overlap`` frames before the run to ``overlap`` frames after it); between a
-    side's runs its offset from the synthesised position is interpolated linearly (held
-    before the first and after the last run; zero for a side that never stands). Frames
-    where ``free (T,) bool`` is False keep their positions (offset zero), and the offsets
-    next to them are interpolated towards zero.
+    ``overlap`` frames before the run to ``overlap`` frames after it), or, when ``free (T,)
+    bool`` is False in some of the run's frames, where the foot stands in those (a foot
+    standing at a kept start stays where it stands); between a side's runs its offset from
+    the synthesised position is interpolated linearly (held before the first and after the
+    last run; zero for a side that never stands). Frames where ``free`` is False keep their
+    positions (offset zero), and the offsets next to them are interpolated towards zero.
+    Offsets longer than ``max_offset`` (m, per joint) are shortened to it; then, with
+    ``pelvis (T, 3)`` and ``reach`` (m), a free frame's target farther than ``reach`` from
+    the pelvis in the plane is drawn in to that distance.
     """
     feet = np.asarray(feet, np.float64)
     frames = len(feet)
     offsets = np.zeros_like(feet)
+    fixed = np.zeros(frames, bool) if free is None else ~np.asarray(free, bool)
     for side in (0, 1):
         known = np.zeros(frames, bool)
         off = np.zeros((frames, 2, 3))
         for s, e, v in runs(stance):
             if v == side:
                 a, b = max(s - overlap, 0), min(e + overlap, frames)
-                off[a:b] = feet[s:e, side].mean(0) - feet[a:b, side]
+                kept = np.flatnonzero(fixed[a:b]) + a
+                anchor = feet[kept, side].mean(0) if len(kept) else feet[s:e, side].mean(0)
+                off[a:b] = anchor - feet[a:b, side]
                 known[a:b] = True
-        if free is not None:
-            fixed = ~np.asarray(free, bool)
-            off[fixed], known[fixed] = 0.0, True
+        off[fixed], known[fixed] = 0.0, True
         if not known.any():
             continue
         idx = np.flatnonzero(known)
@@ -153,26 +183,53 @@ def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: n
         flat = off.reshape(frames, -1)
         offsets[:, side] = np.stack([np.interp(t, idx, flat[idx, k]) for k in range(flat.shape[1])], -1).reshape(frames, 2, 3)
         offsets[known, side] = off[known]
-    return feet + offsets
+    if max_offset is not None:
+        length = np.linalg.norm(offsets, axis=-1, keepdims=True)
+        offsets *= np.minimum(1.0, max_offset / np.maximum(length, 1e-12))
+    target = feet + offsets
+    if reach is not None and pelvis is not None:
+        rel = target[..., :2] - np.asarray(pelvis, np.float64)[:, None, None, :2]  # (T, 2, 2, 2)
+        far = np.linalg.norm(rel, axis=-1, keepdims=True)
+        pull = np.where(fixed[:, None, None, None], 1.0, np.minimum(1.0, reach / np.maximum(far, 1e-12)))
+        target[..., :2] -= rel * (1.0 - pull)
+    return target
 
 
-def _foot_skinner(body):
-    """Joints and the six toe / heel points in one FK pass
-    (:class:`~ssomotion.body.model.PointSkinner`), or None for a body without skinning."""
+def leg_point_ids(body, surface: int) -> torch.Tensor:
+    """``(K,)`` mesh vertices on the legs among the ``surface`` farthest-point samples of
+    the guidance (:func:`~ssomotion.model.guidance.body_points`): those skinned mostly
+    (weight > 0.5) to the hips, knees, ankles and feet."""
+    from ssomotion.model.guidance import body_points
+
+    ids = body_points(body, surface).surface_ids
+    legs = list(LEG_JOINTS) + [foot for _, foot in FOOT_PAIRS]
+    weight = body.smplx.lbs_weights[ids][:, legs].sum(-1)
+    return ids[weight.cpu() > 0.5]
+
+
+def _foot_skinner(body, legs: int):
+    """``(skinner, k)``: joints, the six toe / heel points and (``legs`` > 0) the leg points
+    of :func:`leg_point_ids` in one FK pass (:class:`~ssomotion.body.model.PointSkinner`;
+    ``k`` of them), or None for a body without skinning."""
     from ssomotion.model.guidance import body_points, point_skinner
 
-    return point_skinner(body, body_points(body).foot_ids)
+    ids = body_points(body).foot_ids
+    if legs > 0 and hasattr(body, "smplx"):
+        ids = torch.cat([ids, leg_point_ids(body, legs)])
+    skinner = point_skinner(body, ids)
+    return None if skinner is None else (skinner, len(ids))
 
 
 def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockConfig = FootLockConfig(),
-              active: np.ndarray | None = None) -> np.ndarray:
+              active: np.ndarray | None = None, sdf=None) -> np.ndarray:
     """``(T, 69)`` ``params`` with planted stance feet (see the module docstring).
 
     body: a body model with a differentiable ``joints(params (N, 69)) -> (N, 22, 3)``;
     params: ``(T, 69)`` world motion; floor_z: floor height, metres; active: ``(T,) bool``
-    the frames that may change (default: all); the others come back exactly as given.
+    the frames that may change (default: all); the others come back exactly as given;
+    sdf: the furniture, for the legs' furniture term (see :func:`lock_feet_all`).
     """
-    return lock_feet_all(body, [params], floor_z, config, [active])[0]
+    return lock_feet_all(body, [params], floor_z, config, [active], sdf)[0]
 
 
 #: Frames fitted each side of a motion's active frames (their second differences reach
@@ -181,14 +238,17 @@ CROP_MARGIN = 2
 
 
 def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, config: FootLockConfig = FootLockConfig(),
-                  active: Sequence[np.ndarray | None] | None = None) -> list[np.ndarray]:
+                  active: Sequence[np.ndarray | None] | None = None, sdf=None) -> list[np.ndarray]:
     """:func:`lock_feet` of several motions ``(T_i, 69)`` on one floor (``active[i]`` the
     frames of motion i that may change), fitted in one batch: the motions are stacked along
     the frame axis through one forward-kinematics pass per iteration, and every term is a
     per-motion mean, so each motion's gradient -- and with Adam's per-number steps, its
     result -- is the one it gets alone. Only a motion's active frames (and
     :data:`CROP_MARGIN` each side) are fitted: the others cannot move, and left out they no
-    longer cost a forward-kinematics pass."""
+    longer cost a forward-kinematics pass. ``sdf``: the furniture's signed distance
+    (``query(points (..., 3)) -> (...)`` metres, differentiable; e.g.
+    :func:`~ssomotion.synthesis.solid.furniture_sdf`) for the leg points' furniture term
+    (None: no such term)."""
     out, todo = [], []
     pairs = torch.tensor(FOOT_PAIRS)  # (2, 2)
     for i, params in enumerate(motions):
@@ -202,12 +262,14 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
         if free.shape != (len(p),):
             raise ValueRangeError(f"foot lock: active must have one flag per frame ({len(p)}), got {free.shape}")
         with torch.no_grad():
-            feet = body.joints(torch.as_tensor(p))[:, pairs]  # (T, 2, 2, 3)
+            joints = body.joints(torch.as_tensor(p))
+        feet = joints[:, pairs]  # (T, 2, 2, 3)
         stance = np.where(free, stance_feet(feet[:, :, 1, 2].numpy(), floor_z, config), -1)
         if (stance >= 0).any():
             on = np.flatnonzero(free)  # fit the active frames and CROP_MARGIN each side (the rest cannot move)
             a, b = max(int(on[0]) - CROP_MARGIN, 0), min(int(on[-1]) + 1 + CROP_MARGIN, len(p))
-            todo.append((i, a, b, free[a:b], foot_targets(feet.numpy(), stance, config.overlap, free)[a:b]))
+            todo.append((i, a, b, free[a:b], foot_targets(feet.numpy(), stance, config.overlap, free, config.max_offset,
+                                                              joints[:, PELVIS].numpy(), config.reach)[a:b]))
     if not todo:
         return out
     sizes = [b - a for _, a, b, _, _ in todo]
@@ -223,7 +285,9 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     delta = torch.zeros(len(x), len(dims), requires_grad=True)
     weight = torch.full((len(dims),), config.pose_weight)
     weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in ANKLES]] += config.ankle_weight
-    feet_points = _foot_skinner(body) if config.floor_weight > 0 else None
+    furniture = sdf is not None and config.furniture_weight > 0
+    feet_points = _foot_skinner(body, config.leg_points if furniture else 0) \
+        if config.floor_weight > 0 or furniture else None
     opt = torch.optim.Adam([delta], lr=config.lr)
     for _ in range(config.iterations):
         with torch.enable_grad():
@@ -231,9 +295,12 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
             if feet_points is None:
                 err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3))
             else:
-                joints, pts = feet_points(q)
+                joints, pts = feet_points[0](q)
                 err = (joints[:, pairs] - target).pow(2).sum((1, 2, 3))
-                err = err + config.floor_weight * torch.relu(floor_z - pts[..., 2]).pow(2).sum(-1)
+                err = err + config.floor_weight * torch.relu(floor_z - pts[:, :6, 2]).pow(2).sum(-1)
+                if furniture:
+                    depth = torch.relu(-sdf.query(pts) - config.furniture_tol)
+                    err = err + config.furniture_weight * depth.pow(2).sum(-1)
             loss = ((err + (weight * delta.pow(2)).sum(1)) * per_frame).sum()
             bend = (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1)
             loss = loss + config.smooth_weight * (bend * per_triple).sum()

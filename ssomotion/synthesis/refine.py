@@ -43,7 +43,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ssomotion.body.skeleton import LEFT_HIP, NECK, PELVIS, RIGHT_HIP
+from ssomotion.body.posture import lean_back
 from ssomotion.errors import ValueRangeError
 from ssomotion.synthesis.footlock import runs
 
@@ -239,10 +239,7 @@ class InteractionRefiner:
         speed = (joints[1:, 0] - joints[:-1, 0]).norm(dim=-1)
         out["speed"] = (cfg.w_speed * torch.relu(speed - cfg.max_speed / cfg.fps).pow(2), lay.per_pair)
         if cfg.w_lean > 0:
-            trunk = joints[:, NECK] - joints[:, PELVIS]
-            across = joints[:, LEFT_HIP, :2] - joints[:, RIGHT_HIP, :2]
-            ahead = (trunk[:, 0] * across[:, 1] - trunk[:, 1] * across[:, 0]) / across.norm(dim=-1).clamp_min(1e-6)
-            back = torch.atan2(-ahead, trunk[:, 2])  # rad the trunk leans back (whole_motion.lean_back)
+            back = lean_back(joints)  # rad the trunk leans back, as the gates read it
             out["lean"] = (cfg.w_lean * torch.relu(back - math.radians(cfg.max_lean_deg)).pow(2), lay.per_upright)
         out["target"] = (cfg.w_target * (joints - lay.goal_joints).pow(2).sum((-1, -2)), lay.per_target)
         return out

@@ -91,7 +91,8 @@ class RolloutConfig:
             and the round boundaries reached 66-90 m/s^2 without it); with ``refine``, once
             more after it over the sit / lie frames only.
         foot_lock: plant the stance feet of each finished sample in its walk frames (*ours*,
-            :mod:`ssomotion.synthesis.footlock`; leg angles only, the path is unchanged).
+            :mod:`ssomotion.synthesis.footlock`; leg angles only, the path is unchanged; the
+            start pose's ``history`` frames are kept as given).
         refine: after the foot lock, refine each finished sample's sit / lie frames as a
             whole through forward kinematics against the furniture, the floor, jumps and the
             target pose (*ours*, :mod:`ssomotion.synthesis.refine`; walk frames unchanged).
@@ -388,7 +389,10 @@ class Rollout:
                 tr.motion = smooth_path(tr.motion, task_ends(tr.tasks), FPS, self.smooth_config)
         if cfg.foot_lock:
             active = [np.isin(np.asarray(tr.actions), self.foot_lock_config.actions) for tr in tracks]
-            locked = lock_feet_all(self.body, [tr.motion for tr in tracks], self.floor_z, self.foot_lock_config, active)
+            for a in active:  # the start pose's frames (the first round's history) stay as given
+                a[: cfg.history] = False
+            locked = lock_feet_all(self.body, [tr.motion for tr in tracks], self.floor_z, self.foot_lock_config, active,
+                                   furniture_sdf(self.occ))
             for tr, m in zip(tracks, locked):
                 tr.motion = m.astype(np.float64)
         if cfg.refine:
