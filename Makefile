@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.setup-stamp
 XVFB   := scripts/with-display.sh
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test check bench clean
 
 setup: $(STAMP)
 
@@ -17,6 +17,10 @@ demo: setup
 
 test: setup
 	$(XVFB) $(PY) -m pytest -q $(PYTEST_ARGS)
+
+# the edit loop: every test not marked slow (about 2-3 minutes here); `make test` runs them all
+check: setup
+	$(XVFB) $(PY) -m pytest -q -m "not slow" $(PYTEST_ARGS)
 
 bench: setup
 	$(PY) -m ssomotion bench triplane

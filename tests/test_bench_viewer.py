@@ -36,6 +36,7 @@ def _check_report(line: str) -> dict:
     return res
 
 
+@pytest.mark.slow
 def test_bench_viewer_json_on_the_display():
     _need(bool(os.environ.get("DISPLAY")), "no X display (run the tests under scripts/with-display.sh)")
     env = dict(os.environ, QT_QPA_PLATFORM="xcb")
@@ -46,6 +47,7 @@ def test_bench_viewer_json_on_the_display():
     _check_report(lines[-1])
 
 
+@pytest.mark.slow
 def test_bench_viewer_starts_its_own_xvfb_without_a_display():
     _need(shutil.which("Xvfb") is not None, "Xvfb is not installed")
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}

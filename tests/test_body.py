@@ -183,6 +183,7 @@ def test_forward_shapes_and_batching(model):
     assert model.joints(params).shape == (2, 3, 22, 3)
 
 
+@pytest.mark.slow
 def test_fast_forward_equals_smplx_forward(model, user_model):
     rng = np.random.default_rng(1)
     params = torch.tensor(random_params(rng, 8))
@@ -393,6 +394,7 @@ def test_cli_info_and_errors(capsys, tmp_path, monkeypatch):
     assert len(err) == 1 and "SMPLX_NEUTRAL.npz" in err[0]
 
 
+@pytest.mark.slow
 def test_cli_render_writes_a_picture(tmp_path, monkeypatch):
     from PIL import Image
 

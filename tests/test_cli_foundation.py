@@ -33,6 +33,7 @@ def test_voxelize_writes_sso_and_official(demo_files, tmp_path):
     np.testing.assert_array_equal(back.label, occ.label)
 
 
+@pytest.mark.slow
 def test_triplane_cli_npz_and_sheet(demo_files, tmp_path):
     sheet, npz = tmp_path / "sheet.png", tmp_path / "maps.npz"
     rc = main(["triplane", str(demo_files / "demo.npz"), "--pelvis", "-0.3", "-0.25", "0.93", "--heading", "30",
@@ -60,6 +61,7 @@ def test_triplane_on_a_scene_file_voxelises_on_the_fly(demo_files, tmp_path):
             np.testing.assert_array_equal(a[k], b[k])
 
 
+@pytest.mark.slow
 def test_demo_command(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path), "--no-synthesis", "--no-view"]) == 0
     out = capsys.readouterr().out
@@ -79,6 +81,7 @@ def _run(*args, cwd=None):
     (lambda d: _write(d / "nan.obj", b"v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"), "nan.obj"),
     (lambda d: _write(d / "bad.npz", b"not a zip"), "bad.npz"),
 ])
+@pytest.mark.slow
 def test_bad_input_one_line_exit_2_no_output(tmp_path, make_input, expect):
     src = make_input(tmp_path)
     out = tmp_path / "out.npz"
@@ -89,6 +92,7 @@ def test_bad_input_one_line_exit_2_no_output(tmp_path, make_input, expect):
     assert not out.exists() and not list(tmp_path.glob(".out.npz*"))
 
 
+@pytest.mark.slow
 def test_unknown_format_and_bad_values(tmp_path, demo_files):
     r = _run("scene", "voxelize", str(demo_files / "demo_room.ply"), "--format", "weird", "-o", str(tmp_path / "o.npz"))
     assert r.returncode == 2 and "invalid choice" in r.stderr
@@ -105,6 +109,7 @@ def test_far_pelvis_gives_empty_maps(demo_files, tmp_path):
         assert all(not z[f"{p}_label"].any() for p in PLANES)
 
 
+@pytest.mark.slow
 def test_bench_triplane_json_line(capsys):
     assert main(["bench", "triplane", "--json", "--poses", "2", "--repeats", "1", "--mesh-faces", "20000"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

@@ -20,6 +20,7 @@ def test_cost_json_reproduces_the_papers_table(capsys):
     assert res["params"]["total"] > res["params"]["base"] > 0
 
 
+@pytest.mark.slow
 def test_bench_synthesis_json(tmp_path, capsys, tiny_ckpt):
     ckpt = tiny_ckpt
     assert main(["bench", "synthesis", "--checkpoint", str(ckpt), "--repeats", "1", "--long-steps", "3", "--json"]) == 0

@@ -32,6 +32,7 @@ def corpus(tmp_path_factory):
     return root / "c", result
 
 
+@pytest.mark.slow
 def test_manifest_counts_sources_and_hashes(corpus):
     root, result = corpus
     m = json.loads((root / "manifest.json").read_text())

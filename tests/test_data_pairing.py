@@ -69,6 +69,7 @@ def test_support_surface_is_not_an_obstacle_but_its_back_is():
 
 
 @pytest.mark.parametrize("seed", [1, 4])
+@pytest.mark.slow
 def test_episodes_are_collision_free_and_supported(seed):
     bm = default_body_model()
     geom = BodyGeometry.of(bm)

@@ -75,6 +75,7 @@ def _is_png(path: Path) -> bool:
 
 
 # --------------------------------------------------------------------------- full runs
+@pytest.mark.slow
 def test_locomotion_with_ablations_writes_the_report(checkpoint, tmp_path, capsys):
     out = tmp_path / "loco"
     assert main(["evaluate", "locomotion", "--checkpoint", str(checkpoint), "--ablations", *SMOKE, "--out", str(out)]) == 0
@@ -111,6 +112,7 @@ def test_locomotion_with_ablations_writes_the_report(checkpoint, tmp_path, capsy
     assert "wrote" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_interaction_one_episode_each(checkpoint, tmp_path):
     out = tmp_path / "inter"
     assert main(["evaluate", "interaction", "--checkpoint", str(checkpoint), "--report", "mean", *SMOKE, "--out", str(out)]) == 0
@@ -125,6 +127,7 @@ def test_interaction_one_episode_each(checkpoint, tmp_path):
     assert all(_is_png(p) for p in (out / "plots").glob("bars_sit_*.png"))
 
 
+@pytest.mark.slow
 def test_prediction_on_a_small_corpus(tmp_path):
     from ssomotion.data.corpus import BuildConfig, build_corpus
 
@@ -144,6 +147,7 @@ def test_prediction_on_a_small_corpus(tmp_path):
 
 
 # --------------------------------------------------------------------------- baselines
+@pytest.mark.slow
 def test_straight_line_locomotion_metrics(synth):
     """A hand-built episode on open floor: the baseline reaches the goal (min_dist 0), takes
     length / speed seconds, stays on walkable floor and slides its feet at the walk speed."""
@@ -162,6 +166,7 @@ def test_straight_line_locomotion_metrics(synth):
     assert m["contact"] == pytest.approx(math.exp(-(foot_speed - 0.075)), rel=1e-4)
 
 
+@pytest.mark.slow
 def test_a_systems_samples_are_one_batched_call_that_matches_single_sample_calls(synth):
     """``synthesize(config)`` rolls all K samples of ``config`` out in one batched call;
     sample k is what the one-seed call gives for seed k (each sample its own length) -- for a
@@ -255,6 +260,7 @@ def test_bad_input_is_one_line_exit_2_and_no_output(case, checkpoint, tmp_path, 
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_evaluate_on_a_scene_file_with_and_without_instances(checkpoint, tmp_path, capsys):
     """`evaluate all --scene FILE`: walks on the scene's walkable map and sits / lie-downs on
     its seats, from a scene file; with its object annotations stripped, the seats come from

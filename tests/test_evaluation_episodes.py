@@ -43,6 +43,7 @@ def _angle(a: float, b: float) -> float:
     return abs(math.remainder(a - b, 2 * math.pi))
 
 
+@pytest.mark.slow
 def test_default_benchmark_sizes_and_determinism(bench):
     assert {k: len(v) for k, v in bench.items()} == {"locomotion": 50, "sit": 10, "lie": 10}
     again = benchmark_episodes()
@@ -147,6 +148,7 @@ def test_walkable_helpers():
     assert heading_towards((0, 0), (-1, 0)) == pytest.approx(math.pi / 2)  # 90 degrees faces -x
 
 
+@pytest.mark.slow
 def test_user_scene_episodes_from_objects_and_from_its_sso():
     from ssomotion.occupancy import voxelize
     from ssomotion.scene.rooms import demo_room

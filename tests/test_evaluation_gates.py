@@ -29,6 +29,7 @@ def sets(tmp_path_factory):
 
 
 # --------------------------------------------------------------------------- episodes
+@pytest.mark.slow
 def test_gate_episodes_cover_every_kind_of_room_and_approach(sets, tmp_path):
     again = gate_episodes(rooms=1, prox_rooms=1, room_dir=tmp_path)
     assert all(sets[t].digest != "" for t in sets)
@@ -137,6 +138,7 @@ def demo():
     return scene, PenetrationMeasure.of_scene(occ, scene)
 
 
+@pytest.mark.slow
 def test_every_frame_figures_catch_one_bad_frame(body, demo):
     """A slow walk with one frame dropped 0.4 m under the floor: its depth, speed and
     acceleration are the bad frame's, not a mean."""
@@ -154,6 +156,7 @@ def test_every_frame_figures_catch_one_bad_frame(body, demo):
     assert bad["speed_max"] > 10 and bad["acc_max"] > 300 and bad["timeout"] == 1.0
 
 
+@pytest.mark.slow
 def test_sit_figures_of_a_seated_body(body, demo):
     scene, m = demo
     sofa = next(o for o in scene.objects if o.category == "sofa")
@@ -198,6 +201,7 @@ def test_paper_metrics_are_the_same_with_the_figures_beside_them(body, demo):
 
 
 # --------------------------------------------------------------------------- the command
+@pytest.mark.slow
 def test_evaluate_gates_command_writes_the_gate_table(tmp_path, capsys, tiny_ckpt):
     """`ssomotion evaluate gates` runs walks, sits and lie-downs in every kind of gate room
     and scores every sample (a random tiny model fails: exit code 1, and says which)."""

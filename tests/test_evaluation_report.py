@@ -89,6 +89,7 @@ def _non_blank(path) -> bool:
     return img.std() > 5 and len(np.unique(img.reshape(-1, 3), axis=0)) > 10
 
 
+@pytest.mark.slow
 def test_write_report_files(results, tmp_path):
     loco = locomotion_episodes(room_seeds=(90_000,), config=LocomotionConfig(pairs_per_room=2))
     paths = {}

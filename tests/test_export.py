@@ -348,6 +348,7 @@ def test_cli_bad_input_exit_2_nothing_written(tmp_path, motion, body, capsys, ca
     assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written
 
 
+@pytest.mark.slow
 def test_cli_subprocess(tmp_path, motion):
     """The installed entry point, as a user runs it: success and a bad file."""
     src = motion.save(tmp_path / "clip.npz")

@@ -56,6 +56,7 @@ def hand_vertices(body, params: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- demo room
+@pytest.mark.slow
 def test_demo_floor_is_the_mesh_floor(demo):
     _, occ, m = demo
     assert m.floor.height == pytest.approx(0.0, abs=1e-6) and m.floor.source == "floor faces"
@@ -224,6 +225,7 @@ def test_unlabelled_floor_is_the_lowest_walkable_level(tmp_path):
     assert floor.source == "lowest walkable faces" and floor.height == pytest.approx(0.0, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_warm_builds_the_bvh_once_and_changes_no_reading(demo):
     scene, occ, _ = demo
     m = PenetrationMeasure.of_scene(occ, scene)

@@ -139,6 +139,7 @@ def _sit_down(body, stand, target, walk_frames=20, sit_frames=40):
     return params, actions, tasks
 
 
+@pytest.mark.slow
 def test_refinement_takes_out_a_frame_under_the_floor_and_keeps_the_walk(body, stand):
     target = pose_at(body, "sit", 180.0, (0.0, -0.05, 0.55)).astype(np.float64)
     params, actions, tasks = _sit_down(body, stand, target)
@@ -156,6 +157,7 @@ def test_refinement_takes_out_a_frame_under_the_floor_and_keeps_the_walk(body, s
     assert np.linalg.norm(_joints(body, out[-1:])[0, 0] - _joints(body, target[None])[0, 0]) < 0.05
 
 
+@pytest.mark.slow
 def test_refinement_pulls_the_end_onto_the_target_and_out_of_the_furniture(body, stand):
     """The sit ends 40 degrees and 0.2 m off its target with the legs in a box: the fit
     brings the pelvis onto the target, turns the body most of the way and lowers the depth."""
@@ -180,6 +182,7 @@ def test_refinement_pulls_the_end_onto_the_target_and_out_of_the_furniture(body,
     assert depth(out[20:]) < depth(params[20:])
 
 
+@pytest.mark.slow
 def test_refinement_keeps_the_trunk_from_falling_back(body, stand):
     """Sit frames whose trunk leans 40 degrees back mid-descent (a body falling onto the
     seat) come out leaning back at most a little past the lean term's threshold."""
@@ -229,6 +232,7 @@ def test_final_guidance_only_for_the_refine_actions(body, stand):
     assert none.refine(x, free_from=5, iterations=4) is x
 
 
+@pytest.mark.slow
 def test_motions_refined_together_each_get_their_own_result(body, stand):
     """:meth:`InteractionRefiner.refine_many` fits the windows of several motions in one
     batch (one forward-kinematics pass per iteration) with the result each gets alone: a

@@ -35,6 +35,7 @@ def test_clip_norm_and_point_along():
     np.testing.assert_allclose(_point_along(path, np.array([0.0, 0.0]), 10.0), [1.0, 2.0])
 
 
+@pytest.mark.slow
 def test_rollout_events_rounds_and_blending(synth, demo):
     cfg = RolloutConfig(steps=3, extra_rounds=0, num_samples=2, seed=1, guidance=False)
     ro, plan = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
@@ -61,6 +62,7 @@ def test_rollout_events_rounds_and_blending(synth, demo):
     assert res.lengths.tolist() == [res.params.shape[1]] * 2 and res.sample_timeouts == ((0,), (0,)) == (res.timeouts,) * 2
 
 
+@pytest.mark.slow
 def test_rollout_is_deterministic_given_a_seed(synth, demo):
     cfg = RolloutConfig(steps=2, extra_rounds=0, seed=5, guidance=False)
     a = synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)[0].run()
@@ -77,6 +79,7 @@ def test_rollout_is_deterministic_given_a_seed(synth, demo):
 TWO_WALKS = "walk to 0.5 0.4, then walk to -0.3 -0.25"
 
 
+@pytest.mark.slow
 def test_each_sample_goes_through_the_plan_on_its_own(synth, demo, tmp_path):
     """A 3-sample rollout where the samples switch tasks and finish at different rounds
     (a loose walk tolerance lets the untrained model reach some goals early): sample k is
@@ -129,6 +132,7 @@ def test_each_sample_goes_through_the_plan_on_its_own(synth, demo, tmp_path):
         assert z["samples"].shape == res.params.shape and z["lengths"].tolist() == res.lengths.tolist()
 
 
+@pytest.mark.slow
 def test_guided_batched_round_matches_the_single_sample_round(synth, demo):
     """Scene guidance acts on each sample alone: the first guided round of a 2-sample
     rollout is each sample's 1-sample round. (Over many guided rounds the samples'
@@ -146,6 +150,7 @@ def test_guided_batched_round_matches_the_single_sample_round(synth, demo):
         np.testing.assert_allclose(both[k], first_round(replace(cfg, num_samples=1, seed=seed))[0], atol=1e-4)
 
 
+@pytest.mark.slow
 def test_the_guidance_form_comes_from_the_guidance_config_unless_overridden(synth, demo):
     """``RolloutConfig.guidance_via`` None keeps the :class:`GuidanceConfig`'s ``via``; set,
     it overrides it: a rollout given ``GuidanceConfig(via="model")`` samples exactly as one
@@ -192,6 +197,7 @@ def test_blend_is_continuous(synth, demo):
     np.testing.assert_allclose(out[0, 7:12, 66:], (1 - w)[:, None] * old[0, 7:, 66:] + w[:, None] * new[0, :5, 66:])
 
 
+@pytest.mark.slow
 def test_guided_sit_rollout_and_motion_file(synth, demo, tmp_path):
     cfg = RolloutConfig(steps=2, extra_rounds=0, seed=0, guidance=True, history=4)
     ro, plan = synth.rollout(demo, "sit on the sofa", (-0.3, -0.25, 0.0), cfg)
@@ -271,6 +277,7 @@ def test_inertialised_rounds_keep_the_history_exact(synth, demo):
         synth.rollout(demo, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), replace(cfg, boundary="splice"))[0].run()
 
 
+@pytest.mark.slow
 def test_tracks_roll_their_own_plans_out_from_their_own_starts(synth, demo):
     """:meth:`Rollout.of_tracks` (an evaluation's room in one batch): a walk and a sit from
     different starts with their own seeds, rounds, clean-ups and all, each track is the

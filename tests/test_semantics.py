@@ -54,6 +54,7 @@ def test_prepare_name_replaces_separators():
     assert prepare_name(" set-of-clothing ") == "set of clothing"
 
 
+@pytest.mark.slow
 def test_minilm_encodes_real_text(minilm):
     emb = minilm.encode(["sofa", "couch", "ceiling"])
     assert emb.shape == (3, 384) and emb.dtype == np.float32
@@ -172,6 +173,7 @@ def clip_weights(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_clip_encoder_loads_local_weights(clip_weights, monkeypatch):
     names = ["sofa", "other_furniture", "tv-stand"]
     first = OpenCLIPEncoder(weights=clip_weights).encode(names)

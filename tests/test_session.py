@@ -66,6 +66,7 @@ def write_walk(path, body, n=40, x0=-0.3, x1=0.5, y=-0.25, fps=30.0, joints=True
 
 
 # --------------------------------------------------------------------------- scene + maps
+@pytest.mark.slow
 def test_demo_scene_loads_with_start_and_maps(session):
     assert session.scene_name == "demo_room"
     assert session.mesh is not None and len(session.mesh.faces) == len(session.scene.faces)
@@ -384,6 +385,7 @@ def test_no_checkpoint_means_disabled_with_reason(demo_prepared, tmp_path):
     assert not session.start_rollout() and session.status.is_error
 
 
+@pytest.mark.slow
 def test_synthesis_backend_drives_the_session(demo_prepared, tmp_path, tiny_ckpt):
     """The real synthesis backend (a tiny random checkpoint) through the session protocol."""
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from ssomotion.cli import main
@@ -36,6 +37,7 @@ def test_shipped_checkpoint_loads_and_has_a_model_card():
     assert np.isfinite(sum(float(p.abs().sum()) for p in synth.model.parameters()))
 
 
+@pytest.mark.slow
 def test_shipped_base_checkpoint_starts_control_training(tmp_path):
     """The shipped base-stage checkpoint is what `train control --base` starts from: same
     label table, body and corpus as the shipped control checkpoint, and one control step

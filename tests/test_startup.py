@@ -48,6 +48,7 @@ def _probe(argv: list[str], cwd: Path) -> tuple[dict, str]:
     (["--instruction", "walk to the piano, then sit on it"], "demo_room has no 'piano'; it has armchair (#3, #4)"),
     (["--instruction", "sit on #99"], "demo_room has no object #99"),
 ])
+@pytest.mark.slow
 def test_synthesize_input_errors_come_before_torch(argv, message, tmp_path):
     res, err = _probe(["synthesize", *argv, "-o", str(tmp_path / "m.npz")], tmp_path)
     assert res["rc"] == 2, err
@@ -59,6 +60,7 @@ def test_synthesize_input_errors_come_before_torch(argv, message, tmp_path):
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
+@pytest.mark.slow
 def test_synthesis_stack_does_not_import_roma_or_dynamo(tmp_path):
     code = ("import sys, ssomotion.synthesis.api, ssomotion.synthesis.rollout, ssomotion.body.motion; "
             "print(sorted(m for m in ('roma', 'torch._dynamo') if m in sys.modules))")

@@ -130,6 +130,7 @@ def test_lock_leaves_a_motion_without_stance_alone(body):
         lock_feet(body, p[:, :60])
 
 
+@pytest.mark.slow
 def test_rollout_locks_feet_at_the_end_unless_switched_off(tiny_ckpt):
     synth = Synthesizer(tiny_ckpt)
     ctx = synth.prepare(None)
@@ -160,6 +161,7 @@ def test_inactive_frames_come_back_exactly(body):
         lock_feet(body, p, floor, active=active[:5])
 
 
+@pytest.mark.slow
 def test_the_lock_keeps_toes_and_heels_above_the_floor(body):
     """A stance run whose second half stands 5 cm lower: its lock target (the run's mean)
     is under the floor for the first half's toes; with the floor term the fitted legs keep
@@ -219,6 +221,7 @@ def test_the_lock_keeps_the_legs_out_of_furniture_beside_them(body):
     np.testing.assert_allclose(j1[:, 0], j0[:, 0], atol=1e-6)  # the pelvis path is the same
 
 
+@pytest.mark.slow
 def test_motions_locked_together_each_get_their_own_result(body):
     """:func:`lock_feet_all` fits several motions in one batch with the result each gets
     alone (per-motion means, Adam's per-number steps), a motion's inactive frames exactly

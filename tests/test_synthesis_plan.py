@@ -52,6 +52,7 @@ def assert_path_ok(step):
     assert step.duration == pytest.approx(step.path.duration) and step.duration > 0
 
 
+@pytest.mark.slow
 def test_walk_to_the_sofa_then_sit_on_it():
     steps = plan("walk to the sofa, then sit on it")
     assert summary(steps) == [("walk", SOFA, False), ("sit", SOFA, False)]
@@ -89,6 +90,7 @@ def test_walking_away_from_a_seat_stands_up_first():
     assert_path_ok(walk)
 
 
+@pytest.mark.slow
 def test_sit_and_lie_on_the_same_object_need_no_standing_up():
     assert summary(plan("walk to the sofa and lie on it, then sit on it")) == [
         ("walk", SOFA, False), ("lie", SOFA, False), ("sit", SOFA, False)]

@@ -49,6 +49,7 @@ def angle_between(a_deg: float, b_deg: float) -> float:
 
 # --------------------------------------------------------------------------- conventions
 @pytest.mark.parametrize("heading", [-135.0, -30.0, 0.0, 60.0, 180.0])
+@pytest.mark.slow
 def test_world_orient_faces_the_heading(heading):
     body = demo()[4]
     _, joints = posed(pose_at(body, "stand", heading, (1.0, 2.0, 0.9)))
@@ -159,6 +160,7 @@ def test_lying_pose_along_the_bed():
     assert nav.is_walkable(tp.approach_xy, "tight")
 
 
+@pytest.mark.slow
 def test_lying_on_the_sofa_and_sitting_on_the_bed_edge():
     lie = target(SOFA, "lie")
     assert angle_between(lie.heading_deg, 90.0) < 10.0  # the sofa's head arm is at -x
@@ -197,6 +199,7 @@ def test_surfaces_found_in_the_sso():
         np.testing.assert_allclose(s["front"], truth.surfaces[0]["front"], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_target_pose_from_the_sso_alone():
     _, occ, nav, sdf, body = demo()
     catalog = ObjectCatalog.build(None, occ)
@@ -220,6 +223,7 @@ def test_rectangle_is_minimum_area_and_grid_aligned():
     np.testing.assert_allclose(half_r, (0.48, 0.18), atol=0.01)
 
 
+@pytest.mark.slow
 def test_an_object_part_picks_the_seat():
     """``part_xy`` (an :class:`ObjectRef`'s ``part``) puts the pelvis on the sofa seat it
     names, whichever side the body comes from; without it the seat nearest the body wins."""

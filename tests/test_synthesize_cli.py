@@ -72,6 +72,7 @@ def test_bad_arguments_are_one_line_errors(argv, match, tmp_path, capsys):
     assert _nothing_written(out)
 
 
+@pytest.mark.slow
 def test_synthesize_writes_the_motion_and_moves_a_start_out_of_furniture(ckpt, tmp_path, capsys):
     """No SCENE: the demo room. A start inside the sofa is moved (warning), synthesis goes on."""
     sofa = next(o for o in demo_room().objects if o.category == "sofa")
@@ -109,6 +110,7 @@ def test_synthesize_writes_the_motion_and_moves_a_start_out_of_furniture(ckpt, t
     ("missing checkpoint", "walk to 0.5 0.4", "nope.pt: no such checkpoint"),
     ("label table", "walk to 0.5 0.4", "clip_nyu40.pt: label table does not match the scene's"),
 ])
+@pytest.mark.slow
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(case, instruction, expected, ckpt, foreign_ckpt, tmp_path, capsys):
     checkpoint = {"missing checkpoint": tmp_path / "nope.pt", "label table": foreign_ckpt}.get(case, ckpt)
     out = tmp_path / "out"
@@ -135,6 +137,7 @@ def _nook() -> "Scene":
     return furnished_room("nook", pieces, (-2.5, -hy - 0.02), (2.5, 2.5), DEMO_WALL_HEIGHT, source="test: a closed-in chair")
 
 
+@pytest.mark.slow
 def test_a_boxed_in_seat_is_a_one_line_error_not_a_motion_through_the_wall(ckpt, tmp_path, capsys):
     """No standing spot in front of the chair has room for a body and a clear way to it, so
     the sit is refused, naming the chair (the planner used to take the walkable cell nearest
@@ -161,6 +164,7 @@ def test_label_table_mismatch_names_both_tables(foreign_ckpt):
     assert "scene semantic maps carry 'global' vocabulary ids" in msg and "minilm 384-d table global_minilm" in msg
 
 
+@pytest.mark.slow
 def test_label_table_is_checked_again_when_synthesising(ckpt):
     """A model whose recorded table was changed after loading is refused at the rollout."""
     synth = api.Synthesizer(ckpt)
@@ -194,6 +198,7 @@ def test_run_rollout_stops_cleanly_on_ctrl_c(capsys):
     assert "interrupted after 0 finished rounds (0 frames); nothing written" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ctrl_c_exits_130_and_writes_nothing(ckpt, tmp_path, monkeypatch, capsys):
     def interrupted(rollout, **_):
         raise KeyboardInterrupt
@@ -205,6 +210,7 @@ def test_ctrl_c_exits_130_and_writes_nothing(ckpt, tmp_path, monkeypatch, capsys
 
 
 # --------------------------------------------------------------------------- the demo shares the loop
+@pytest.mark.slow
 def test_demo_synthesis_uses_the_shared_rollout_loop(ckpt, tmp_path, monkeypatch, capsys):
     import ssomotion.synthesis.video as video
 

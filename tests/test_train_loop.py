@@ -61,6 +61,7 @@ def test_joint_hint_masking():
         assert 0.25 < frac < 0.42
 
 
+@pytest.mark.slow
 def test_a_few_steps_reduce_the_loss(corpus, body, tmp_path):
     torch.manual_seed(0)
     diffusion = GaussianDiffusion()
@@ -113,6 +114,7 @@ def test_ctrl_c_saves_and_returns(corpus, body, tmp_path, monkeypatch):
     assert res.interrupted and res.step == 2 and read_checkpoint(tmp_path / "last.pt").step == 2
 
 
+@pytest.mark.slow
 def test_control_stage_from_base(corpus, body, tmp_path):
     base = train(corpus, tmp_path / "base", TrainConfig(stage="base", steps=2, batch_size=8), default_table(), body, model_cfg=tiny(), progress=False)
     ctrl = train(corpus, tmp_path / "ctrl", TrainConfig(stage="control", steps=2, batch_size=8, lr=1e-5), default_table(), body,
@@ -125,6 +127,7 @@ def test_control_stage_from_base(corpus, body, tmp_path):
         train(corpus, tmp_path / "x", TrainConfig(stage="control", steps=1, batch_size=8), default_table(), body, progress=False)
 
 
+@pytest.mark.slow
 def test_cli_train_base_then_control(tmp_path, capsys):
     out = tmp_path / "run"
     common = ["--corpus", "synthetic:16", "--batch-size", "8", "--quiet", "--save-every", "2"]
@@ -137,6 +140,7 @@ def test_cli_train_base_then_control(tmp_path, capsys):
     assert read_checkpoint(tmp_path / "c" / "last.pt").stage == "control"
 
 
+@pytest.mark.slow
 def test_a_tiny_model_overfits_a_tiny_batch(corpus, body):
     """The loss on one fixed batch (fixed timesteps and noise) drops by 10x."""
     torch.manual_seed(0)
@@ -162,6 +166,7 @@ def test_a_tiny_model_overfits_a_tiny_batch(corpus, body):
         assert loss().item() < first / 10
 
 
+@pytest.mark.slow
 def test_ddp_two_cpu_processes_gloo(tmp_path):
     """`torchrun --nproc_per_node 2` runs the same training command data-parallel on the
     gloo backend: rank 0 writes the checkpoint and log, the two processes end in sync

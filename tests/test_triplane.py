@@ -112,6 +112,7 @@ def test_image_orientation(method):
     heading=st.floats(-720.0, 720.0),
     voxel=st.sampled_from([0.04, 0.04, 0.05, 0.03]),
 )
+@pytest.mark.slow
 def test_dense_equals_fast(seed, n, px, py, pz, heading, voxel):
     occ = random_occupancy(np.random.default_rng(seed), n=n, voxel=voxel)
     f = BodyFrame.from_heading_deg([px, py, pz], heading)

@@ -58,6 +58,7 @@ def write_walk(path, body, n=40):
     np.savez(path, params=params, joints=body.joints(params), fps=np.float64(30))
 
 
+@pytest.mark.slow
 def test_window_opens_with_panels(window):
     from PySide6.QtWidgets import QDockWidget
 
@@ -103,6 +104,7 @@ def test_map_panels_follow_the_start_pose(window):
     settle(window)
 
 
+@pytest.mark.slow
 def test_keys_step_and_play(window, tmp_path):
     from PySide6.QtCore import Qt
     from PySide6.QtTest import QTest
@@ -263,6 +265,7 @@ def test_window_grab_includes_the_3d_view(window, tmp_path):
     assert out is not None and out.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_view_screenshot_command(tmp_path):
     require_display()
     out = tmp_path / "out.png"
@@ -287,6 +290,7 @@ def assert_rendered(area: np.ndarray) -> None:
     assert same.mean() > 0.6, f"only {same.mean():.0%} of neighbouring pixels agree: the 3D view is noise"
 
 
+@pytest.mark.slow
 def test_view_screenshot_on_a_private_xvfb(tmp_path):
     """No DISPLAY but Xvfb installed: the real window on a private Xvfb, and a clean exit
     (Qt and VTK let go of the X server before it stops)."""
@@ -328,6 +332,7 @@ def test_map_hover_reads_out_label_and_depth(window):
     assert "down" in text and "[50, 50]" in text and "floor" in text and "depth" in text
 
 
+@pytest.mark.slow
 def test_loading_runs_in_a_worker_and_can_be_cancelled(window, tmp_path):
     from ssomotion.scene.loaders import save_scene
     from ssomotion.scene.rooms import cluttered_room
@@ -346,6 +351,7 @@ def test_loading_runs_in_a_worker_and_can_be_cancelled(window, tmp_path):
     assert s.scene_name == "demo_room"
 
 
+@pytest.mark.slow
 def test_view_renders_off_screen_without_a_display(tmp_path):
     """No DISPLAY and no Xvfb: one line, then the off-screen render (3D view + contact sheet)."""
     out = tmp_path / "headless.png"
@@ -502,6 +508,7 @@ def test_known_penetration_shows_red_vertices_and_the_worst_frame(window, tmp_pa
     assert not window.penetration_dock.isVisible()
 
 
+@pytest.mark.slow
 def test_screenshot_has_the_3d_view_and_six_non_blank_panels(window, tmp_path):
     from PIL import Image
     from PySide6.QtCore import QPoint
@@ -554,6 +561,7 @@ def test_corrupt_motion_keeps_the_loaded_motion(window, tmp_path):
     settle(window)
 
 
+@pytest.mark.slow
 def test_big_scenes_play_from_the_coarser_preview(qapp, monkeypatch):
     """While a motion plays, a scene above the playback budget is drawn from its coarser
     copy; on pause the full display mesh is back (an off-screen view of the same code)."""
@@ -596,6 +604,7 @@ def test_big_scenes_play_from_the_coarser_preview(qapp, monkeypatch):
         plotter.close()
 
 
+@pytest.mark.slow
 def test_synthesize_steps_rounds_and_denoising_in_the_window(qapp, tiny_ckpt):
     """A tiny random checkpoint: Synthesize makes a motion and the timeline grows with it; D
     steps the denoising, each step moving the ghost skeletons (the predicted x0)."""

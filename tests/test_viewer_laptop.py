@@ -152,6 +152,7 @@ def render(win) -> np.ndarray:
 
 
 # =========================================================================== layout
+@pytest.mark.slow
 def test_laptop_layout_gives_the_3d_view_55_percent(laptop):
     from PySide6.QtCore import QPoint
 
@@ -173,6 +174,7 @@ def test_laptop_layout_gives_the_3d_view_55_percent(laptop):
     assert not win.controls_dock.visibleRegion().isEmpty() and win.maps_dock.visibleRegion().isEmpty()
 
 
+@pytest.mark.slow
 def test_docks_collapse_and_the_layout_is_remembered(laptop, tmp_path, monkeypatch):
     from PySide6.QtCore import Qt
     from PySide6.QtTest import QTest
@@ -233,6 +235,7 @@ def test_start_pose_panel_follows_the_loaded_motion(laptop, tmp_path):
 
 
 # =========================================================================== synthesis to the end
+@pytest.mark.slow
 def test_shift_n_synthesizes_to_the_end_and_cancel_keeps_the_state(laptop):
     from PySide6.QtCore import Qt
     from PySide6.QtTest import QTest
@@ -274,6 +277,7 @@ def test_shift_n_synthesizes_to_the_end_and_cancel_keeps_the_state(laptop):
 
 
 # =========================================================================== follow camera
+@pytest.mark.slow
 def test_follow_camera_keeps_the_body_in_view_and_out_of_walls(laptop, tmp_path):
     from PySide6.QtCore import Qt
     from PySide6.QtTest import QTest
@@ -336,6 +340,7 @@ def bed_motion(body, n=31, grazing=8, worst=20):
     return np.stack([body.stand_params(x, 1.4, 0.0, -90.0) for x in xs]).astype(np.float32)
 
 
+@pytest.mark.slow
 def test_second_motion_is_a_synced_ghost_with_its_penetration_plot(laptop, tmp_path):
     from PySide6.QtCore import QPoint, Qt
     from PySide6.QtTest import QTest
@@ -407,6 +412,7 @@ def test_second_motion_is_a_synced_ghost_with_its_penetration_plot(laptop, tmp_p
     settle(win)
 
 
+@pytest.mark.slow
 def test_synthesize_again_with_another_seed_fills_the_second_slot(laptop):
     from PySide6.QtCore import Qt
     from PySide6.QtTest import QTest
@@ -436,6 +442,7 @@ def test_synthesize_again_with_another_seed_fills_the_second_slot(laptop):
 
 
 # =========================================================================== video and export
+@pytest.mark.slow
 def test_record_video_writes_every_frame_and_cancel_writes_nothing(laptop, tmp_path):
     import imageio.v2 as imageio
     from PySide6.QtCore import Qt
@@ -530,6 +537,7 @@ def save_params(path, params, fps=30.0):
     return path
 
 
+@pytest.mark.slow
 def test_view_command_draws_the_second_motion_as_the_ghost(tmp_path):
     """``ssomotion view --motion A --second B --screenshot``: the window at 1280 x 800 (B's long
     penetration read-out does not widen it) with B as the translucent blue ghost; the same
@@ -617,6 +625,7 @@ raise SystemExit(main(['view'] + sys.argv[1:]))
 """
 
 
+@pytest.mark.slow
 def test_view_command_opens_the_window_with_the_second_motion(tmp_path):
     """``ssomotion view --motion A --second B --frame N --tab maps`` without ``--screenshot``:
     the window loads A, then B from A's result (A's worker thread may still be returning

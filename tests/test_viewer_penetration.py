@@ -73,6 +73,7 @@ def reddish_pixels(window) -> int:
     return int(((img[..., 0] > 150) & (img[..., 1] < 100) & (img[..., 2] < 100)).sum())
 
 
+@pytest.mark.slow
 def test_a_standing_body_shows_clean(window, tmp_path):
     s = window.session
     assert s.penetration_kind == "mesh distance" and s.penetration_note == ""
@@ -136,6 +137,7 @@ def test_a_body_pushed_into_the_floor_is_red_with_the_floor_apart(window, tmp_pa
     settle(window)
 
 
+@pytest.mark.slow
 def test_each_channel_s_worst_frame_is_one_click_away(window, tmp_path):
     from PySide6.QtCore import Qt
     from PySide6.QtTest import QTest
@@ -175,6 +177,7 @@ def write_furniture_only(path) -> None:
     trimesh.util.concatenate([table, cabinet]).export(path)
 
 
+@pytest.mark.slow
 def test_a_scene_without_a_floor_says_so(window, tmp_path):
     s = window.session
     write_furniture_only(tmp_path / "furniture.ply")
