@@ -31,7 +31,6 @@ def demo():
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-@pytest.mark.slow
 def test_flagship_sit_passes_the_whole_motion_gates(seed, demo, tmp_path, capsys):
     synth, measure, seat = demo
     out = tmp_path / f"sit_{seed}.npz"

@@ -62,7 +62,6 @@ def _run(installed: Path, cwd: Path, *argv: str) -> subprocess.CompletedProcess:
                           text=True, timeout=900)
 
 
-@pytest.mark.slow
 def test_installed_package_reads_its_own_assets(installed, tmp_path):
     code = "import ssomotion.paths as p, ssomotion.synthesis.api as a; print(p.assets_dir()); print(a.DEFAULT_CHECKPOINT)"
     env = {k: v for k, v in os.environ.items() if k != "SSOMOTION_ASSETS"}
@@ -74,7 +73,6 @@ def test_installed_package_reads_its_own_assets(installed, tmp_path):
     assert assets == installed / "ssomotion" / "assets" and ckpt.is_file() and ckpt.is_relative_to(installed)
 
 
-@pytest.mark.slow
 def test_installed_package_synthesises_with_the_shipped_checkpoint(installed, tmp_path):
     proc = _run(installed, tmp_path, "synthesize", "--instruction", "walk to the bed", "--steps", "1",
                 "--no-guidance", "-o", "motion.npz")
@@ -85,7 +83,6 @@ def test_installed_package_synthesises_with_the_shipped_checkpoint(installed, tm
         assert z["joints"].shape[0] > 30 and np.isfinite(z["joints"]).all()
 
 
-@pytest.mark.slow
 def test_installed_package_computes_triplanes(installed, tmp_path):
     proc = _run(installed, tmp_path, "scene", "generate", "--kind", "demo", "-o", "room")
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -152,6 +152,12 @@ class TargetConfig:
         pose_steps: further Adam steps that also move the pose a little (through the body
             model, slower).
         w_penetration, w_contact, w_floor, w_pose, w_shift, w_yaw: loss weights (*ours*).
+            The penetration term is a mean over the mesh's vertices: at 100 (with 20 pose
+            steps) a lie-down on a sofa shorter than the body kept its ankles 7 cm in the
+            arm-rest (337 vertices over 1 cm deep; the gate's final-frame depth failed), and
+            targets in 4 of 20 gate seats and beds were 1.6-7 cm deep; at 1000 with 60 pose
+            steps all 20 read 0 (the mesh measure), the pelvis at most 1.3 cm higher, at
+            about 1.5 s more per target.
         contact_radius: vertices this close (horizontally, metres) to the pelvis are the
             seat / back contact set (sit, lie).
         softmin: temperature of the soft minimum of contact heights, metres.
@@ -165,10 +171,10 @@ class TargetConfig:
     lie_head_margin: float = 0.12
     bed_edge_depth: float = 0.5
     steps: int = 80
-    pose_steps: int = 20
+    pose_steps: int = 60
     rigid_vertices: int = 2000
     lr: float = 0.005
-    w_penetration: float = 100.0
+    w_penetration: float = 1000.0
     w_contact: float = 3.0
     w_floor: float = 1.0
     w_pose: float = 2.0
