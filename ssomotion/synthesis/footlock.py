@@ -10,13 +10,16 @@ touching the path:
    before them. Above ``height`` (a foot on a bed, a jump) no foot stands.
 2. **Targets.** Each stance run locks its foot's ankle and foot joints at their mean
    position over the run, held ``overlap`` frames into its neighbours (double support, so
-   one foot stands still while the stance passes to the other). Between a foot's runs its
+   one foot stands still while the stance passes to the other); a run through frames that
+   must not move (a rollout's start pose) is locked where the foot stands in them. No target
+   is farther than ``reach`` from the pelvis in the plane. Between a foot's runs its
    correction (lock - synthesised position) is interpolated linearly, so the foot leaves
    its lock smoothly during the swing.
 3. **Fit.** The leg rotations (hips, knees, ankles: joints 1, 2, 4, 5, 7, 8) are fitted by
    Adam through forward kinematics to put the foot joints on their targets, close to the
    synthesised angles and smooth over time, with the toes and heels kept above the floor
-   (``floor_weight``). The root, spine, arms and translation are left
+   (``floor_weight``) and, given the furniture's SDF, the legs out of the furniture
+   (``furniture_weight``). The root, spine, arms and translation are left
    as they are, so the pelvis path -- the goal distance, the time, the floor-plan
    penetration of the trunk -- stays as synthesised. Frames outside ``active`` (in a
    rollout: those of actions other than ``FootLockConfig.actions``, i.e. not walks) come
@@ -208,16 +211,15 @@ def leg_point_ids(body, surface: int) -> torch.Tensor:
 
 
 def _foot_skinner(body, legs: int):
-    """``(skinner, k)``: joints, the six toe / heel points and (``legs`` > 0) the leg points
-    of :func:`leg_point_ids` in one FK pass (:class:`~ssomotion.body.model.PointSkinner`;
-    ``k`` of them), or None for a body without skinning."""
+    """Joints, the six toe / heel points (first) and, with ``legs`` > 0, the leg points of
+    :func:`leg_point_ids` in one FK pass (:class:`~ssomotion.body.model.PointSkinner`), or
+    None for a body without skinning."""
     from ssomotion.model.guidance import body_points, point_skinner
 
     ids = body_points(body).foot_ids
     if legs > 0 and hasattr(body, "smplx"):
         ids = torch.cat([ids, leg_point_ids(body, legs)])
-    skinner = point_skinner(body, ids)
-    return None if skinner is None else (skinner, len(ids))
+    return point_skinner(body, ids)
 
 
 def lock_feet(body, params: np.ndarray, floor_z: float = 0.0, config: FootLockConfig = FootLockConfig(),
@@ -295,7 +297,7 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
             if feet_points is None:
                 err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3))
             else:
-                joints, pts = feet_points[0](q)
+                joints, pts = feet_points(q)
                 err = (joints[:, pairs] - target).pow(2).sum((1, 2, 3))
                 err = err + config.floor_weight * torch.relu(floor_z - pts[:, :6, 2]).pow(2).sum(-1)
                 if furniture:
