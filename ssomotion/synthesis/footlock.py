@@ -287,6 +287,8 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     delta = torch.zeros(len(x), len(dims), requires_grad=True)
     weight = torch.full((len(dims),), config.pose_weight)
     weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in ANKLES]] += config.ankle_weight
+    from ssomotion.model.guidance import FOOT_KEYPOINTS  # the skinner's first points: toes and heels
+
     furniture = sdf is not None and config.furniture_weight > 0
     feet_points = _foot_skinner(body, config.leg_points if furniture else 0) \
         if config.floor_weight > 0 or furniture else None
@@ -299,7 +301,7 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
             else:
                 joints, pts = feet_points(q)
                 err = (joints[:, pairs] - target).pow(2).sum((1, 2, 3))
-                err = err + config.floor_weight * torch.relu(floor_z - pts[:, :6, 2]).pow(2).sum(-1)
+                err = err + config.floor_weight * torch.relu(floor_z - pts[:, :len(FOOT_KEYPOINTS), 2]).pow(2).sum(-1)
                 if furniture:
                     depth = torch.relu(-sdf.query(pts) - config.furniture_tol)
                     err = err + config.furniture_weight * depth.pow(2).sum(-1)
