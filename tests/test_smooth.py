@@ -68,3 +68,22 @@ def test_pinned_frames_keep_their_place_under_strong_smoothing():
 def test_task_ends():
     assert task_ends([0, 0, 0, 1, 1, 2]) == [0, 2, 4, 5]
     assert task_ends([0]) == [0]
+
+
+def test_a_real_rollouts_boundaries_are_smoothed_without_a_kink_at_the_edge():
+    """The translation of a shipped-model rollout before smoothing (gate room 81007, a sit from
+    behind; round boundaries at 55-60 m/s^2, sit frames up to 211): with 12 reweighting
+    rounds the edge of a boundary's smoothed stretch kept a 19.9 m/s^2 kink; the default
+    takes every frame under the bound."""
+    from pathlib import Path
+
+    data = np.load(Path(__file__).parent / "data" / "path_kink_81007.npz")
+    p = np.zeros((len(data["transl"]), 69))
+    p[:, 66:] = data["transl"]
+    assert second_difference_acc(p[:, 66:], FPS).max() > 200
+    cfg = SmoothConfig()
+    out = smooth_path(p, data["pins"], FPS, cfg)
+    assert second_difference_acc(out[:, 66:], FPS).max() <= cfg.max_acc + 1e-6
+    short = smooth_path(p, data["pins"], FPS, SmoothConfig(rounds=12))
+    assert second_difference_acc(short[:, 66:], FPS).max() > 15  # the kink the default takes out
+    np.testing.assert_allclose(out[data["pins"], 66:], p[data["pins"], 66:], atol=1e-4)

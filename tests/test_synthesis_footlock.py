@@ -12,7 +12,7 @@ from ssomotion.errors import ValueRangeError
 from ssomotion.evaluation.metrics import contact_score
 from ssomotion.synthesis.api import Synthesizer
 from ssomotion.synthesis.footlock import (
-    FOOT_PAIRS, LEG_JOINTS, FootLockConfig, foot_targets, lock_feet, lock_feet_all, runs, stance_feet,
+    FOOT_PAIRS, LEG_JOINTS, SPINE_JOINTS, FootLockConfig, foot_targets, lock_feet, lock_feet_all, runs, stance_feet,
 )
 from ssomotion.synthesis.rollout import RolloutConfig
 
@@ -142,8 +142,9 @@ def test_rollout_locks_feet_at_the_end_unless_switched_off(tiny_ckpt):
     off, on = runs_[False], runs_[True]
     assert off.shape == on.shape
     leg = sorted(3 * j + k for j in LEG_JOINTS for k in range(3))
-    other = [d for d in range(69) if d not in leg]
-    np.testing.assert_allclose(on[:, other], off[:, other], atol=1e-6)
+    spine = [3 * j + k for j in SPINE_JOINTS for k in range(3)]  # fitted where the trunk leans back
+    other = [d for d in range(69) if d not in leg + spine]
+    np.testing.assert_allclose(on[:, other], off[:, other], atol=1e-6)  # root, arms, translation
     assert not np.allclose(on[:, leg], off[:, leg])
     h = RolloutConfig().history
     np.testing.assert_array_equal(on[:h], off[:h])  # the start pose's frames stay as given
@@ -239,3 +240,41 @@ def test_motions_locked_together_each_get_their_own_result(body):
     assert not np.allclose(together[1], fast)  # it did lock
     np.testing.assert_array_equal(together[0][:6], glide[:6])
     np.testing.assert_array_equal(together[2], high)
+
+
+def test_the_lock_straightens_a_trunk_leaning_back(body):
+    """A gliding body whose trunk leans back up to 25 degrees over frames 6-13 (the model's
+    first steps from a standing start did): the fit turns the spine until no frame leans back
+    more than about the hinge's 10 degrees, mostly in the leaning frames (the smoothness term
+    spreads a little of it to their neighbours); the feet are still planted and the pelvis
+    path is the same."""
+    from ssomotion.body.posture import lean_back
+
+    p = _gliding_stand(body)
+    bend = np.zeros(len(p))
+    bend[6:14] = np.sin(np.linspace(0, np.pi, 10)[1:-1])  # 0 -> 1 -> 0 over frames 6-13
+
+    def lean_deg(q):
+        return np.degrees(lean_back(body.joints(torch.as_tensor(q, dtype=torch.float32))).numpy())
+
+    for sign in (1.0, -1.0):  # the spine axis that bends the trunk backward
+        q = p.copy()
+        for j in SPINE_JOINTS:
+            q[:, 3 * j] = p[:, 3 * j] + sign * 0.25 * bend
+        if lean_deg(q).max() > 20:
+            break
+    leaning = q.astype(np.float32)
+    assert 20 < lean_deg(leaning).max() < 35, lean_deg(leaning).max()
+    j0 = body.joints(torch.as_tensor(leaning)).numpy()
+    floor = float(j0[:, [10, 11], 2].min()) - 0.01
+    fixed = lock_feet(body, leaning, floor)
+    assert lean_deg(fixed).max() < 12.5, lean_deg(fixed).max()  # before: about 27
+    spine = [3 * j + k for j in SPINE_JOINTS for k in range(3)]
+    moved = np.abs(fixed[:, spine] - leaning[:, spine]).max(1)
+    assert moved[6:14].max() > 0.05 and moved[[0, 1, 2, 18, 19]].max() < 0.3 * moved[6:14].max(), moved.round(3)
+    j1 = body.joints(torch.as_tensor(fixed)).numpy()
+    np.testing.assert_allclose(j1[:, 0], j0[:, 0], atol=1e-6)  # the pelvis path is the same
+    assert contact_score(j1) > 0.9
+    # switched off, the spine is not fitted
+    off = lock_feet(body, leaning, floor, FootLockConfig(lean_weight=0.0))
+    np.testing.assert_array_equal(off[:, spine], leaning[:, spine])

@@ -475,9 +475,13 @@ class PointSkinner:
             offset = torch.einsum("nf,fkc->nkc", feature, self.posedirs)
             x = self.rest_h + torch.nn.functional.pad(offset, (0, 1))  # (N, K, 4)
             points = torch.einsum("kbij,nkj->nkbi", self.fold, x)
+            verts = torch.einsum("nbij,nkbj->nki", a, points)
         else:
-            points = self.points_rest[..., 0].expand(n, -1, -1, -1)  # (N, K, 22, 4)
-        verts = torch.einsum("nbij,nkbj->nki", a, points)
+            # the same points for every frame: one (K, 88) @ (88, N*3) product (a batched
+            # einsum over expanded points costs about four times as much, forward and backward)
+            k = len(self.ids)
+            rest = self.points_rest[..., 0].reshape(k, nb * 4)
+            verts = (rest @ a.permute(1, 3, 0, 2).reshape(nb * 4, n * 3)).reshape(k, n, 3).transpose(0, 1)
         return pos + tr[:, None], verts + tr[:, None]
 
 

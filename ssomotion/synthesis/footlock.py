@@ -19,26 +19,33 @@ touching the path:
    Adam through forward kinematics to put the foot joints on their targets, close to the
    synthesised angles and smooth over time, with the toes and heels kept above the floor
    (``floor_weight``) and, given the furniture's SDF, the legs out of the furniture
-   (``furniture_weight``). The root, spine, arms and translation are left
-   as they are, so the pelvis path -- the goal distance, the time, the floor-plan
-   penetration of the trunk -- stays as synthesised. Frames outside ``active`` (in a
+   (``furniture_weight``). Where the trunk leans back more than ``max_lean_deg`` (the
+   model's first steps from a standing start leaned back up to 27 degrees in a gate room),
+   the spine rotations (joints 3, 6, 9) are fitted too, against a hinge on that lean
+   (``lean_weight``); elsewhere they get no pull and stay as they are. The root, arms and
+   translation are left as they are, so the pelvis path -- the goal distance, the time,
+   the floor-plan penetration of the trunk -- stays as synthesised. Frames outside ``active`` (in a
    rollout: those of actions other than ``FootLockConfig.actions``, i.e. not walks) come
    back unchanged.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 import torch
 
+from ssomotion.body.posture import lean_back
 from ssomotion.body.skeleton import PELVIS
 from ssomotion.errors import ValueRangeError
 
 #: Leg joints whose rotations the fit changes (SMPL-X hips, knees, ankles).
 LEG_JOINTS: tuple[int, ...] = (1, 2, 4, 5, 7, 8)
+#: Spine joints the fit may rotate to take out a backward lean (``FootLockConfig.lean_weight``).
+SPINE_JOINTS: tuple[int, ...] = (3, 6, 9)
 #: Per side (left, right): the (ankle, foot) joints that are locked.
 FOOT_PAIRS: tuple[tuple[int, int], ...] = ((7, 10), (8, 11))
 ANKLES: tuple[int, ...] = tuple(ankle for ankle, _ in FOOT_PAIRS)
@@ -83,6 +90,11 @@ class FootLockConfig:
             fit keeps the legs out of low furniture beside the path (ours; the model's own
             walks put a foot 10-17 cm into a stool or a box beside the start in some gate
             rooms). 0: off.
+        max_lean_deg, lean_weight: the trunk (pelvis -> neck,
+            :func:`~ssomotion.body.posture.lean_back`) may lean back this far from the
+            vertical before the hinge ``lean_weight * ReLU(lean - max_lean)^2`` (per rad^2)
+            acts on the spine rotations (ours: training walks lean back at most 1.5 degrees,
+            the gates allow 20). 0: the spine is not fitted.
     """
 
     height: float = 0.08
@@ -101,6 +113,8 @@ class FootLockConfig:
     furniture_weight: float = 10.0
     furniture_tol: float = 0.01
     leg_points: int = 192
+    max_lean_deg: float = 10.0
+    lean_weight: float = 100.0
 
     def __post_init__(self) -> None:
         if (self.max_offset is not None and self.max_offset <= 0) or (self.reach is not None and self.reach <= 0):
@@ -283,7 +297,8 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     per_frame = torch.tensor(1.0 / full[motion], dtype=x.dtype)
     same = motion[2:] == motion[:-2]  # second differences inside one motion
     per_triple = torch.tensor(np.where(same, 1.0 / (full[motion[:-2]] - 2), 0.0), dtype=x.dtype)
-    dims = torch.tensor([3 * j + k for j in LEG_JOINTS for k in range(3)])  # joint j's axis-angle: params[3j : 3j + 3]
+    fitted = LEG_JOINTS + (SPINE_JOINTS if config.lean_weight > 0 else ())
+    dims = torch.tensor([3 * j + k for j in fitted for k in range(3)])  # joint j's axis-angle: params[3j : 3j + 3]
     delta = torch.zeros(len(x), len(dims), requires_grad=True)
     weight = torch.full((len(dims),), config.pose_weight)
     weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in ANKLES]] += config.ankle_weight
@@ -292,12 +307,14 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     furniture = sdf is not None and config.furniture_weight > 0
     feet_points = _foot_skinner(body, config.leg_points if furniture else 0) \
         if config.floor_weight > 0 or furniture else None
+    max_lean = math.radians(config.max_lean_deg)
     opt = torch.optim.Adam([delta], lr=config.lr)
     for _ in range(config.iterations):
         with torch.enable_grad():
             q = x.index_add(1, dims, delta * gate)
             if feet_points is None:
-                err = (body.joints(q)[:, pairs] - target).pow(2).sum((1, 2, 3))
+                joints = body.joints(q)
+                err = (joints[:, pairs] - target).pow(2).sum((1, 2, 3))
             else:
                 joints, pts = feet_points(q)
                 err = (joints[:, pairs] - target).pow(2).sum((1, 2, 3))
@@ -305,6 +322,8 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
                 if furniture:
                     depth = torch.relu(-sdf.query(pts) - config.furniture_tol)
                     err = err + config.furniture_weight * depth.pow(2).sum(-1)
+            if config.lean_weight > 0:
+                err = err + config.lean_weight * torch.relu(lean_back(joints) - max_lean).pow(2)
             loss = ((err + (weight * delta.pow(2)).sum(1)) * per_frame).sum()
             bend = (delta[2:] - 2 * delta[1:-1] + delta[:-2]).pow(2).sum(1)
             loss = loss + config.smooth_weight * (bend * per_triple).sum()

@@ -59,11 +59,18 @@ class RefineConfig:
         knot_frames: spacing of the smooth displacement's B-spline knots, frames.
         surface_points: body surface points (farthest-point sampled) in the penetration and
             floor terms, besides the toes and heels.
+        leg_points: with > 0, also the leg points among this many farthest-point samples
+            (:func:`~ssomotion.synthesis.footlock.leg_point_ids`) in the penetration and
+            floor terms: a denser sampling of the shins and ankles, which went 5-11 cm into
+            seat fronts and under the floor between the sparser surface points.
         penetration_tol: furniture depth below which a point costs nothing, m (the SDF is a
             4 cm voxel field).
         max_speed: pelvis speed above which the speed hinge acts, m/s (a person sits down at
             under 1.5 m/s; the gates allow 3).
-        w_penetration, w_floor: per m^2 of depth, summed over points.
+        w_penetration, w_floor: per m^2 of depth, summed over points. ``w_floor`` 300 left a
+            sit's ankle 5.4 cm under the floor in its landing (7 gate rooms, 34 sit samples,
+            with the leg points); 1000 left at most 3.8 cm, the furniture depth, lean and
+            acceleration as they were.
         w_acc: per (m/frame^2)^2 of joint acceleration, summed over joints.
         w_speed: per (m/frame)^2 of pelvis speed above ``max_speed``.
         w_target: per m^2 of joint offset from the target, summed over joints.
@@ -84,10 +91,11 @@ class RefineConfig:
     lr: float = 0.01
     knot_frames: float = 8.0
     surface_points: int = 192
+    leg_points: int = 768
     penetration_tol: float = 0.01
     max_speed: float = 2.0
     w_penetration: float = 100.0
-    w_floor: float = 300.0
+    w_floor: float = 1000.0
     w_acc: float = 1e4
     w_speed: float = 1e4
     w_target: float = 30.0
@@ -150,7 +158,13 @@ class InteractionRefiner:
 
         self.body, self.sdf, self.floor_z, self.config = body, sdf, float(floor_z), config
         pts = body_points(body, config.surface_points)
-        self.skinner = point_skinner(body, torch.cat([pts.surface_ids, pts.foot_ids]))
+        ids = torch.cat([pts.surface_ids, pts.foot_ids])
+        if config.leg_points > 0 and hasattr(body, "smplx"):
+            from ssomotion.synthesis.footlock import leg_point_ids
+
+            legs = leg_point_ids(body, config.leg_points)
+            ids = torch.cat([ids, legs[~torch.isin(legs, ids)]])
+        self.skinner = point_skinner(body, ids)
         if self.skinner is None:
             raise ValueRangeError("the interaction refinement needs a BodyModel (forward kinematics with skinned points)")
 

@@ -46,7 +46,10 @@ class SmoothConfig:
         base: the second-difference weight everywhere (per frame^4; gain 0.9+ at 2 Hz, 30 fps).
         grow: factor on the weight near a frame still over ``max_acc``, per round.
         window: frames each side of such a frame whose weight grows.
-        rounds: most reweighting rounds.
+        rounds: most reweighting rounds. 12 left a kink of 19.9 m/s^2 at the edge of the
+            smoothed stretch of a round boundary (gate_81007, a sit from behind): the weight
+            there grows only once the frame is over, a round later; 30 takes it out, and a
+            round costs one banded solve.
         pin_weight: data weight of a pinned frame (1 elsewhere).
     """
 
@@ -54,7 +57,7 @@ class SmoothConfig:
     base: float = 1.0
     grow: float = 4.0
     window: int = 4
-    rounds: int = 12
+    rounds: int = 30
     pin_weight: float = 1e6
 
     def __post_init__(self) -> None:
