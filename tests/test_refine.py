@@ -208,6 +208,54 @@ def test_refinement_keeps_the_trunk_from_falling_back(body, stand):
     assert lean_back(_joints(body, lying)).max() > after.max() + 10.0
 
 
+def test_refinement_turns_the_end_to_the_targets_facing(body, stand):
+    """A sit that ends 15 degrees turned from its target at the target's place: the facing
+    term turns the hips onto the target's facing (the joint offsets alone move each hip
+    about 3 cm for it and leave most of the turn)."""
+    from ssomotion.evaluation.whole_motion import angle_between, facing
+
+    target = pose_at(body, "sit", 180.0, (0.0, -0.05, 0.55)).astype(np.float64)
+    turned = pose_at(body, "sit", 195.0, (0.0, -0.05, 0.55)).astype(np.float64)
+    params, actions, tasks = _sit_down(body, stand, turned)
+    plan = [_Task("walk"), _Task("sit", target.astype(np.float32))]
+    goal = facing(_joints(body, target[None])[0])
+
+    def error(cfg):
+        out = InteractionRefiner(body, None, 0.0, cfg).refine(params, interaction_runs(actions, tasks, plan))
+        return angle_between(facing(_joints(body, out[-1:])[0]), goal)
+
+    assert angle_between(facing(_joints(body, params[-1:])[0]), goal) > 14.0
+    with_term, without = error(RefineConfig()), error(RefineConfig(w_facing=0.0, w_turn=0.0))
+    assert with_term < 4.0 and without > with_term + 4.0, (with_term, without)
+
+
+def test_refinement_turns_onto_the_seat_the_short_way_at_a_steady_rate(body):
+    """A sit (already facing the target's way, 180) whose frames turn 60 degrees the wrong
+    way and back (the shipped model turns its sits counter-clockwise whatever the seat): the
+    turn term keeps every frame near the steady path (here: no turn at all), and without it
+    the body still swings out by most of the 60 degrees."""
+    from ssomotion.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rotation_about_z
+    from ssomotion.evaluation.whole_motion import angle_between, facing
+
+    standing = pose_at(body, "stand", 180.0, (0.0, 0.45, 0.93)).astype(np.float64)
+    target = pose_at(body, "sit", 180.0, (0.0, -0.05, 0.55)).astype(np.float64)
+    params, actions, tasks = _sit_down(body, standing, target)
+    swing = np.radians(60.0) * np.sin(np.linspace(0.0, np.pi, 40))  # out and back over the sit frames
+    for k, a in enumerate(swing):  # turn the sit frames about the vertical through the pelvis
+        turn = rotation_about_z(float(a), torch.float64)
+        params[20 + k, :3] = matrix_to_axis_angle(turn @ axis_angle_to_matrix(torch.as_tensor(params[20 + k, :3]))).numpy()
+    plan = [_Task("walk"), _Task("sit", target.astype(np.float32))]
+    goal = facing(_joints(body, target[None])[0])
+
+    def worst(cfg):
+        out = InteractionRefiner(body, None, 0.0, cfg).refine(params, interaction_runs(actions, tasks, plan))
+        return max(angle_between(f, goal) for f in facing(_joints(body, out[20:])))
+
+    before = max(angle_between(f, goal) for f in facing(_joints(body, params[20:])))
+    steady, free = worst(RefineConfig()), worst(RefineConfig(w_turn=0.0))
+    assert before > 55.0 and steady < 10.0 and free > 30.0, (before, steady, free)
+
+
 def test_refine_config_checks():
     from ssomotion.errors import ValueRangeError
 

@@ -12,15 +12,15 @@ from typing import Iterator
 
 import numpy as np
 
+from ssomotion.conventions import DEFAULT_STEPS, FPS
 from viewer import session as vs
-
 
 class SynthesisBackend:
     """``backend(request) -> events`` over a :class:`~ssomotion.synthesis.api.Synthesizer`."""
 
     name = "ssomotion synthesis"
 
-    def __init__(self, checkpoint: Path, steps: int = 50):
+    def __init__(self, checkpoint: Path, steps: int = DEFAULT_STEPS):
         self.checkpoint = Path(checkpoint)
         self.steps = steps
         self._synth = None
@@ -66,7 +66,7 @@ class SynthesisBackend:
                 yield vs.DenoisingStep(ev.round, ev.step, ev.num_steps, ev.x_t[0], ev.x0[0])
             elif isinstance(ev, ro.RoundDone):
                 params = ev.params[0]
-                yield vs.RoundDone(ev.round, params[sent:], None, 30.0, cfg.round_frames, cfg.history)
+                yield vs.RoundDone(ev.round, params[sent:], None, float(FPS), cfg.round_frames, cfg.history)
                 sent = len(params)
             elif isinstance(ev, ro.TaskSwitched) and ev.sample == 0 and ev.next_index is not None:
                 nxt = plan[ev.next_index]

@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 import pyvista as pv
 
+from ssomotion.conventions import FPS
 from ssomotion.penetration import PenetrationProfile
 from viewer.motion import MotionTrack
 from viewer.renderables import Renderable, _faces_cells, _write_points, vertex_normals
@@ -52,7 +53,7 @@ def synthesize_second(session: Session, seed: int, progress: Callable[[float, st
     rounds' frames joined."""
     events = iter(session.rollout_backend(session.rollout_request(seed)))
     parts: list[np.ndarray] = []
-    final, fps, rounds = None, 30.0, {}
+    final, fps, rounds = None, float(FPS), {}
     for ev in events:
         if cancelled():
             close = getattr(events, "close", None)

@@ -19,6 +19,7 @@ from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame
 from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.scene.scene import Scene
+from ssomotion.semantics.groups import STRUCTURE_CLASSES, WALKABLE_CLASSES, WALL_CLASSES, label_mask
 from ssomotion.semantics.vocab import GLOBAL
 
 log = logging.getLogger(__name__)
@@ -32,30 +33,13 @@ PREVIEW_FACES = 300_000
 #: mesh is drawn again on pause).
 PLAYBACK_FACES = 100_000
 
-#: Labels a body can stand and walk on.
-FLOOR_NAMES = ("floor", "floor_mat", "rug", "mat", "stairs", "stair")
-#: Building structure: never a task target (walls are drawn cut away or hidden on request).
-STRUCTURE_NAMES = (
-    "wall", "ceiling", "door", "window", "blinds", "curtain", "column", "beam", "pillar", "railing", "handrail",
-    "other_structure", "board_panel", "panel", "vent", "switch", "wall-plug", "pipe", "whiteboard", "picture",
-    "mirror", "logo", "lighting",
-)  # fmt: skip
-#: Labels whose faces the wall cut-away may hide.
-WALL_NAMES = ("wall", "ceiling", "column", "pillar", "beam", "blinds", "curtain", "window", "door")
-
-
-def label_set(names: tuple[str, ...]) -> np.ndarray:
-    """``(len(GLOBAL),) bool`` membership table of ``names`` in the global vocabulary."""
-    table = np.zeros(len(GLOBAL), bool)
-    for n in names:
-        if n in GLOBAL.index:
-            table[GLOBAL.index[n]] = True
-    return table
-
-
-FLOOR_LABELS = label_set(FLOOR_NAMES)
-STRUCTURE_LABELS = label_set(STRUCTURE_NAMES)
-WALL_LABELS = label_set(WALL_NAMES)
+#: Membership tables over the global label ids of the shared label groups
+#: (:mod:`ssomotion.semantics.groups`): where a body can stand and walk (a click there is a
+#: floor goal), the room's structure (never a task target) and the faces the wall cut-away
+#: may hide.
+FLOOR_LABELS = label_mask(WALKABLE_CLASSES)
+STRUCTURE_LABELS = label_mask(STRUCTURE_CLASSES)
+WALL_LABELS = label_mask(WALL_CLASSES)
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,7 +66,7 @@ class DisplayMesh:
 
     @property
     def wall_faces(self) -> np.ndarray:
-        """``(F,) bool`` faces labelled as walls / ceiling (see :data:`WALL_NAMES`)."""
+        """``(F,) bool`` faces labelled as walls / ceiling (see :data:`~ssomotion.semantics.groups.WALL_CLASSES`)."""
         return WALL_LABELS[self.face_labels]
 
     def face_centers(self) -> np.ndarray:

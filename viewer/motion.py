@@ -23,13 +23,13 @@ import numpy as np
 
 from ssomotion.errors import InputFileError
 
-MOTION_DIM = 69
-NUM_BODY_JOINTS = 22
-DEFAULT_FPS = 30.0
+from ssomotion.conventions import FPS, HISTORY_FRAMES, MOTION_DIM, NUM_BODY_JOINTS, ROUND_FRAMES  # noqa: F401
+
+DEFAULT_FPS = float(FPS)
 #: Frames per synthesis round when a file does not say (the paper's 30-frame rounds).
-DEFAULT_ROUND_FRAMES = 30
+DEFAULT_ROUND_FRAMES = ROUND_FRAMES
 #: History frames of a round (the previous round's last frames) when a file does not say.
-DEFAULT_HISTORY = 5
+DEFAULT_HISTORY = HISTORY_FRAMES
 META_KEYS = ("action", "task", "instruction", "scene", "seed", "checkpoint")
 
 

@@ -42,6 +42,7 @@ from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.occupancy.triplane import PLANES, TriPlaneMaps, compute_triplanes
 from ssomotion.penetration import CHANNELS, PenetrationMeasure, PenetrationProfile, motion_penetration
 from ssomotion.scene.scene import Scene, SceneObject
+from ssomotion.semantics.groups import LIE_CLASSES, SEAT_CLASSES
 from viewer.body import BodyPoser, load_body_poser
 from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, free_spot, heading_toward, playback_preview, wrap_degrees
 from viewer.maps import MAP_MODES
@@ -126,8 +127,8 @@ class Task:
 
 
 TASK_ACTIONS = ("sit", "lie", "walk")
-_SIT_NAMES = {"chair", "sofa", "bed", "stool", "bench", "seating", "toilet", "beanbag", "armchair", "couch"}
-_LIE_NAMES = {"bed", "sofa", "couch"}
+_SIT_NAMES = frozenset(SEAT_CLASSES)
+_LIE_NAMES = frozenset(LIE_CLASSES)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import statistics
 import time
 from pathlib import Path
 
+from ssomotion.conventions import DEFAULT_STEPS
 from ssomotion.model.config import ACTIONS, GuidanceConfig
 from ssomotion.synthesis.rollout import RolloutConfig, RoundDone
 
@@ -35,7 +36,7 @@ def time_round(synth, ctx, steps: int, guidance: bool = True, seed: int = 0, via
     return time.perf_counter() - t0
 
 
-def time_rollout(synth, ctx, steps: int = 50) -> tuple[float, float]:
+def time_rollout(synth, ctx, steps: int = DEFAULT_STEPS) -> tuple[float, float]:
     """(seconds of motion, seconds of wall time) for the whole bench instruction."""
     t0 = time.perf_counter()
     rollout, _ = synth.rollout(ctx, BENCH_INSTRUCTION, None, RolloutConfig(steps=steps))

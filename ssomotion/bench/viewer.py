@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ssomotion.conventions import FPS
 from ssomotion.errors import SSOMotionError
 
 log = logging.getLogger(__name__)
@@ -147,7 +148,7 @@ def _measure(cfg: ViewerBenchConfig, progress: bool) -> dict:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "bench_walk.npz"
             params = demo_walk(session.body, cfg.seed)
-            np.savez(path, params=params, fps=np.float64(30.0))
+            np.savez(path, params=params, fps=np.float64(FPS))
             if not win.load_motion(path) or not win.wait_idle(120) or session.motion is None:
                 raise SSOMotionError(f"bench viewer: could not load the walk ({session.status.text})")
         n = session.num_frames

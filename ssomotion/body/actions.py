@@ -1,5 +1,4 @@
 """The model's per-frame action labels (no torch: instructions are checked against them
 before the model loads)."""
 
-#: Per-frame action labels of the model ("" = unlabelled).
-ACTIONS = ("walk", "sit", "stand_up", "lie")
+from ssomotion.conventions import ACTIONS  # noqa: F401 - the per-frame action labels ("" = unlabelled)

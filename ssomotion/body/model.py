@@ -43,6 +43,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from ssomotion.conventions import MOTION_DIM
 from ssomotion.body import skeleton as sk
 from ssomotion.body.rotations import axis_angle_to_matrix
 from ssomotion.errors import InputFileError, ValueRangeError
@@ -51,7 +52,6 @@ log = logging.getLogger(__name__)
 
 ENV_SMPLX_DIR = "SSOMOTION_SMPLX_DIR"
 GENDERS = ("neutral", "male", "female")
-MOTION_DIM = 69
 #: Arrays ``smplx.SMPLX`` reads from a ``.npz`` (with ``use_face_contour=False``).
 REQUIRED_ARRAYS = (
     "v_template", "f", "shapedirs", "posedirs", "J_regressor", "weights", "kintree_table",

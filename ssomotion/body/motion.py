@@ -30,6 +30,7 @@ from ssomotion.body.rotations import (
     sixd_to_axis_angle,
     slerp_axis_angle,
 )
+from ssomotion.conventions import FPS
 from ssomotion.errors import InputFileError, ValueRangeError
 from ssomotion.io import save_npz
 
@@ -58,7 +59,7 @@ class Motion:
     """
 
     params: np.ndarray
-    fps: float = 30.0
+    fps: float = float(FPS)
     actions: tuple[str, ...] = ()
     source: str = ""
     betas: np.ndarray | None = field(default=None)

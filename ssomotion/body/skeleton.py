@@ -65,7 +65,7 @@ RIGHT_INDICES: np.ndarray = MIRROR_INDEX[LEFT_INDICES]
 #: Body joints by role (indices into the 22 body joints).
 PELVIS, LEFT_HIP, RIGHT_HIP = 0, 1, 2
 NECK = 12
-FOOT_JOINTS: tuple[int, ...] = (7, 8, 10, 11)  # ankles and feet (contact / skating terms)
+from ssomotion.conventions import FOOT_JOINTS  # noqa: E402,F401 - ankles and feet (contact / skating terms)
 
 #: The 21 extra joints smplx appends after the 55 (vertex picks), then 51 face landmarks.
 EXTRA_JOINT_NAMES: tuple[str, ...] = (

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from ssomotion.conventions import DEFAULT_STEPS
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="speed benchmarks (ratios measured side by side)")
@@ -18,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.set_defaults(func=run_triplane)
     m = bs.add_parser("model", help="scene-comprehension cost (GFLOPs, ours next to the paper's) and model speed")
     m.add_argument("--batch-size", type=int, default=64)
-    m.add_argument("--steps", type=int, default=50, help="denoising steps for the sampling timing")
+    m.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="denoising steps for the sampling timing")
     m.add_argument("--repeats", type=int, default=2)
     m.add_argument("--cost-only", action="store_true", help="only the analytic cost table")
     m.set_defaults(func=run_model)

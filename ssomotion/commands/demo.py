@@ -14,6 +14,8 @@ import argparse
 import os
 from pathlib import Path
 
+from ssomotion.conventions import DEFAULT_STEPS
+
 DEMO_INSTRUCTION = "walk to the sofa, then sit on it"
 
 
@@ -21,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="run the pipeline on the built-in demo room (and open the viewer)")
     p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR")
     p.add_argument("--instruction", default=DEMO_INSTRUCTION)
-    p.add_argument("--steps", type=int, default=50, help="denoising steps per round")
+    p.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="denoising steps per round")
     p.add_argument("--no-synthesis", action="store_true", help="only the scene, SSO and maps")
     p.add_argument("--no-view", action="store_true", help="do not open or render the viewer")
     p.set_defaults(func=run)

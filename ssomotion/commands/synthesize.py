@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from ssomotion.conventions import DEFAULT_STEPS
+
 USAGE = ('ssomotion synthesize [SCENE] --instruction "..." [--start X Y] [--heading DEG] [--seed N] [--steps 50] '
          '[--samples K] [--checkpoint C] [--body-model PATH] -o motion.npz [--video out.mp4]')
 
@@ -44,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="start heading, degrees: 0 faces world +y, counter-clockwise positive (default 0, or the "
                         "demo stand pose's)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=50, help="denoising steps per round (default 50)")
+    p.add_argument("--steps", type=int, default=DEFAULT_STEPS, help=f"denoising steps per round (default {DEFAULT_STEPS})")
     p.add_argument("--samples", type=int, default=1, help="parallel samples (best-of-k evaluation); sample 0 is saved as "
                                                           "params, all of them as samples")
     p.add_argument("--checkpoint", type=Path, help="control checkpoint (default: the shipped small model)")

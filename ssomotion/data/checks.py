@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ssomotion.body.skeleton import BODY_JOINT_NAMES, FOOT_JOINTS
+from ssomotion.conventions import FPS
 
 #: Thresholds of the DIMOS contact score: speed in m/s, height in metres.
 CONTACT_SPEED = 0.075
@@ -23,14 +24,14 @@ def _foot(joints: np.ndarray) -> np.ndarray:
     return joints[..., list(FOOT_JOINTS), :]
 
 
-def foot_speed(joints: np.ndarray, fps: float = 30.0) -> np.ndarray:
+def foot_speed(joints: np.ndarray, fps: float = FPS) -> np.ndarray:
     """``(..., T-1, 4)`` speed (m/s) of the foot joints (ankles, feet: 7, 8, 10, 11) between
     consecutive frames of ``joints (..., T, J, 3)``."""
     f = _foot(joints)
     return np.linalg.norm(np.diff(f, axis=-3), axis=-1) * fps
 
 
-def contact_score(joints: np.ndarray, fps: float = 30.0, floor: float = 0.0) -> np.ndarray | float:
+def contact_score(joints: np.ndarray, fps: float = FPS, floor: float = 0.0) -> np.ndarray | float:
     """DIMOS contact score of ``joints (..., T, J, 3)``: the mean over frames of
     ``exp(-max(min foot-joint speed - 0.075, 0)) * exp(-max(|min foot z| - 0.05, 0))``.
 
@@ -64,7 +65,7 @@ def sole_heights(joints: np.ndarray, rest_heights: np.ndarray, floor: float = 0.
     return np.stack([np.minimum(f[..., 0], f[..., 2]), np.minimum(f[..., 1], f[..., 3])], axis=-1)
 
 
-def stance_mask(joints: np.ndarray, fps: float = 30.0, speed: float = 0.25) -> np.ndarray:
+def stance_mask(joints: np.ndarray, fps: float = FPS, speed: float = 0.25) -> np.ndarray:
     """``(..., T, 2)`` whether the left / right foot is in stance: its slower foot joint
     (ankle or toe base) moves slower than ``speed`` m/s (velocities by central differences)."""
     f = _foot(joints)
@@ -73,7 +74,7 @@ def stance_mask(joints: np.ndarray, fps: float = 30.0, speed: float = 0.25) -> n
     return np.stack([np.minimum(s[..., 0], s[..., 2]), np.minimum(s[..., 1], s[..., 3])], axis=-1) < speed
 
 
-def foot_skating(joints: np.ndarray, fps: float = 30.0, height: float = 0.05, rest_heights: np.ndarray | None = None) -> float:
+def foot_skating(joints: np.ndarray, fps: float = FPS, height: float = 0.05, rest_heights: np.ndarray | None = None) -> float:
     """Mean horizontal speed (m/s) of feet whose sole is within ``height`` of the floor, over
     foot-frames in contact. Needs ``rest_heights`` (see :func:`sole_heights`); without it the
     raw foot-joint heights are used."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ssomotion.body.motion import ACTIONS
+from ssomotion.conventions import FPS
 
 #: Action id of each label (the ``action`` arrays of the corpora): 0 walk, 1 sit,
 #: 2 stand_up, 3 lie.
@@ -46,7 +47,7 @@ def runs(actions: tuple[str, ...] | list[str]) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
 
 
-def locomotion_labels(joints: np.ndarray, fps: float = 30.0, crouch: float = 0.85, lift: float = 0.40,
+def locomotion_labels(joints: np.ndarray, fps: float = FPS, crouch: float = 0.85, lift: float = 0.40,
                       margin_s: float = 0.3) -> tuple[str, ...]:  # fmt: skip
     """Per-frame 'walk' for a capture of walking (with starts and stops), "" where the body
     does something else: the pelvis lower than ``crouch`` times its median height (a squat,

@@ -38,6 +38,7 @@ import numpy as np
 from scipy import ndimage
 
 from ssomotion.body.motion import Motion
+from ssomotion.conventions import FPS
 from ssomotion.data import synthetic as syn
 from ssomotion.data.posing import BodyGeometry, forward_xy
 from ssomotion.data.rotations import rot_z
@@ -355,7 +356,7 @@ def capture_walk_windows(room: Room, rng, windows: Windows, source: str, clip_id
         q = np.array([np.interp(a + dist, s, route[:, 0]), np.interp(a + dist, s, route[:, 1])])
         # turn the window so its own travel direction lies along p -> q
         yaw = math.atan2(q[1] - p[1], q[0] - p[0]) - math.atan2(travel[1], travel[0])
-        m = Motion(windows.motion[i], fps=30.0, actions=("walk",) * WINDOW)
+        m = Motion(windows.motion[i], fps=FPS, actions=("walk",) * WINDOW)
         placed = place(m, p, yaw, body_model)
         if not collision_free(room, placed, body_model):
             continue

@@ -18,6 +18,7 @@ import torch
 from ssomotion.body import skeleton as sk
 from ssomotion.body.motion import Motion
 from ssomotion.body.poses import named_pose
+from ssomotion.conventions import FPS
 from ssomotion.data import rotations as rot
 from ssomotion.data.retarget import W
 
@@ -181,7 +182,7 @@ def hip_positions(geom: BodyGeometry, g0: np.ndarray, pelvis: np.ndarray) -> dic
     return {s: pelvis + np.einsum("tij,j->ti", g0, rest[J[f"{s}_hip"]] - rest[0]) for s in SIDES}
 
 
-def motion_from_globals(geom: BodyGeometry, g: np.ndarray, pelvis: np.ndarray, action: str, source: str, fps: float = 30.0) -> Motion:
+def motion_from_globals(geom: BodyGeometry, g: np.ndarray, pelvis: np.ndarray, action: str, source: str, fps: float = FPS) -> Motion:
     """A :class:`Motion` labelled ``action`` on every frame."""
     params = params_from_globals(geom, g, pelvis)
     return Motion(params, fps=fps, actions=(action,) * len(params), source=source)

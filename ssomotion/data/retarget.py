@@ -38,13 +38,14 @@ import torch
 from ssomotion.body import skeleton as sk
 from ssomotion.body.motion import Motion
 from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y
+from ssomotion.conventions import FPS
 from ssomotion.data import rotations as rot
 from ssomotion.errors import ValueRangeError
 
 #: The SMPL-X rest frame -> the Z-up world (an upright body facing +y).
 W = Y_UP_TO_Z_UP_FACING_Y.double().numpy()
 #: Output frame rate of every reader.
-TARGET_FPS = 30.0
+TARGET_FPS = float(FPS)
 
 
 @dataclass(frozen=True)

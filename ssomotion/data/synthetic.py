@@ -49,7 +49,8 @@ from ssomotion.data.posing import (
     upright,
 )
 
-FPS = 30.0
+from ssomotion.conventions import FPS  # noqa: E402
+
 SOURCE = "synthetic"
 DEG = np.pi / 180.0
 #: Lift (m per unit sine of the toe-roll angle) that keeps the skin under a bent toe base

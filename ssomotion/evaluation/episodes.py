@@ -42,6 +42,7 @@ from ssomotion.evaluation.metrics import as_walkable
 from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES
 from ssomotion.scene.scene import Scene
+from ssomotion.semantics.groups import SEAT_CLASSES
 from ssomotion.semantics.vocab import GLOBAL
 from ssomotion.synthesis.surfaces import surface_kind
 
@@ -64,7 +65,7 @@ SIT_OBJECTS: tuple[tuple[str, int], ...] = (
 LIE_OBJECTS: tuple[tuple[str, int], ...] = tuple(("bed", s) for s in range(1, 6)) + tuple(("sofa", s) for s in range(1, 6))
 
 #: Global label names counted as seats / beds when seats are looked for in an SSO.
-SEAT_LABELS: tuple[str, ...] = ("chair", "sofa", "stool", "bench", "seating", "bed")
+SEAT_LABELS: tuple[str, ...] = SEAT_CLASSES
 LIE_LABELS: tuple[str, ...] = ("sofa", "bed")
 
 

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from ssomotion.body import posture
-from ssomotion.body.skeleton import LEFT_HIP, PELVIS, RIGHT_HIP
+from ssomotion.body.skeleton import PELVIS
 from ssomotion.evaluation.metrics import distance_to_polygon
 from ssomotion.penetration import PenetrationMeasure, PenetrationProfile, vertex_penetration
 
@@ -76,10 +76,9 @@ def pelvis_acceleration(pelvis: np.ndarray, fps: float) -> np.ndarray:
 
 
 def facing(joints: np.ndarray) -> np.ndarray:
-    """``(..., 2)`` unit horizontal facing of joints ``(..., J, 3)``: ``(left - right hip) x z``."""
-    across = joints[..., LEFT_HIP, :2] - joints[..., RIGHT_HIP, :2]
-    f = np.stack([across[..., 1], -across[..., 0]], axis=-1)
-    return f / np.maximum(np.linalg.norm(f, axis=-1, keepdims=True), 1e-9)
+    """``(..., 2)`` unit horizontal facing of joints ``(..., J, 3)``: ``(left - right hip) x z``
+    (:func:`ssomotion.body.posture.facing`, numpy in and out)."""
+    return posture.facing(torch.as_tensor(np.asarray(joints, np.float64))).numpy()
 
 
 def lean_back(joints: np.ndarray) -> np.ndarray:

@@ -14,16 +14,13 @@ from typing import Any, Mapping
 
 from ssomotion.errors import ValueRangeError
 
-#: Action classes, index = the dataset's ``action`` id (official order).
-ACTIONS: tuple[str, ...] = ("walk", "sit", "stand_up", "lie")
-MOTION_DIM = 69
-POSE_DIM = 66  # global orient + body pose
-TRANSL = slice(66, 69)
-NUM_JOINTS = 22
+from ssomotion.conventions import (  # noqa: F401 - the shared facts, re-exported for the model's modules
+    ACTIONS, DEFAULT_STEPS, FOOT_JOINTS, FPS, MOTION_DIM, POSE_DIM, ROUND_FRAMES, TRANSL,
+)
+from ssomotion.conventions import NUM_BODY_JOINTS as NUM_JOINTS
+
 HINT_DIM = NUM_JOINTS * 3  # 66: one xyz per body joint
-NUM_FRAMES = 30
-FPS = 30
-FOOT_JOINTS: tuple[int, ...] = (7, 8, 10, 11)  # ankles and feet (official order: l/r ankle, l/r foot)
+NUM_FRAMES = ROUND_FRAMES
 
 
 @dataclass(frozen=True)
@@ -170,7 +167,7 @@ class SamplerConfig:
         inpaint_min_t: known frames are written into the predicted x0 while t >= this.
     """
 
-    steps: int = 50
+    steps: int = DEFAULT_STEPS
     method: str = "ddpm"
     eta: float = 0.0
     inpaint_min_t: int = 50

@@ -15,6 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
+from ssomotion.conventions import FPS
 from ssomotion.errors import ValueRangeError
 from ssomotion.semantics.groups import FLOOR_CLASSES
 
@@ -87,7 +88,7 @@ class TimingConfig:
     speeds: Mapping[str, Range] = field(default_factory=lambda: MappingProxyType(
         {"walk": (0.7, 1.1), "sit": (0.45, 0.6), "stand_up": (0.75, 0.85), "lie": (0.45, 0.65)}))
     hold_frames: tuple[int, int] = (5, 10)
-    fps: float = 30.0
+    fps: float = float(FPS)
 
     def speed(self, action: str, rng: np.random.Generator | None = None) -> float:
         if action not in self.speeds:

@@ -25,13 +25,11 @@ from scipy import ndimage
 from ssomotion.errors import SSOMotionError
 from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.scene.scene import Scene, SceneObject
+from ssomotion.semantics.groups import STRUCTURE_CLASSES
 from ssomotion.semantics.vocab import GLOBAL, normalise_name
 
-#: Classes that are part of the room, not objects to walk to or interact with.
-STRUCTURE: frozenset[str] = frozenset({
-    "void", "wall", "floor", "ceiling", "unknown", "unlabeled", "misc", "floor_mat", "rug", "mat",
-    "beam", "column", "pillar", "other_structure", "stairs", "stair", "railing", "handrail", "vent",
-})  # fmt: skip
+#: Classes that are part of the room, not objects to walk to or interact with (normalised).
+STRUCTURE: frozenset[str] = frozenset(normalise_name(n) for n in STRUCTURE_CLASSES)
 
 #: Query word -> names (categories or label names, normalised) it stands for.
 SYNONYMS: Mapping[str, tuple[str, ...]] = MappingProxyType({

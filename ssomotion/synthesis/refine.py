@@ -25,7 +25,15 @@ forward kinematics (joints and a few hundred surface points from one 22-joint pa
   vertical, beyond ``max_lean_deg`` (a body sitting down leans forward; the rollouts fell back onto
   the seat 38 degrees back);
 - **target**: the last ``hold`` frames of the run (the task's hold, at least one) on the
-  task's target pose: squared joint offsets, which also set the facing (hips);
+  task's target pose: squared joint offsets;
+- **facing**: the squared difference of the hips' horizontal facing
+  (:func:`~ssomotion.body.posture.facing`, a unit vector) from a path that turns at a steady
+  rate, the short way, from the facing the run starts with (its last context frame) to the
+  target's, reached when the hold begins. The shipped model turns its sits about 50 degrees
+  counter-clockwise whatever the seat (demo sofa, seed 0: from the approach heading -140 to
+  -88 while the target faces 180), and the joint offsets alone then whip the body round in
+  the last frames (90 degrees in half a second) or leave it 10 degrees off: 10 degrees of
+  hips move each hip 2 cm;
 - **prior**: squared displacement, so what is fine stays as synthesised.
 
 Every term is a mean over the window's frames. The result is kept only where it lowers the
@@ -43,7 +51,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ssomotion.body.posture import lean_back
+from ssomotion.body.posture import facing, lean_back
+from ssomotion.conventions import FPS
 from ssomotion.errors import ValueRangeError
 from ssomotion.synthesis.footlock import runs
 
@@ -70,10 +79,22 @@ class RefineConfig:
         w_penetration, w_floor: per m^2 of depth, summed over points. ``w_floor`` 300 left a
             sit's ankle 5.4 cm under the floor in its landing (7 gate rooms, 34 sit samples,
             with the leg points); 1000 left at most 3.8 cm, the furniture depth, lean and
-            acceleration as they were.
+            acceleration as they were. ``w_penetration`` 100 left a lie-down's knees 0.22 m in
+            the demo room's bed for 6 frames as it lay back; 1000 left 0.125 there, and on 7
+            gate rooms the worst sit / lie furniture depth went 0.073 / 0.060 -> 0.064 / 0.044
+            (the floor 0.038 -> 0.044, under the gates' 0.05).
         w_acc: per (m/frame^2)^2 of joint acceleration, summed over joints.
         w_speed: per (m/frame)^2 of pelvis speed above ``max_speed``.
         w_target: per m^2 of joint offset from the target, summed over joints.
+        w_facing: per unit^2 of the facing's (unit vector) difference from the target's, on
+            the hold frames.
+        w_turn: the same from the facing path, on all free frames of a run with a target.
+            With 3000 (300 left the demo sofa sit of seed 0 turning 30 degrees the wrong way
+            before the end) and ``lr`` 0.02 (0.01 left bumps of 5 degrees back in the turn)
+            the body turns onto the seat at a steady rate; on 8 gate rooms (38 sits, 12
+            lie-downs) the worst furniture and floor depths and accelerations did not rise
+            (sit 0.064 / 0.031 m, lie 0.078 / 0.023 m, all under 12 m/s^2) and the worst
+            backward lean fell from 10.7 to 7.3 degrees.
         max_lean_deg, w_lean: the trunk (pelvis -> neck) may lean back this far from the
             vertical before the lean term acts, per rad^2 beyond it (a body that sits down
             leaning back falls; the training sits lean back at most 5.9 degrees). 10 and 200
@@ -88,22 +109,24 @@ class RefineConfig:
     actions: tuple[str, ...] = ("sit", "lie")
     context: int = 10
     iterations: int = 150
-    lr: float = 0.01
+    lr: float = 0.02
     knot_frames: float = 8.0
     surface_points: int = 192
     leg_points: int = 768
     penetration_tol: float = 0.01
     max_speed: float = 2.0
-    w_penetration: float = 100.0
+    w_penetration: float = 1000.0
     w_floor: float = 1000.0
     w_acc: float = 1e4
     w_speed: float = 1e4
     w_target: float = 30.0
+    w_facing: float = 300.0
+    w_turn: float = 3000.0
     max_lean_deg: float = 5.0
     w_lean: float = 2000.0
     w_prior: float = 0.01
     w_residual: float = 1.0
-    fps: float = 30.0
+    fps: float = float(FPS)
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or self.lr <= 0 or self.knot_frames <= 0 or self.context < 0 or self.surface_points < 0:
@@ -256,6 +279,11 @@ class InteractionRefiner:
             back = lean_back(joints)  # rad the trunk leans back, as the gates read it
             out["lean"] = (cfg.w_lean * torch.relu(back - math.radians(cfg.max_lean_deg)).pow(2), lay.per_upright)
         out["target"] = (cfg.w_target * (joints - lay.goal_joints).pow(2).sum((-1, -2)), lay.per_target)
+        if cfg.w_facing > 0:
+            ahead = facing(joints)
+            out["facing"] = (cfg.w_facing * (ahead - facing(lay.goal_joints)).pow(2).sum(-1), lay.per_target)
+        if cfg.w_turn > 0:
+            out["turn"] = (cfg.w_turn * (facing(joints) - lay.path_facing).pow(2).sum(-1), lay.per_turn)
         return out
 
 
@@ -276,7 +304,9 @@ class _Layout:
     ``per_frame (N,)`` 1/n; ``per_pair (N-1,)`` / ``per_triple (N-2,)`` 1/(n-1) / 1/(n-2)
     for a difference inside one window, 0 across two; ``per_upright (N,)`` 1/n in sits
     (lean term), 0 in lie-downs; ``per_target (N,)`` 1/hold on the last ``hold`` free frames
-    of a window with a target pose, whose joints are ``goal_joints (N, 22, 3)`` there."""
+    of a window with a target pose, whose joints are ``goal_joints (N, 22, 3)`` there;
+    ``per_turn (N,)`` 1/(free frames) on the free frames of such a window, whose facing path
+    (see the module docstring) is ``path_facing (N, 2)``."""
 
     spans: tuple[tuple[int, int], ...]
     window: Tensor
@@ -287,6 +317,8 @@ class _Layout:
     per_upright: Tensor
     per_target: Tensor
     goal_joints: Tensor
+    per_turn: Tensor
+    path_facing: Tensor
 
     @classmethod
     def of(cls, windows: Sequence[_Window], body) -> "_Layout":
@@ -300,6 +332,8 @@ class _Layout:
         upright = np.zeros(n)
         target = np.zeros(n)
         goal = np.zeros((n, 22, 3), np.float32)
+        turn = np.zeros(n)
+        path = np.zeros((n, 2), np.float32)
         for w, (a, b) in zip(windows, spans):
             free[a + w.lo:a + w.hi] = True
             if w.run.action != "lie":
@@ -309,6 +343,10 @@ class _Layout:
                 with torch.no_grad():
                     goal[a + w.hi - hold:a + w.hi] = body.joints(torch.as_tensor(w.run.goal)[None])[0].numpy()
                 target[a + w.hi - hold:a + w.hi] = 1.0 / hold
+                with torch.no_grad():
+                    ends = body.joints(torch.as_tensor(np.stack([w.params[max(w.lo - 1, 0)], w.run.goal]), dtype=torch.float32))
+                path[a + w.lo:a + w.hi] = _turn_path(facing(ends).numpy(), w.hi - w.lo, hold)
+                turn[a + w.lo:a + w.hi] = 1.0 / (w.hi - w.lo)
 
         def within(gap: int) -> np.ndarray:
             same = window[gap:] == window[:-gap]
@@ -317,7 +355,18 @@ class _Layout:
 
         f = functools.partial(torch.tensor, dtype=torch.float32)
         return cls(spans, torch.as_tensor(window), torch.as_tensor(free), f(per_frame), f(within(1)), f(within(2)),
-                   f(upright), f(target), torch.as_tensor(goal))
+                   f(upright), f(target), torch.as_tensor(goal), f(turn), torch.as_tensor(path))
+
+
+def _turn_path(ends: np.ndarray, frames: int, hold: int) -> np.ndarray:
+    """``(frames, 2)`` unit facings turning at a steady rate, the short way, from ``ends[0]``
+    to ``ends[1]`` (``(2, 2)`` unit vectors), which is reached at frame ``frames - hold`` and
+    held to the end."""
+    a0, a1 = (math.atan2(float(e[1]), float(e[0])) for e in ends)
+    turn = math.remainder(a1 - a0, 2 * math.pi)  # in [-pi, pi]: the short way round
+    k = np.arange(1, frames + 1, dtype=np.float64)
+    a = a0 + turn * np.clip(k / max(frames - hold, 1), 0.0, 1.0)
+    return np.stack([np.cos(a), np.sin(a)], axis=-1).astype(np.float32)
 
 
 def refine_interactions(body, params: np.ndarray, actions: Sequence[str], tasks: Sequence[int], plan, sdf,

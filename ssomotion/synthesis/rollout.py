@@ -41,6 +41,7 @@ import torch
 
 from ssomotion.body.motion import Motion, body_frame
 from ssomotion.body.rotations import slerp_axis_angle
+from ssomotion.conventions import DEFAULT_STEPS, HISTORY_FRAMES, ROUND_FRAMES
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, FPS, HINT_DIM, GuidanceConfig, SamplerConfig
 from ssomotion.model.diffusion import GaussianDiffusion
@@ -118,14 +119,14 @@ class RolloutConfig:
             sit starts with its back to the seat.
     """
 
-    round_frames: int = 30
-    history: int = 5
+    round_frames: int = ROUND_FRAMES
+    history: int = HISTORY_FRAMES
     walk_tolerance: float = 0.05
     pose_tolerance: float = 0.10
     extra_rounds: int = 3
     target_reach: float = 1.2
     hint_clip: float = 1.0
-    steps: int = 50
+    steps: int = DEFAULT_STEPS
     guidance: bool = True
     guidance_via: str | None = None
     num_samples: int = 1
@@ -244,7 +245,7 @@ class RolloutResult:
     sample_tasks: np.ndarray
     sample_timeouts: tuple[tuple[int, ...], ...]
     rounds: int
-    fps: int = 30
+    fps: int = FPS
 
     @property
     def actions(self) -> tuple[str, ...]:
@@ -541,7 +542,7 @@ class Rollout:
         """Pelvis target one round ahead along the planned path (canonical frame)."""
         cfg = self.config
         speed = task.path.length / max(task.duration, 1e-6) if task.path is not None else 1.0
-        ahead = speed * (cfg.round_frames - 1) / 30.0
+        ahead = speed * (cfg.round_frames - 1) / FPS
         cur_world = (current[0] - t) @ r  # canonical -> world
         point = _point_along(task.path.waypoints if task.path is not None else np.array([task.goal_xy]), cur_world[:2], ahead)
         w = np.array([point[0], point[1], 0.0]) @ r.T + t

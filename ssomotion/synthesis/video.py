@@ -6,10 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ssomotion.conventions import FPS
 from ssomotion.io import atomic_path
 
 
-def render_motion_video(ctx, params: np.ndarray, body, path: str | Path, fps: int = 30,
+def render_motion_video(ctx, params: np.ndarray, body, path: str | Path, fps: int = FPS,
                         size: tuple[int, int] = (640, 480), stride: int = 1) -> Path:
     """Render ``params (T, 69)`` in ``ctx``'s scene to ``path`` (mp4, atomic)."""
     import imageio.v2 as imageio

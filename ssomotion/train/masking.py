@@ -10,8 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-#: Full-body history frames of the third case.
-HISTORY_FRAMES = 5
+from ssomotion.conventions import HISTORY_FRAMES  # noqa: E402,F401 - full-body history frames of the third case
 
 
 def random_joint_hint(joints: Tensor, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:

@@ -14,6 +14,7 @@ import time
 import numpy as np
 import torch
 
+from ssomotion.conventions import DEFAULT_STEPS
 from ssomotion.model.config import ACTIONS, DiffusionConfig, GuidanceConfig, ModelConfig, SamplerConfig
 from ssomotion.model.denoiser import SSOMotionModel
 from ssomotion.model.diffusion import GaussianDiffusion
@@ -57,7 +58,7 @@ def time_train_step(preset: str = "small", batch_size: int = 64, stage: str = "c
     return _median(lambda: train_step(model, diffusion, batch, body, opt, cfg), repeats)
 
 
-def time_sampling(preset: str = "small", steps: int = 50, batch_size: int = 1, guided: bool = False, repeats: int = 1,
+def time_sampling(preset: str = "small", steps: int = DEFAULT_STEPS, batch_size: int = 1, guided: bool = False, repeats: int = 1,
                   body=None, device: str = "cpu", method: str = "ddpm") -> float:
     """Median seconds of a whole ``steps``-step reverse process (scene encoding included;
     with ``guided``, DIP guidance for the sit action against a box SDF)."""
@@ -85,7 +86,7 @@ def time_sampling(preset: str = "small", steps: int = 50, batch_size: int = 1, g
     return _median(run, repeats)
 
 
-def speed_report(batch_size: int = 64, steps: int = 50, repeats: int = 2) -> str:
+def speed_report(batch_size: int = 64, steps: int = DEFAULT_STEPS, repeats: int = 2) -> str:
     """Training step and sampling times of both presets, as text."""
     lines = [f"threads {torch.get_num_threads()}, device cpu"]
     for preset in ("small", "paper"):

@@ -28,7 +28,8 @@ from ssomotion.data.readers.amass import keep_mean_shape
 from ssomotion.data.rotations import rot_z
 from ssomotion.errors import InputFileError
 
-FPS = 30.0
+from ssomotion.conventions import FPS  # noqa: E402,F401 - HUMANISE motions are at 30 fps
+
 _ALLOWED = {
     ("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.core.multiarray", "_reconstruct"),
     ("numpy._core.multiarray", "_reconstruct"), ("numpy.core.multiarray", "scalar"),
