@@ -19,11 +19,12 @@ import numpy as np
 import torch
 
 from ssomotion.body.motion import Motion
+from ssomotion.conventions import ROUND_FRAMES
 from ssomotion.data import rotations as rot
 from ssomotion.data.labels import ACTION_ID
 from ssomotion.occupancy.frame import BodyFrame
 
-WINDOW = 30
+WINDOW = ROUND_FRAMES  # a training window is one model round
 BASE_STRIDE = 15
 PAIRED_STRIDE = 5
 #: Direction hints: per-joint goal - current, norm clipped to 1 (``eps`` keeps 0 at 0).

@@ -22,7 +22,7 @@ import torch
 from torch import Tensor, nn
 from torch.utils.flop_counter import FlopCounterMode
 
-from ssomotion.model.config import DenoiserConfig, SceneEncoderConfig
+from ssomotion.model.config import NUM_FRAMES, DenoiserConfig, SceneEncoderConfig
 from ssomotion.model.hints import cross_attention
 from ssomotion.model.scene_encoder import SceneEncoder, SharedEncoder, zero_module
 from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
@@ -80,7 +80,7 @@ def _count(fn) -> float:
     return counter.get_total_flops() / 2 / 1e9  # multiply-adds, in G
 
 
-def scene_comprehension_cost(latent: int = 256, table_dim: int = 512, num_classes: int = 137, frames: int = 30,
+def scene_comprehension_cost(latent: int = 256, table_dim: int = 512, num_classes: int = 137, frames: int = NUM_FRAMES,
                              grid: SensorGridConfig = DEFAULT_GRID, scene_cfg: SceneEncoderConfig = SceneEncoderConfig()) -> dict[str, float]:
     """GFLOPs (multiply-adds / 1e9) per sample of each variant (:data:`VARIANTS`), scene
     encoder plus the scene cross-attention of ``frames`` queries of width ``latent``."""

@@ -41,7 +41,9 @@ import torch
 
 from ssomotion.body.motion import Motion, body_frame
 from ssomotion.body.rotations import slerp_axis_angle
-from ssomotion.conventions import DEFAULT_STEPS, HISTORY_FRAMES, ROUND_FRAMES
+from ssomotion.conventions import (
+    DEFAULT_STEPS, HISTORY_FRAMES, MOTION_DIM, NUM_BODY_JOINTS, POSE_DIM, ROUND_FRAMES, TRANSL,
+)
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, FPS, HINT_DIM, GuidanceConfig, SamplerConfig
 from ssomotion.model.diffusion import GaussianDiffusion
@@ -332,7 +334,7 @@ class Rollout:
             if not tr.plan:
                 raise ValueRangeError("nothing to roll out: the plan has no tasks")
             p = np.asarray(tr.start_params, np.float64).reshape(-1)
-            if p.shape != (69,) or not np.isfinite(p).all():
+            if p.shape != (MOTION_DIM,) or not np.isfinite(p).all():
                 raise ValueRangeError("start pose must be 69 finite numbers (orient 3, body pose 63, translation 3)")
 
     @classmethod
@@ -475,7 +477,7 @@ class Rollout:
         cfg = self.config
         s, h = cfg.round_frames, cfg.history
         b = len(tasks)
-        known = np.zeros((b, s, 69), np.float32)
+        known = np.zeros((b, s, MOTION_DIM), np.float32)
         known_mask = np.zeros((b, s), bool)
         hint = np.zeros((b, s, 22, 3), np.float32)
         hint_mask = np.zeros((b, s, 22), bool)
@@ -491,9 +493,9 @@ class Rollout:
             goal_c = self._goal_joints(task, r, t, hist_joints[0], carrot)  # (22, 3) canonical
             d = goal_c - hist_joints[0]
             dir_hint[i] = clip_norm(d, cfg.hint_clip).reshape(-1)
-            pelvis_xy = last[i][66:68]  # rough current position (translation)
+            pelvis_xy = last[i][TRANSL][:2]  # rough current position (translation)
             if task.action in ("sit", "lie") and task.goal_params is not None:
-                dist = np.linalg.norm(task.goal_params[66:68] - pelvis_xy)
+                dist = np.linalg.norm(task.goal_params[TRANSL][:2] - pelvis_xy)
                 if dist < cfg.target_reach or rounds_left[i] <= 1:
                     tgt = Motion(task.goal_params[None].astype(np.float32)).transformed(r, t, self.body)
                     known[i, s - 1] = tgt.params[0]
@@ -640,11 +642,11 @@ class Rollout:
         w = self.config.blend_weights  # (H,)
         old = motion[:, -h:]
         nw = new[:, :h]
-        rot = slerp_axis_angle(torch.as_tensor(old[..., :66].reshape(*old.shape[:2], 22, 3)),
-                               torch.as_tensor(nw[..., :66].reshape(*nw.shape[:2], 22, 3)),
-                               torch.as_tensor(np.broadcast_to(w[None, :, None], (old.shape[0], h, 22)).copy())).numpy()
-        trans = (1 - w)[None, :, None] * old[..., 66:] + w[None, :, None] * nw[..., 66:]
-        blended = np.concatenate([rot.reshape(*old.shape[:2], 66), trans], -1)
+        rot = slerp_axis_angle(torch.as_tensor(old[..., :POSE_DIM].reshape(*old.shape[:2], NUM_BODY_JOINTS, 3)),
+                               torch.as_tensor(nw[..., :POSE_DIM].reshape(*nw.shape[:2], NUM_BODY_JOINTS, 3)),
+                               torch.as_tensor(np.broadcast_to(w[None, :, None], (old.shape[0], h, NUM_BODY_JOINTS)).copy())).numpy()
+        trans = (1 - w)[None, :, None] * old[..., TRANSL] + w[None, :, None] * nw[..., TRANSL]
+        blended = np.concatenate([rot.reshape(*old.shape[:2], POSE_DIM), trans], -1)
         return np.concatenate([motion[:, :-h], blended, new[:, h:]], axis=1)
 
     def _reached(self, task: PlannedTask, frame: np.ndarray) -> bool:
