@@ -46,6 +46,8 @@ from ssomotion.errors import ValueRangeError
 LEG_JOINTS: tuple[int, ...] = (1, 2, 4, 5, 7, 8)
 #: Spine joints the fit may rotate to take out a backward lean (``FootLockConfig.lean_weight``).
 SPINE_JOINTS: tuple[int, ...] = (3, 6, 9)
+#: Adam's eps for the spine rotations (rad): a gradient well under it moves them little.
+SPINE_ADAM_EPS = 1e-3
 #: Per side (left, right): the (ankle, foot) joints that are locked.
 FOOT_PAIRS: tuple[tuple[int, int], ...] = ((7, 10), (8, 11))
 ANKLES: tuple[int, ...] = tuple(ankle for ankle, _ in FOOT_PAIRS)
@@ -299,7 +301,8 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     per_triple = torch.tensor(np.where(same, 1.0 / (full[motion[:-2]] - 2), 0.0), dtype=x.dtype)
     fitted = LEG_JOINTS + (SPINE_JOINTS if config.lean_weight > 0 else ())
     dims = torch.tensor([3 * j + k for j in fitted for k in range(3)])  # joint j's axis-angle: params[3j : 3j + 3]
-    delta = torch.zeros(len(x), len(dims), requires_grad=True)
+    legs = torch.zeros(len(x), 3 * len(LEG_JOINTS), requires_grad=True)
+    spine = torch.zeros(len(x), len(dims) - legs.shape[1], requires_grad=True)
     weight = torch.full((len(dims),), config.pose_weight)
     weight[[i for i, d in enumerate(dims.tolist()) if d // 3 in ANKLES]] += config.ankle_weight
     from ssomotion.model.guidance import FOOT_KEYPOINTS  # the skinner's first points: toes and heels
@@ -308,9 +311,13 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     feet_points = _foot_skinner(body, config.leg_points if furniture else 0) \
         if config.floor_weight > 0 or furniture else None
     max_lean = math.radians(config.max_lean_deg)
-    opt = torch.optim.Adam([delta], lr=config.lr)
+    # Adam takes a full step even for a gradient near 0; the spine's large eps keeps the
+    # specks it gets away from the lean hinge (the thighs' skinning, a hinge just at its
+    # threshold) from turning it, so a motion comes out the same in a batch as alone
+    opt = torch.optim.Adam([{"params": [legs]}, {"params": [spine], "eps": SPINE_ADAM_EPS}], lr=config.lr)
     for _ in range(config.iterations):
         with torch.enable_grad():
+            delta = torch.cat([legs, spine], dim=1)
             q = x.index_add(1, dims, delta * gate)
             if feet_points is None:
                 joints = body.joints(q)
@@ -331,7 +338,7 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
             loss.backward()
         opt.step()
     with torch.no_grad():
-        q = x.index_add(1, dims, delta * gate).numpy()
+        q = x.index_add(1, dims, torch.cat([legs, spine], dim=1) * gate).numpy()
     for (i, a, b, _, _), lo, hi in zip(todo, np.cumsum(sizes) - sizes, np.cumsum(sizes)):
         out[i][a:b] = q[lo:hi]
     return out
