@@ -27,7 +27,8 @@ forward kinematics (joints and a few hundred surface points from one 22-joint pa
 - **target**: the last ``hold`` frames of the run (the task's hold, at least one) on the
   task's target pose: squared joint offsets;
 - **facing**: the squared difference of the hips' horizontal facing
-  (:func:`~ssomotion.body.posture.facing`, a unit vector) from a path that turns at a steady
+  (:func:`~ssomotion.body.posture.facing`, a unit vector) from the target's over the hold
+  (``w_facing``), and over the whole run (``w_turn``) from a path that turns at a steady
   rate, the short way, from the facing the run starts with (its last context frame) to the
   target's, reached when the hold begins. The shipped model turns its sits about 50 degrees
   counter-clockwise whatever the seat (demo sofa, seed 0: from the approach heading -140 to
@@ -279,11 +280,11 @@ class InteractionRefiner:
             back = lean_back(joints)  # rad the trunk leans back, as the gates read it
             out["lean"] = (cfg.w_lean * torch.relu(back - math.radians(cfg.max_lean_deg)).pow(2), lay.per_upright)
         out["target"] = (cfg.w_target * (joints - lay.goal_joints).pow(2).sum((-1, -2)), lay.per_target)
+        ahead = facing(joints)
         if cfg.w_facing > 0:
-            ahead = facing(joints)
             out["facing"] = (cfg.w_facing * (ahead - facing(lay.goal_joints)).pow(2).sum(-1), lay.per_target)
         if cfg.w_turn > 0:
-            out["turn"] = (cfg.w_turn * (facing(joints) - lay.path_facing).pow(2).sum(-1), lay.per_turn)
+            out["turn"] = (cfg.w_turn * (ahead - lay.path_facing).pow(2).sum(-1), lay.per_turn)
         return out
 
 
