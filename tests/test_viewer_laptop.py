@@ -374,6 +374,7 @@ def test_second_motion_is_a_synced_ghost_with_its_penetration_plot(laptop, tmp_p
     assert {panel.second_plot.frame_at(x) for x in cols} == {8, 20}
     assert "B" in panel.second_title.text() and "2/31 frames" in panel.second_title.text()
     # frame-synced: the timeline drives both; B's ghost follows the frame
+    focus(win)  # the file dialog was the active window; the keys are window shortcuts
     QTest.keyClick(win, Qt.Key.Key_Right)
     settle(win)
     assert cmp.frame_index() == s.frame_index == 1
