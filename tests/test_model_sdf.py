@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from ssomotion.errors import ValueRangeError
 from ssomotion.model.sdf import SceneSDF
 from ssomotion.occupancy import SceneOccupancy
 from ssomotion.semantics.vocab import GLOBAL
@@ -75,3 +76,28 @@ def test_a_closed_room_keeps_its_air():
     assert sdf.query_np(np.array([0.4, 0.4, 0.6])) > 0.2  # the room's air is not filled
     assert sdf.query_np(np.array([0.74, 0.74, 0.74])) < 0  # the chair is solid
     assert sdf.query_np(np.array([0.8, 0.8, 0.02])) < 0  # the floor slab
+
+
+def test_near_surface_depth_is_the_full_querys_as_points_move(box_sdf):
+    """Points walked into the box and out again in steps: every call's depths and gradients
+    are those of the full query, and the mask is found again only when a point has moved
+    farther than the margin allows."""
+    from ssomotion.model.sdf import NearSurface
+
+    rng = np.random.default_rng(0)
+    start = torch.as_tensor(rng.uniform(-0.2, 1.8, size=(30, 40, 3)), dtype=torch.float32)
+    direction = torch.as_tensor(rng.normal(size=(30, 40, 3)), dtype=torch.float32)
+    near = NearSurface(box_sdf, tol=0.01, margin=0.2)
+    for k in range(40):
+        pts = (start + 0.02 * k * direction).requires_grad_(True)
+        got = near.depth(pts)
+        (g_got,) = torch.autograd.grad(got.pow(2).sum(), pts)
+        pts2 = pts.detach().requires_grad_(True)
+        want = torch.relu(-box_sdf.query(pts2) - 0.01)
+        (g_want,) = torch.autograd.grad(want.pow(2).sum(), pts2)
+        torch.testing.assert_close(got, want, atol=0, rtol=0)
+        torch.testing.assert_close(g_got, g_want, atol=1e-7, rtol=0)
+    assert (want > 0).any() and (want == 0).any()  # some points inside, some out
+    assert 1 < near.checks < 40  # found again as the points moved, not at every call
+    with pytest.raises(ValueRangeError, match="margin"):
+        NearSurface(box_sdf, margin=0.0)

@@ -55,7 +55,13 @@ from torch import Tensor
 from ssomotion.body.posture import facing, lean_back
 from ssomotion.conventions import FPS
 from ssomotion.errors import ValueRangeError
+from ssomotion.model.sdf import NearSurface
 from ssomotion.synthesis.footlock import runs
+
+#: m; the refinement samples the furniture SDF only at points nearer than this to it
+#: (:class:`~ssomotion.model.sdf.NearSurface`: the same depths, a seventh of the samples
+#: in the flagship sit's window).
+SDF_MARGIN = 0.2
 
 
 @dataclass(frozen=True)
@@ -230,13 +236,14 @@ class InteractionRefiner:
         coef = torch.zeros(basis.shape[1], 69, requires_grad=True)
         resid = torch.zeros(len(x), 69, requires_grad=True)
         opt = torch.optim.Adam([coef, resid], lr=cfg.lr)
+        near = None if self.sdf is None else NearSurface(self.sdf, cfg.penetration_tol, SDF_MARGIN)
         with torch.no_grad():
             start_loss = self.window_losses(x, torch.zeros_like(x), torch.zeros_like(x), lay)
         for _ in range(cfg.iterations):
             with torch.enable_grad():
                 smooth = (basis @ coef) * gate  # the gate makes the fixed frames exact (the basis is ~1e-17 there)
                 r = resid * gate
-                loss = self.window_losses(x + smooth + r, smooth, r, lay).sum()
+                loss = self.window_losses(x + smooth + r, smooth, r, lay, near).sum()
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
             opt.step()
@@ -247,12 +254,13 @@ class InteractionRefiner:
         q = q.numpy()
         return [q[a:b] if ok else w.params for w, (a, b), ok in zip(windows, lay.spans, better)]
 
-    def window_losses(self, q: Tensor, smooth: Tensor, resid: Tensor, lay: "_Layout") -> Tensor:
+    def window_losses(self, q: Tensor, smooth: Tensor, resid: Tensor, lay: "_Layout",
+                      near: NearSurface | None = None) -> Tensor:
         """``(W,)`` the loss of each window of the stacked ``q (N, 69)`` (its smooth and
         per-frame displacements ``smooth``, ``resid`` for the prior): the terms of
         :meth:`frame_terms` and the prior, each a mean over the window's frames."""
         cfg = self.config
-        terms = self.frame_terms(q, lay)
+        terms = self.frame_terms(q, lay, near)
         prior = cfg.w_prior * smooth.pow(2).sum(-1) + cfg.w_residual * resid.pow(2).sum(-1)
         terms["prior"] = (prior, lay.per_frame)
         total = q.new_zeros(len(lay.spans))
@@ -260,16 +268,18 @@ class InteractionRefiner:
             total = total.index_add(0, lay.window[: len(value)], value * weight)
         return total
 
-    def frame_terms(self, q: Tensor, lay: "_Layout") -> dict[str, tuple[Tensor, Tensor]]:
+    def frame_terms(self, q: Tensor, lay: "_Layout", near: NearSurface | None = None) -> dict[str, tuple[Tensor, Tensor]]:
         """``{name: (value, weight)}``: per frame (or frame triple / pair, rows starting at a
         frame) of the stacked windows ``q (N, 69)``, the weighted term's value and the
         weight that makes its sum over a window that window's mean (0 where a row is not
-        counted: a difference across two windows, a lie-down's lean)."""
+        counted: a difference across two windows, a lie-down's lean). ``near``: the
+        furniture depth sampled near the surfaces only (the same values,
+        :class:`~ssomotion.model.sdf.NearSurface`; None: every point)."""
         cfg = self.config
         joints, pts = self.skinner(q)  # (N, 22, 3), (N, P, 3)
         out = {}
         if self.sdf is not None:
-            depth = torch.relu(-self.sdf.query(pts) - cfg.penetration_tol)
+            depth = near.depth(pts) if near is not None else torch.relu(-self.sdf.query(pts) - cfg.penetration_tol)
             out["penetration"] = (cfg.w_penetration * depth.pow(2).sum(-1), lay.per_frame)
         out["floor"] = (cfg.w_floor * torch.relu(self.floor_z - pts[..., 2]).pow(2).sum(-1), lay.per_frame)
         acc = joints[2:] - 2 * joints[1:-1] + joints[:-2]

@@ -54,6 +54,7 @@ from ssomotion.synthesis.plan import PlannedTask
 from ssomotion.synthesis.refine import RefineConfig, refine_all
 from ssomotion.synthesis.smooth import SmoothConfig, smooth_path, task_ends
 from ssomotion.synthesis.solid import furniture_sdf
+from ssomotion.threads import torch_threads
 
 
 @dataclass(frozen=True)
@@ -387,6 +388,14 @@ class Rollout:
             rnd += 1
             for tr in running:
                 yield from self._advance(tr)
+        with torch_threads(1):  # small ops: one thread is faster (ssomotion.threads)
+            self._post_passes(tracks, cfg)
+        yield Finished(self._result(tracks, rnd))
+
+    def _post_passes(self, tracks: Sequence["_Track"], cfg: "RolloutConfig") -> None:
+        """The whole-motion passes after the last round, in place on each track's motion:
+        the pelvis path smoothed, the walk feet locked, the interactions refined, and the
+        refinement's moves smoothed."""
         if cfg.smooth_path:
             for tr in tracks:
                 tr.motion = smooth_path(tr.motion, task_ends(tr.tasks), FPS, self.smooth_config)
@@ -408,7 +417,6 @@ class Rollout:
             for tr in tracks:
                 keep = np.flatnonzero(~np.isin(np.asarray(tr.actions), INTERACTIONS))
                 tr.motion = smooth_path(tr.motion, sorted({*task_ends(tr.tasks), *keep.tolist()}), FPS, self.smooth_config)
-        yield Finished(self._result(tracks, rnd))
 
     def _advance(self, tr: "_Track") -> Iterator[TaskSwitched]:
         """Move sample ``tr`` past its current task when that is over: reached at its last
