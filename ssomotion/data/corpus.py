@@ -275,14 +275,10 @@ class BuildResult:
 
 def build_corpus(config: BuildConfig, body_model=None) -> BuildResult:
     """Build the base and scene-paired corpora into ``config.out`` (see the module docstring)."""
-    import torch
+    from ssomotion.threads import torch_threads
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # many small forward passes: threads only contend (10x slower on a busy 2-core box)
-    try:
+    with torch_threads(1):  # many small forward passes: threads only contend (10x slower on a busy 2-core box)
         return _build(config, body_model)
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _build(config: BuildConfig, body_model) -> BuildResult:

@@ -97,6 +97,7 @@ from ssomotion.evaluation.object_sdf import ObjectSDF, ObjectSDFCache
 from ssomotion.evaluation import whole_motion
 from ssomotion.evaluation.whole_motion import SampleInfo
 from ssomotion.io import save_json
+from ssomotion.threads import torch_threads
 from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
 from ssomotion.model.guidance import body_points
 from ssomotion.occupancy import MODEL_PLANES
@@ -936,17 +937,13 @@ def run_records(synth: Synthesizer, config: EvalConfig, items: Sequence[EpisodeI
     thread per process either way, so both give the same numbers bit for bit."""
     if workers < 1:
         raise ValueRangeError(f"--workers must be >= 1, got {workers}")
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # many small ops: threads only contend; and the same arithmetic as a worker's
-    try:
+    with torch_threads(1):  # many small ops: threads only contend; and the same arithmetic as a worker's
         if workers == 1 or len(items) <= 1:
             evaluation = Evaluation(synth, config, corpus)
             return evaluation.run_items(items), evaluation
         from ssomotion.evaluation.parallel import run_parallel
 
         return run_parallel(synth, config, items, workers), None
-    finally:
-        torch.set_num_threads(threads)
 
 
 def assemble(config: EvalConfig, info: ModelInfo, sets: Mapping[str, EpisodeSet], records: Sequence[EpisodeRecord]) -> EvalRun:
