@@ -5,8 +5,11 @@ Layers, bottom up (each imports only the ones above it in this list):
 * :mod:`viewer.geometry`, :mod:`viewer.picking`, :mod:`viewer.body`, :mod:`viewer.motion`,
   :mod:`viewer.maps`, :mod:`viewer.penetration` - numpy helpers: display meshes, ray
   picking, posed bodies, motion files, map images, penetration adapters. No window, no Qt.
+* :mod:`viewer.protocol` - the rollout protocol: the request a session sends a synthesis
+  backend and the events it gets back; :mod:`viewer.backend` - that backend over
+  :mod:`ssomotion.synthesis`.
 * :mod:`viewer.session` - :class:`~viewer.session.Session`: all state and commands, change
-  notifications, the rollout event protocol. Tested without Qt.
+  notifications. Tested without Qt.
 * :mod:`viewer.renderables` - pyvista actors drawn from a session; works on any
   ``pyvista.Plotter`` (the Qt interactor or an off-screen plotter), so headless rendering
   goes through the same code.
@@ -14,5 +17,5 @@ Layers, bottom up (each imports only the ones above it in this list):
   it only wires widgets to the session. :mod:`viewer.interactor` - the 3D view's widget (a
   pyvista plotter in a native child window on X11, pyvistaqt's elsewhere).
 * :mod:`viewer.app`, :mod:`viewer.display` - ``ssomotion view``: display detection (or a private
-  Xvfb), screenshot, off-screen fallback.
+  Xvfb), screenshot, off-screen fallback. :mod:`viewer.bench` - ``ssomotion bench viewer``.
 """

@@ -1,5 +1,5 @@
 """The synthesis backend of the viewer: adapts :class:`ssomotion.synthesis.rollout.Rollout`
-events to the viewer's rollout protocol (:mod:`viewer.session`).
+events to the viewer's rollout protocol (:mod:`viewer.protocol`).
 
 Heavy work (loading the model, preparing the scene's SDF and navigation) happens lazily on
 the first ``next()``, i.e. in the viewer's worker thread.
@@ -13,7 +13,7 @@ from typing import Iterator
 import numpy as np
 
 from ssomotion.conventions import DEFAULT_STEPS, FPS
-from viewer import session as vs
+from viewer import protocol as vs
 
 class SynthesisBackend:
     """``backend(request) -> events`` over a :class:`~ssomotion.synthesis.api.Synthesizer`."""

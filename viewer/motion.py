@@ -21,15 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from ssomotion.conventions import FPS, HISTORY_FRAMES, MOTION_DIM, NUM_BODY_JOINTS, ROUND_FRAMES  # noqa: F401
 from ssomotion.errors import InputFileError
 
-from ssomotion.conventions import FPS, HISTORY_FRAMES, MOTION_DIM, NUM_BODY_JOINTS, ROUND_FRAMES  # noqa: F401
-
-DEFAULT_FPS = float(FPS)
-#: Frames per synthesis round when a file does not say (the paper's 30-frame rounds).
-DEFAULT_ROUND_FRAMES = ROUND_FRAMES
-#: History frames of a round (the previous round's last frames) when a file does not say.
-DEFAULT_HISTORY = HISTORY_FRAMES
 META_KEYS = ("action", "task", "instruction", "scene", "seed", "checkpoint")
 
 
@@ -50,9 +44,9 @@ class MotionTrack:
 
     params: np.ndarray
     joints: np.ndarray | None = None
-    fps: float = DEFAULT_FPS
-    round_frames: int = DEFAULT_ROUND_FRAMES
-    history: int = DEFAULT_HISTORY
+    fps: float = float(FPS)
+    round_frames: int = ROUND_FRAMES
+    history: int = HISTORY_FRAMES
     meta: dict[str, Any] = field(default_factory=dict)
     source: Path | None = None
 
@@ -127,9 +121,9 @@ def load_motion(path: str | Path) -> MotionTrack:
                 raise InputFileError(path, f"not a motion file: no 'params' array (keys: {', '.join(z.files) or 'none'})")
             params = np.asarray(z["params"])
             joints = np.asarray(z["joints"]) if "joints" in z.files else None
-            fps = float(z["fps"]) if "fps" in z.files else DEFAULT_FPS
-            rf = _int_entry(path, z, "round_frames", DEFAULT_ROUND_FRAMES)
-            hist = _int_entry(path, z, "history", DEFAULT_HISTORY)
+            fps = float(z["fps"]) if "fps" in z.files else float(FPS)
+            rf = _int_entry(path, z, "round_frames", ROUND_FRAMES)
+            hist = _int_entry(path, z, "history", HISTORY_FRAMES)
             meta = {k: _scalar(z[k]) for k in META_KEYS if k in z.files}
     except InputFileError:
         raise

@@ -15,9 +15,9 @@ Slow work is split into a pure *prepare* step that may run on a worker thread
 *apply* step on the owner's thread (:meth:`Session.apply_scene`, ...). The one-call
 commands (:meth:`Session.load_scene`, :meth:`Session.load_motion`) do both.
 
-Rollouts (synthesis) plug in through :class:`RolloutBackend`: a callable taking a
-:class:`RolloutRequest` and returning an iterator of the event dataclasses below
-(:class:`RoundStarted`, :class:`DenoisingStep`, :class:`RoundDone`, :class:`TaskSwitched`,
+Rollouts (synthesis) plug in through :class:`~viewer.protocol.RolloutBackend`: a callable taking a
+:class:`~viewer.protocol.RolloutRequest` and returning an iterator of the event dataclasses of
+:mod:`viewer.protocol` (:class:`RoundStarted`, :class:`DenoisingStep`, :class:`RoundDone`, :class:`TaskSwitched`,
 :class:`PathPlanned`, :class:`Finished`). :func:`find_rollout_backend` returns the
 synthesis backend (:mod:`viewer.backend`) for a checkpoint (default: the shipped one);
 without a checkpoint the session can only play motion files.
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Iterator, Mapping, Protocol, Union
+from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
@@ -46,9 +46,13 @@ from ssomotion.semantics.groups import LIE_CLASSES, SEAT_CLASSES
 from viewer.body import BodyPoser, load_body_poser
 from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, free_spot, heading_toward, playback_preview, wrap_degrees
 from viewer.maps import MAP_MODES
-from viewer.motion import DEFAULT_HISTORY, DEFAULT_ROUND_FRAMES, MotionTrack, load_motion
+from viewer.motion import MotionTrack, load_motion
 from viewer.penetration import BodyDepths, build_measure, standing_floor
 from viewer.picking import FLOOR, OBJECT, Hit, MeshPicker, OccupancyPicker, Picker, floor_height
+from viewer.protocol import (  # noqa: F401 (the rollout protocol, re-exported)
+    DenoisingStep, Finished, PathPlanned, RolloutBackend, RolloutEvent, RolloutRequest, RoundDone, RoundStarted,
+    StartPose, Task, TaskSwitched,
+)
 
 log = logging.getLogger(__name__)
 
@@ -92,40 +96,6 @@ class Status:
 
 
 # =========================================================================== value types
-@dataclass(frozen=True)
-class StartPose:
-    """Where the body starts: pelvis over ``(x, y)``, soles on ``floor_z``, facing
-    ``heading_deg`` (0 = world +y, counter-clockwise positive; 90 faces -x)."""
-
-    x: float
-    y: float
-    heading_deg: float = 0.0
-    floor_z: float = 0.0
-
-
-@dataclass(frozen=True)
-class Task:
-    """A pending interaction task chosen in the viewer (parsed and run by synthesis).
-
-    Attributes:
-        action: ``sit``, ``lie`` or ``walk``.
-        target: human-readable target (``armchair #4``).
-        instance: object instance id, -1 when the scene has no instances.
-        label: global label id of the clicked surface.
-        point: ``(3,)`` the clicked point, metres.
-    """
-
-    action: str
-    target: str
-    instance: int
-    label: int
-    point: tuple[float, float, float]
-
-    def describe(self) -> str:
-        verb = {"sit": "sit on", "lie": "lie on", "walk": "walk to"}.get(self.action, self.action)
-        return f"{verb} {self.target}"
-
-
 TASK_ACTIONS = ("sit", "lie", "walk")
 _SIT_NAMES = frozenset(SEAT_CLASSES)
 _LIE_NAMES = frozenset(LIE_CLASSES)
@@ -208,98 +178,6 @@ class ClickTracker:
         self._press, self._max_dist = None, 0.0
 
 
-# =========================================================================== rollout protocol
-@dataclass(frozen=True)
-class RolloutRequest:
-    """What the viewer asks a synthesis backend to do."""
-
-    scene: Scene | None
-    occupancy: SceneOccupancy
-    scene_path: Path | None
-    start: StartPose
-    goal: tuple[float, float, float] | None
-    task: Task | None
-    instruction: str
-    checkpoint: Path | None
-    seed: int = 0
-
-
-@dataclass(frozen=True, eq=False)
-class RoundStarted:
-    """A round of synthesis begins; ``maps`` are the tri-plane maps the model gets,
-    ``frame_offset`` the motion frame the round starts at."""
-
-    round: int
-    frame_offset: int
-    maps: TriPlaneMaps | None = None
-    task_index: int = 0
-
-
-@dataclass(frozen=True, eq=False)
-class DenoisingStep:
-    """One denoising step of the current round: ``x_t`` in the model's own representation
-    (opaque here), ``x0`` the predicted clean motion as body parameters ``(N, 69)``."""
-
-    round: int
-    step: int
-    num_steps: int
-    x_t: Any
-    x0: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class RoundDone:
-    """A round finished: its new frames ``params (N, 69)`` (``joints (N, 22, 3)`` or None)
-    are appended to the motion."""
-
-    round: int
-    params: np.ndarray
-    joints: np.ndarray | None = None
-    fps: float = 30.0
-    round_frames: int = DEFAULT_ROUND_FRAMES
-    history: int = DEFAULT_HISTORY
-
-
-@dataclass(frozen=True)
-class TaskSwitched:
-    """The rollout moved on to task ``task_index`` (``action`` on ``target``)."""
-
-    task_index: int
-    action: str
-    target: str = ""
-    instance: int = -1
-
-
-@dataclass(frozen=True, eq=False)
-class PathPlanned:
-    """A navigation path was planned: ``points (K, 3)`` world, metres."""
-
-    points: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class Finished:
-    """The rollout is complete; ``params``/``joints`` (optional) are the final motion and
-    ``motion_path`` the ``.npz`` written, if any."""
-
-    motion_path: Path | None = None
-    params: np.ndarray | None = None
-    joints: np.ndarray | None = None
-    fps: float = 30.0
-
-
-RolloutEvent = Union[RoundStarted, DenoisingStep, RoundDone, TaskSwitched, PathPlanned, Finished]
-
-
-class RolloutBackend(Protocol):
-    """A synthesis backend: ``backend(request)`` returns the events of one rollout, lazily
-    (each ``next()`` does the work up to the next event)."""
-
-    name: str
-
-    def __call__(self, request: RolloutRequest) -> Iterator[RolloutEvent]: ...
-
-
 NEEDS_CHECKPOINT = "needs a checkpoint (synthesis module)"
 
 
@@ -379,7 +257,7 @@ def prepare_scene(source: str | Path | None, progress: ProgressFn | None = None,
     Raises :class:`SSOMotionError` for a bad file, :class:`Cancelled` when cancelled.
     """
     from ssomotion.occupancy.sources import is_sso_path
-    from ssomotion.occupancy.sso import load_occupancy
+    from ssomotion.occupancy.files import load_occupancy
     from ssomotion.occupancy.voxelizer import voxelize
     from ssomotion.scene.loaders import load_scene
 

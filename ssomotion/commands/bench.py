@@ -104,7 +104,7 @@ def run_viewer(args: argparse.Namespace) -> int:
         raise ValueRangeError(f"--size: expected WIDTHxHEIGHT like 1280x800, got {args.size!r}") from None
     if not (640 <= w <= 8192 and 480 <= h <= 8192):
         raise ValueRangeError(f"--size: {w}x{h} is outside 640x480 .. 8192x8192")
-    from ssomotion.bench.viewer import ViewerBenchConfig, run_viewer_bench
+    from viewer.bench import ViewerBenchConfig, run_viewer_bench
 
     res = run_viewer_bench(ViewerBenchConfig(frames=args.frames, size=(w, h), panel_repeats=args.panel_repeats),
                            progress=not args.json)

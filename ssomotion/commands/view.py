@@ -1,8 +1,8 @@
 """``ssomotion view``: the interactive 3D debugger (the ``viewer`` package, pyvista + Qt).
 
-This command and ``ssomotion bench viewer`` are the places under ``ssomotion/`` that reach
-the ``viewer`` package, and both import it only when run (the library stays importable
-without Qt).
+This command, ``ssomotion demo`` and ``ssomotion bench viewer`` (:mod:`viewer.bench`) are
+the only places under ``ssomotion/`` that reach the ``viewer`` package, and they import it
+only when run (the library stays importable without Qt; ``tests/test_import_graph.py``).
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ import logging
 import os
 import time
 import zlib
-from collections import Counter, defaultdict
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -41,7 +41,8 @@ from ssomotion.data.clips import SOURCES, Clip, Issues, split_by_actions
 from ssomotion.data.labels import ACTION_ID, locomotion_labels
 from ssomotion.data.windows import BASE_STRIDE, PAIRED_STRIDE, WINDOW, Windows, cut_windows, window_goals
 from ssomotion.errors import InputFileError, SSOMotionError
-from ssomotion.io import save_json, save_npz
+from ssomotion.data.shards import ShardWriter, progress_bar
+from ssomotion.io import save_json
 
 log = logging.getLogger(__name__)
 
@@ -100,19 +101,13 @@ class BuildConfig:
                 if k not in ("out", "progress")}  # fmt: skip
 
 
-def _bar(iterable, progress: bool, **kw):
-    from tqdm.auto import tqdm
-
-    return tqdm(iterable, disable=not progress, dynamic_ncols=True, **kw)
-
-
 # ============================================================================ sources
 def read_bvh_clips(paths: Iterable[Path], body_model, issues: Issues, progress: bool = False) -> list[Clip]:
     """CMU BVH files, retargeted; each cut into its walking runs."""
     from ssomotion.data.readers.bvh import read_bvh_motion
 
     out = []
-    for p in _bar(list(paths), progress, desc="bvh", unit="file"):
+    for p in progress_bar(list(paths), progress, desc="bvh", unit="file"):
         m = issues.guard(lambda: read_bvh_motion(p, body_model, actions=lambda m: locomotion_labels(m.joints(body_model))))
         if m is not None:
             out += split_by_actions(Clip(f"cmu_bvh/{Path(p).stem}", "cmu_bvh", m, {"file": str(p)}), MIN_CLIP_FRAMES)
@@ -127,7 +122,7 @@ def read_deepmimic_clips(root: Path, body_model, issues: Issues, progress: bool 
     root = Path(root)
     retargeter = deepmimic_retargeter(body_model)
     out = []
-    for name, (action, cycles, rev) in _bar(list(CORPUS_CLIPS.items()), progress, desc="deepmimic", unit="file"):
+    for name, (action, cycles, rev) in progress_bar(list(CORPUS_CLIPS.items()), progress, desc="deepmimic", unit="file"):
         path = root / name
         if not path.is_file():
             issues.add(f"{path}: no such DeepMimic file (skipped)")
@@ -156,7 +151,7 @@ def read_amass_clips(root: Path, babel: list[Path], body_model, issues: Issues, 
     if not files:
         issues.add(f"{root}: no AMASS .npz files found")
     out, unlabelled = [], 0
-    for f in _bar(files, progress, desc="amass", unit="file"):
+    for f in progress_bar(files, progress, desc="amass", unit="file"):
         if issues.guard(lambda: load_amass_arrays(f)) is None:  # checked even when unlabelled (SMPL-H, ...)
             continue
         seq = labels.get(amass_key(f)) or (labels.get("*") if len(files) == 1 else None)
@@ -193,7 +188,7 @@ def synthetic_clips(n: int, seed: int, body_model, progress: bool = False) -> li
     seqs = np.random.SeedSequence([seed, 7]).spawn(n)
     kinds = ("walk", "sit", "walk", "stand_up", "walk", "lie", "walk", "get_up")
     out = []
-    for k in _bar(range(n), progress, desc="synthetic", unit="clip"):
+    for k in progress_bar(range(n), progress, desc="synthetic", unit="clip"):
         rng = np.random.default_rng(seqs[k])
         kind = kinds[k % len(kinds)]
         if kind == "walk":
@@ -217,52 +212,6 @@ def clip_split(clip: Clip, fraction: float, counts: Counter) -> str:
         return "train"
     base = clip.id.split("#")[0]
     return "test" if (zlib.crc32(base.encode()) % 1000) < fraction * 1000 else "train"
-
-
-# ============================================================================ shards
-class ShardWriter:
-    """Accumulates window arrays and writes ``<dir>/<split>_NNN.npz`` shards of at most
-    ``size`` windows (atomic writes); remembers each shard's SHA-256."""
-
-    def __init__(self, folder: Path, split: str, size: int):
-        self.folder, self.split, self.size = Path(folder), split, size
-        self.parts: dict[str, list[np.ndarray]] = defaultdict(list)
-        self.pending = 0
-        self.files: list[str] = []
-        self.hashes: dict[str, str] = {}
-        self.count = 0
-
-    def add(self, **arrays: np.ndarray) -> None:
-        n = len(next(iter(arrays.values())))
-        for k, v in arrays.items():
-            self.parts[k].append(np.asarray(v))
-        self.pending += n
-        self.count += n
-        while self.pending >= self.size:
-            self._flush(self.size)
-
-    def _flush(self, n: int) -> None:
-        cat = {k: np.concatenate(v) for k, v in self.parts.items()}
-        head = {k: v[:n] for k, v in cat.items()}
-        rest = {k: v[n:] for k, v in cat.items()}
-        name = f"{self.split}_{len(self.files):03d}.npz"
-        path = save_npz(self.folder / name, compressed=False, **head)
-        self.files.append(name)
-        self.hashes[name] = _sha256(path)
-        self.parts = defaultdict(list, {k: [v] for k, v in rest.items()})
-        self.pending = len(next(iter(rest.values()))) if rest else 0
-
-    def close(self) -> None:
-        if self.pending:
-            self._flush(self.pending)
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 # ============================================================================ build
@@ -328,7 +277,7 @@ def build_base(clips: list[Clip], folder: Path, body_model, cfg: BuildConfig, is
     writers = {s: ShardWriter(folder, s, cfg.shard_size) for s in ("train", "test")}
     per_action = {s: Counter() for s in ("train", "test")}
     clip_rows, walk_windows = [], []
-    for ci, clip in enumerate(_bar(clips, cfg.progress, desc="base windows", unit="clip")):
+    for ci, clip in enumerate(progress_bar(clips, cfg.progress, desc="base windows", unit="clip")):
         split = clip_split(clip, cfg.test_fraction, counts_by_source)
         n_win = 0
         for mirrored, motion in ((False, clip.motion), (True, clip.motion.mirror(body_model))):

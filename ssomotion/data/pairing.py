@@ -479,7 +479,8 @@ def build_paired(folder: Path, body_model, cfg, walk_windows: list, issues) -> d
     ``cfg.test_fraction`` of them from held-out rooms); returns the manifest part."""
     from ssomotion.body.motion import ACTIONS
     from ssomotion.data.clips import SOURCES
-    from ssomotion.data.corpus import ShardWriter, _bar, _sha256
+    from ssomotion.data.shards import ShardWriter, progress_bar
+    from ssomotion.io import file_sha256
 
     folder = Path(folder)
     rooms_dir = folder / "rooms"
@@ -492,7 +493,7 @@ def build_paired(folder: Path, body_model, cfg, walk_windows: list, issues) -> d
     for split, target in targets.items():
         writer = ShardWriter(folder, split, cfg.shard_size)
         seeds = room_seeds(split)
-        bar = _bar(None, cfg.progress, total=target, desc=f"paired {split}", unit="win")
+        bar = progress_bar(None, cfg.progress, total=target, desc=f"paired {split}", unit="win")
         failures = 0
         while writer.count < target and failures < 20:
             seed = next(seeds)
@@ -507,7 +508,7 @@ def build_paired(folder: Path, body_model, cfg, walk_windows: list, issues) -> d
             failures = failures + 1 if not episodes else 0
             rooms[split].append(seed)
             name = room_path(rooms_dir, seed).name
-            hashes[f"paired/rooms/{name}"] = _sha256(room_path(rooms_dir, seed))
+            hashes[f"paired/rooms/{name}"] = file_sha256(room_path(rooms_dir, seed))
             for pw in episodes:
                 w = pw.windows
                 n = min(len(w), target - writer.count)

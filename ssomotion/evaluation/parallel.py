@@ -203,17 +203,6 @@ class WorkerPool:
 
 
 # =========================================================================== the evaluation's workers
-def init_worker(checkpoint: str, smplx_dir: str | None, config: Any) -> Any:
-    """A worker's state: torch on one thread, the checkpoint loaded once, an Evaluation."""
-    import torch
-
-    torch.set_num_threads(1)
-    from ssomotion.evaluation.runner import Evaluation
-    from ssomotion.synthesis.api import Synthesizer
-
-    return Evaluation(Synthesizer(checkpoint, smplx_dir), config)
-
-
 def work_group(evaluation: Any, group: Sequence[tuple[str, int, Any]]) -> list[Any]:
     """The records of one scene's episodes (:func:`scene_groups`); the scene is prepared
     once for them and let go afterwards."""
@@ -242,26 +231,22 @@ def scene_groups(items: Sequence[tuple[str, int, Any]]) -> list[list[int]]:
     return sorted(scenes_in_order(items), key=lambda g: (-len(g), g[0]))
 
 
-def run_parallel(synth: Any, config: Any, items: Sequence[tuple[str, int, Any]], workers: int) -> list[Any]:
-    """The records of ``items`` (in their order) from ``workers`` processes, each loading
-    ``synth``'s checkpoint and body and taking one scene's episodes at a time
-    (:func:`scene_groups`); one progress bar over all samples."""
-    from dataclasses import replace
-
+def run_parallel(items: Sequence[tuple[str, int, Any]], workers: int, init: Callable[..., Any], init_args: tuple,
+                 per_episode: int, progress: bool = True) -> list[Any]:
+    """The records of ``items`` (in their order) from ``workers`` processes, each set up
+    once by ``init(*init_args)`` (a module-level function: it is pickled by name; it
+    returns an evaluation with ``run_group`` and ``forget``, e.g.
+    :func:`ssomotion.evaluation.runner.init_worker`) and taking one scene's episodes at a
+    time (:func:`scene_groups`); one progress bar over all samples (``per_episode`` each)."""
     from tqdm.auto import tqdm
 
-    from ssomotion.evaluation.runner import samples_per_episode
-
-    per_episode = samples_per_episode(config)
     records: list[Any] = [None] * len(items)
     groups = scene_groups(items)
-    worker_config = replace(config, progress=False)
-    args = (str(synth.checkpoint), synth.body_model_path, worker_config)
-    pool = WorkerPool(min(workers, len(groups)), init_worker, args, work_group)
+    pool = WorkerPool(min(workers, len(groups)), init, init_args, work_group)
     try:  # not `with`: a Ctrl-C inside __enter__ would skip __exit__
         pool.start()
         with tqdm(total=len(items) * per_episode, desc=f"{pool.workers} workers", unit="sample",
-                  disable=not config.progress, dynamic_ncols=True) as bar:
+                  disable=not progress, dynamic_ncols=True) as bar:
             done = [0] * len(groups)  # samples reported per group
 
             def progress(key: int, n: int) -> None:

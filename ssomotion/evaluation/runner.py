@@ -61,7 +61,7 @@ import time
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Protocol, Sequence
+from typing import Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 import torch
@@ -94,9 +94,10 @@ from ssomotion.evaluation.metrics import (
     prediction_metrics,
 )
 from ssomotion.evaluation.object_sdf import ObjectSDF, ObjectSDFCache
+from ssomotion.evaluation.parallel import run_parallel, scene_groups
 from ssomotion.evaluation import whole_motion
 from ssomotion.evaluation.whole_motion import SampleInfo
-from ssomotion.io import save_json
+from ssomotion.io import file_sha256, save_json
 from ssomotion.threads import torch_threads
 from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
 from ssomotion.model.guidance import body_points
@@ -745,17 +746,6 @@ class ModelInfo:
         return cls(**{f.name: str(d[f.name]) for f in dataclasses.fields(cls)})
 
 
-def file_sha256(path: str | Path, chunk: int = 1 << 20) -> str:
-    """SHA-256 (hex) of a file's bytes."""
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while block := f.read(chunk):
-            h.update(block)
-    return h.hexdigest()
-
-
 #: One unit of work: ``(task, index in its set, episode)``.
 EpisodeItem = tuple[str, int, Any]
 
@@ -902,8 +892,6 @@ class Evaluation:
         group, as a worker process runs them), one progress bar over all samples."""
         from tqdm.auto import tqdm
 
-        from ssomotion.evaluation.parallel import scene_groups
-
         records: list[EpisodeRecord | None] = [None] * len(items)
         per_episode = samples_per_episode(self.config)
         with tqdm(total=len(items) * per_episode, desc="evaluate", unit="sample", disable=not self.config.progress,
@@ -941,9 +929,15 @@ def run_records(synth: Synthesizer, config: EvalConfig, items: Sequence[EpisodeI
         if workers == 1 or len(items) <= 1:
             evaluation = Evaluation(synth, config, corpus)
             return evaluation.run_items(items), evaluation
-        from ssomotion.evaluation.parallel import run_parallel
+        args = (str(synth.checkpoint), synth.body_model_path, dataclasses.replace(config, progress=False))
+        return run_parallel(items, workers, init_worker, args, samples_per_episode(config), config.progress), None
 
-        return run_parallel(synth, config, items, workers), None
+
+def init_worker(checkpoint: str, smplx_dir: str | None, config: "EvalConfig") -> "Evaluation":
+    """An evaluation worker's state (:func:`~ssomotion.evaluation.parallel.run_parallel`):
+    torch on one thread, the checkpoint loaded once, an :class:`Evaluation`."""
+    torch.set_num_threads(1)
+    return Evaluation(Synthesizer(checkpoint, smplx_dir), config)
 
 
 def assemble(config: EvalConfig, info: ModelInfo, sets: Mapping[str, EpisodeSet], records: Sequence[EpisodeRecord]) -> EvalRun:

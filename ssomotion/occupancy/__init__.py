@@ -12,7 +12,7 @@ _EXPORTS = {
     "DEFAULT_GRID": "config", "DEFAULT_VOXEL": "config", "SensorGridConfig": "config", "VoxelConfig": "config",
     "BodyFrame": "frame", "sensor_points": "frame",
     "read_compact_occ": "official", "write_compact_occ": "official",
-    "SceneOccupancy": "sso", "load_occupancy": "sso",
+    "SceneOccupancy": "sso", "load_occupancy": "files",
     "MODEL_PLANES": "triplane", "PLANES": "triplane", "PlaneMap": "triplane", "TriPlaneMaps": "triplane",
     "compute_triplanes": "triplane", "triplane_dense": "triplane", "triplane_fast": "triplane",
     "voxelize": "voxelizer",

@@ -7,7 +7,8 @@ from pathlib import Path
 from ssomotion.errors import InputFileError
 from ssomotion.formats import SCENE_FORMATS
 from ssomotion.occupancy.config import DEFAULT_VOXEL
-from ssomotion.occupancy.sso import SceneOccupancy, load_occupancy
+from ssomotion.occupancy.files import load_occupancy
+from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.occupancy.voxelizer import voxelize
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from ssomotion.errors import InputFileError, ValueRangeError
 from ssomotion.io import save_npz
-from ssomotion.semantics.vocab import GLOBAL, Vocabulary, get_vocabulary
+from ssomotion.semantics.vocab import GLOBAL, Vocabulary
 
 #: keys of our own ``.npz`` SSO files
 NPZ_KEYS = ("index", "rgb", "label", "voxel_size", "min_bound", "grid_size", "label_names")
@@ -198,22 +198,3 @@ def load_npz(path: str | Path) -> SceneOccupancy:
         )
     except ValueRangeError as e:
         raise InputFileError(path, str(e).removeprefix(f"{path}: ")) from None
-
-
-def load_occupancy(path: str | Path, vocabulary: str | Vocabulary = "mpcat40") -> SceneOccupancy:
-    """Read an SSO: our ``.npz`` or an official ``compact_occ.npy`` (+ its info JSON beside it).
-
-    ``vocabulary`` names the label set of official files (PROX/DIMOS: mpcat40, ScanNet /
-    HUMANISE: nyu40, Replica: replica); our ``.npz`` files always hold global ids.
-    """
-    from ssomotion.occupancy.official import read_compact_occ
-
-    path = Path(path)
-    if path.suffix == ".npz":
-        return load_npz(path)
-    if path.is_dir():
-        path = path / "compact_occ.npy"
-    if path.suffix == ".npy":
-        vocab = vocabulary if isinstance(vocabulary, Vocabulary) else get_vocabulary(vocabulary)
-        return read_compact_occ(path, vocab)
-    raise InputFileError(path, "expected an SSO file: ssomotion .npz or official compact_occ.npy")

@@ -11,8 +11,8 @@
   current body frame and show them in the six panels (images set and painted).
 
 Without an X display a private Xvfb is started for the run and stopped afterwards (as
-``scripts/with-display.sh`` does). This module reaches the ``viewer`` package (Qt, pyvista)
-and imports it only when run.
+``scripts/with-display.sh`` does). Qt and pyvista are imported only when the measurement
+runs, so ``ssomotion bench viewer`` can say what is missing in one line.
 """
 
 from __future__ import annotations
