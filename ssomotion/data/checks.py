@@ -31,17 +31,25 @@ def foot_speed(joints: np.ndarray, fps: float = FPS) -> np.ndarray:
     return np.linalg.norm(np.diff(f, axis=-3), axis=-1) * fps
 
 
-def contact_score(joints: np.ndarray, fps: float = FPS, floor: float = 0.0) -> np.ndarray | float:
-    """DIMOS contact score of ``joints (..., T, J, 3)``: the mean over frames of
-    ``exp(-max(min foot-joint speed - 0.075, 0)) * exp(-max(|min foot z| - 0.05, 0))``.
+def contact_score(joints: np.ndarray, fps: float = FPS, floor: float = 0.0, speed: float = CONTACT_SPEED,
+                  height: float = CONTACT_HEIGHT) -> np.ndarray | float:
+    """DIMOS foot-contact score of ``joints (..., T >= 3, J >= 12, 3)``, in (0, 1]: the mean
+    over frames of ``exp(-max(min_f v_f(t) - speed, 0)) * exp(-max(|min_f z_f(t) - floor| -
+    height, 0))`` over the foot joints f = left / right ankle and foot (SMPL-X 7, 8, 10, 11).
 
-    Speeds are taken between frames t and t+1 and paired with the foot height at t+1, so a
-    clip of T frames gives T-1 terms. Returns a float for one clip, else an array ``(...)``.
+    The speed is the central difference ``|x(t+1) - x(t-1)| * fps / 2`` (m/s), so frames
+    ``1 .. T-2`` count (``T - 2`` terms), each paired with the foot height of the same frame.
+    ``speed`` m/s and ``height`` m are the official thresholds by default; ``floor`` m
+    (official: 0, the absolute height is used). The one definition: the evaluation's
+    locomotion metric (:func:`ssomotion.evaluation.metrics.locomotion_metrics`) and the
+    data checks both use it. Returns a float for one motion, else an array ``(...)``.
     """
     f = _foot(joints)
-    speed = np.linalg.norm(np.diff(f, axis=-3), axis=-1) * fps  # (..., T-1, 4)
-    height = np.abs(f[..., 1:, :, 2].min(axis=-1) - floor)  # (..., T-1)
-    term = np.exp(-np.maximum(speed.min(axis=-1) - CONTACT_SPEED, 0.0)) * np.exp(-np.maximum(height - CONTACT_HEIGHT, 0.0))
+    if f.shape[-3] < 3:
+        raise ValueError(f"contact score needs at least 3 frames, got {f.shape[-3]}")
+    v = np.linalg.norm(f[..., 2:, :, :] - f[..., :-2, :, :], axis=-1) * (fps / 2.0)  # (..., T-2, 4)
+    low = np.abs(f[..., 1:-1, :, 2].min(axis=-1) - floor)  # (..., T-2)
+    term = np.exp(-np.maximum(v.min(axis=-1) - speed, 0.0)) * np.exp(-np.maximum(low - height, 0.0))
     out = term.mean(axis=-1)
     return float(out) if out.ndim == 0 else out
 

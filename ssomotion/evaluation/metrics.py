@@ -31,6 +31,7 @@ from typing import Any, Callable, Mapping, Protocol, Sequence
 import numpy as np
 
 from ssomotion.body.skeleton import FOOT_JOINTS, NUM_BODY_JOINTS, PELVIS
+from ssomotion.data import checks
 from ssomotion.data.checks import CONTACT_HEIGHT, CONTACT_SPEED
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import FPS
@@ -100,25 +101,10 @@ def as_walkable(walkable: Any) -> WalkablePredicate:
 # --------------------------------------------------------------------------- locomotion
 def contact_score(joints: np.ndarray, fps: float = DEFAULT_METRICS.fps, floor: float = 0.0,
                   speed: float = CONTACT_SPEED, height: float = CONTACT_HEIGHT) -> float:
-    """DIMOS foot-contact score of one motion, in (0, 1].
-
-    ``mean_t exp(-max(min_f v_f(t) - speed, 0)) * exp(-max(|min_f z_f(t) - floor| - height, 0))``
-    over the foot joints f = left/right ankle and foot (SMPL-X 7, 8, 10, 11). The speed is the
-    central difference ``|x(t+1) - x(t-1)| * fps / 2`` (m/s), so frames ``1 .. T-2`` count
-    (``T - 2`` terms), each paired with the foot height of the same frame.
-
-    Args:
-        joints: ``(T >= 3, J >= 12, 3)`` joint positions, metres.
-        fps: frames per second.
-        floor: floor height, metres (official: 0, the absolute height is used).
-        speed: m/s; height: metres (the official thresholds by default).
-    """
-    j = _frames(joints, "joints", 3, 12)
-    feet = j[:, list(FOOT_JOINTS)]  # (T, 4, 3)
-    v = np.linalg.norm(feet[2:] - feet[:-2], axis=-1) * (fps / 2.0)  # (T-2, 4)
-    low = np.abs(feet[1:-1, :, 2].min(axis=-1) - floor)  # (T-2,)
-    term = np.exp(-np.maximum(v.min(axis=-1) - speed, 0.0)) * np.exp(-np.maximum(low - height, 0.0))
-    return float(term.mean())
+    """DIMOS foot-contact score of one motion ``joints (T >= 3, J >= 12, 3)`` (metres), in
+    (0, 1]: :func:`ssomotion.data.checks.contact_score` (the one definition) after the
+    evaluation's input checks."""
+    return float(checks.contact_score(_frames(joints, "joints", 3, 12), fps, floor, speed, height))
 
 
 def goal_distances_xy(joints: np.ndarray, goal: Sequence[float]) -> np.ndarray:

@@ -31,6 +31,7 @@ touching the path:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -39,17 +40,17 @@ import numpy as np
 import torch
 
 from ssomotion.body.posture import lean_back
-from ssomotion.body.skeleton import PELVIS
+from ssomotion.body.skeleton import PELVIS, joint_index
 from ssomotion.errors import ValueRangeError
 
 #: Leg joints whose rotations the fit changes (SMPL-X hips, knees, ankles).
-LEG_JOINTS: tuple[int, ...] = (1, 2, 4, 5, 7, 8)
+LEG_JOINTS: tuple[int, ...] = tuple(joint_index(f"{side}_{j}") for j in ("hip", "knee", "ankle") for side in ("left", "right"))
 #: Spine joints the fit may rotate to take out a backward lean (``FootLockConfig.lean_weight``).
-SPINE_JOINTS: tuple[int, ...] = (3, 6, 9)
+SPINE_JOINTS: tuple[int, ...] = tuple(joint_index(j) for j in ("spine1", "spine2", "spine3"))
 #: Adam's eps for the spine rotations (rad): a gradient well under it moves them little.
 SPINE_ADAM_EPS = 1e-3
 #: Per side (left, right): the (ankle, foot) joints that are locked.
-FOOT_PAIRS: tuple[tuple[int, int], ...] = ((7, 10), (8, 11))
+FOOT_PAIRS: tuple[tuple[int, int], ...] = tuple((joint_index(f"{side}_ankle"), joint_index(f"{side}_foot")) for side in ("left", "right"))
 ANKLES: tuple[int, ...] = tuple(ankle for ankle, _ in FOOT_PAIRS)
 
 
@@ -214,6 +215,7 @@ def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: n
     return target
 
 
+@functools.lru_cache(maxsize=8)
 def leg_point_ids(body, surface: int) -> torch.Tensor:
     """``(K,)`` mesh vertices on the legs among the ``surface`` farthest-point samples of
     the guidance (:func:`~ssomotion.model.guidance.body_points`): those skinned mostly
@@ -226,6 +228,7 @@ def leg_point_ids(body, surface: int) -> torch.Tensor:
     return ids[weight.cpu() > 0.5]
 
 
+@functools.lru_cache(maxsize=8)
 def _foot_skinner(body, legs: int):
     """Joints, the six toe / heel points (first) and, with ``legs`` > 0, the leg points of
     :func:`leg_point_ids` in one FK pass (:class:`~ssomotion.body.model.PointSkinner`), or
