@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from ssomotion.body.heading import heading_towards
 from ssomotion.errors import InputFileError, ValueRangeError
 from ssomotion.evaluation.episodes import (
     BENCHMARK_VERSION,
@@ -23,7 +24,6 @@ from ssomotion.evaluation.episodes import (
     benchmark_episodes,
     build_scenes,
     find_seats,
-    heading_towards,
     interaction_episodes,
     load_benchmark,
     locomotion_episodes,

@@ -17,7 +17,8 @@ from ssomotion.occupancy import SceneOccupancy, voxelize
 from ssomotion.scene.rooms import DEMO_STAND_POSE, demo_room
 from ssomotion.semantics.vocab import GLOBAL
 from ssomotion.synthesis.config import DEFAULT_NAVIGATION, DEFAULT_TIMING, NavigationConfig
-from ssomotion.synthesis.navigation import Navigator, Path, WalkableMap, astar, direction_of, floor_height, heading_deg_of
+from ssomotion.body.heading import direction_of, heading_of, heading_towards, wrap_angle
+from ssomotion.synthesis.navigation import Navigator, Path, WalkableMap, astar, floor_height
 
 VS = 0.04
 
@@ -177,9 +178,14 @@ def test_to_image_is_north_up():
 
 
 def test_headings():
-    assert heading_deg_of((0, 1)) == 0 and heading_deg_of((-1, 0)) == pytest.approx(90)
-    for h in (-170.0, -45.0, 0.0, 30.0, 135.0):
-        assert heading_deg_of(direction_of(h)) == pytest.approx(h)
+    """One convention, radians: 0 faces +y, pi/2 faces -x; the helpers invert each other."""
+    assert heading_of((0, 1)) == 0 and heading_of((-1, 0)) == pytest.approx(math.pi / 2)
+    np.testing.assert_allclose(heading_of(np.array([[0, 1], [1, 0], [-1, -1]])), [0, -math.pi / 2, 3 * math.pi / 4])
+    for h in (-3.0, -0.8, 0.0, 0.5, 2.4):
+        assert heading_of(direction_of(h)) == pytest.approx(h)
+        assert heading_towards((1.0, 2.0), np.array([1.0, 2.0]) + 3 * direction_of(h)) == pytest.approx(h)
+        assert wrap_angle(h + 4 * math.pi) == pytest.approx(h)
+    assert wrap_angle(-math.pi) == math.pi
 
 
 # --------------------------------------------------------------------------- A* is optimal

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from functools import lru_cache
 
 import numpy as np
@@ -14,7 +16,8 @@ from ssomotion.model.sdf import SceneSDF
 from ssomotion.occupancy import BodyFrame, voxelize
 from ssomotion.scene.rooms import demo_room
 from ssomotion.synthesis.config import DEFAULT_TARGET
-from ssomotion.synthesis.navigation import Navigator, direction_of
+from ssomotion.body.heading import direction_of
+from ssomotion.synthesis.navigation import Navigator
 from ssomotion.synthesis.objects import ObjectCatalog
 from ssomotion.synthesis.surfaces import inside_polygon, polygon_frame, rectangle, surface_from_occupancy
 from ssomotion.synthesis.targets import pose_at, refine, standing_params, target_pose, world_orient
@@ -106,7 +109,7 @@ def test_sitting_pose_on_the_seat(instance):
 def test_approach_is_walkable_and_in_front(instance):
     _, _, nav, _, _ = demo()
     tp = target(instance, "sit")
-    front = direction_of(tp.heading_deg)
+    front = direction_of(math.radians(tp.heading_deg))
     offset = tp.approach_xy - tp.pelvis[:2]
     assert DEFAULT_TARGET.approach[0] - 0.05 <= np.linalg.norm(offset) <= DEFAULT_TARGET.approach[1] + 0.05
     assert offset @ front > 0.4 * np.linalg.norm(offset)  # within 60 degrees of the front

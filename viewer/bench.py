@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ssomotion.body.heading import heading_of
 from ssomotion.conventions import FPS
 from ssomotion.errors import SSOMotionError
 
@@ -73,7 +74,7 @@ def demo_walk(body, seed: int = 0) -> np.ndarray:
     t = np.linspace(0, s[-1], max(2, int(s[-1] / 1.0 * 30)))
     xy = np.stack([np.interp(t, s, path[:, k]) for k in range(2)], 1)
     d = np.gradient(xy, axis=0)
-    heads = np.degrees(np.arctan2(-d[:, 0], d[:, 1]))
+    heads = np.degrees(heading_of(d))
     return np.stack([body.stand_params(x, y, 0.0, h) for (x, y), h in zip(xy, heads)]).astype(np.float32)
 
 

@@ -14,6 +14,7 @@ import math
 from typing import Protocol
 
 import numpy as np
+from ssomotion.body.heading import heading_of
 
 log = logging.getLogger(__name__)
 
@@ -51,8 +52,7 @@ def matrix_to_axis_angle(mat: np.ndarray) -> np.ndarray:
 def heading_of_orient(orient: np.ndarray) -> np.ndarray:
     """Heading (radians; 0 faces +y, counter-clockwise) of global orients ``(..., 3)``: the
     yaw of the rest front axis (+z of SMPL-X) after the orient."""
-    fwd = axis_angle_to_matrix(orient)[..., :, 2]
-    return np.arctan2(-fwd[..., 0], fwd[..., 1])
+    return np.asarray(heading_of(axis_angle_to_matrix(orient)[..., :, 2]))
 
 
 #: Arms lowered this far from the T-pose in the standing start pose, radians.

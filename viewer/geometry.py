@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ssomotion.body.heading import heading_towards
 from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame
 from ssomotion.occupancy.sso import SceneOccupancy
@@ -182,10 +183,9 @@ def sensor_box_edges(frame: BodyFrame, grid: SensorGridConfig = DEFAULT_GRID) ->
 def heading_toward(origin, target) -> float | None:
     """Heading in degrees (0 faces +y, counter-clockwise) from ``origin`` toward ``target``
     (x, y used), or None when they are closer than 1 cm."""
-    dx, dy = float(target[0]) - float(origin[0]), float(target[1]) - float(origin[1])
-    if math.hypot(dx, dy) < 0.01:
+    if math.hypot(float(target[0]) - float(origin[0]), float(target[1]) - float(origin[1])) < 0.01:
         return None
-    return math.degrees(math.atan2(-dx, dy))
+    return math.degrees(heading_towards(origin, target))  # degrees: the panel's unit
 
 
 def wrap_degrees(deg: float) -> float:

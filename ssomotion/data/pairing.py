@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from ssomotion.body.heading import heading_of
 from ssomotion.body.motion import Motion
 from ssomotion.conventions import FPS
 from ssomotion.data import synthetic as syn
@@ -324,8 +325,8 @@ def place(motion: Motion, xy: np.ndarray, yaw: float, body_model) -> Motion:
 
 
 def yaw_facing(direction: np.ndarray) -> float:
-    """Heading whose forward vector is ``direction (2,)``."""
-    return float(math.atan2(-direction[0], direction[1]))
+    """Heading (rad) whose forward vector is ``direction (2,)``."""
+    return heading_of(direction)
 
 
 def synthetic_walk_episode(room: Room, rng, geom: BodyGeometry, body_model) -> PairedWindows | None:

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
+from ssomotion.body.heading import heading_of
 from ssomotion.body.motion import Motion
 from ssomotion.data import rotations as rot
 from ssomotion.data.posing import (
@@ -286,7 +287,7 @@ def _on_path(path: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     arc, _ = _arc(path)
     pts = np.stack([np.interp(s, arc, path[:, 0]), np.interp(s, arc, path[:, 1])], axis=-1)
     d = np.gradient(path, axis=0)
-    yaw = np.unwrap(np.arctan2(-d[:, 0], d[:, 1]))
+    yaw = np.unwrap(heading_of(d))
     sigma = max(1.0, 0.3 / max(arc[-1] / len(arc), 1e-6))
     yaw = gaussian_filter1d(yaw, sigma, mode="nearest")
     return pts, np.interp(s, arc, yaw)
@@ -411,8 +412,7 @@ def walk(rng: np.random.Generator, geom: BodyGeometry, path: np.ndarray | None =
 
 def _foot_yaw(foot_rot: np.ndarray) -> np.ndarray:
     """Heading (T,) of the foot rotations' front (+z rest) axis."""
-    front = foot_rot[:, :, 2]
-    return np.arctan2(-front[:, 0], front[:, 1])
+    return heading_of(foot_rot[:, :, 2])
 
 
 # =========================================================================== sitting

@@ -27,7 +27,7 @@ from ssomotion.body.rotations import slerp_axis_angle
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import FPS, MOTION_DIM, NUM_JOINTS, POSE_DIM, TRANSL
 from ssomotion.synthesis.config import DEFAULT_TIMING
-from ssomotion.synthesis.navigation import heading_deg_of
+from ssomotion.body.heading import heading_of
 from ssomotion.synthesis.plan import PlannedTask
 from ssomotion.synthesis.targets import standing_params
 
@@ -66,7 +66,7 @@ def straight_walk(body_model, start_xy: Sequence[float], goal_xy: Sequence[float
     speed = DEFAULT_TIMING.speed("walk") if speed is None else float(speed)
     start, goal = np.asarray(start_xy, np.float64)[:2], np.asarray(goal_xy, np.float64)[:2]
     length = float(np.linalg.norm(goal - start))
-    heading = heading_deg_of(goal - start) if length > 1e-9 else 0.0
+    heading = math.degrees(heading_of(goal - start)) if length > 1e-9 else 0.0
     pose = standing_params(body_model, start, heading, floor_z)
     return slide(pose, line_offsets(start, goal, constant_speed_frames(length, speed, fps)))
 

@@ -37,6 +37,7 @@ from typing import Any, Callable, ClassVar, Iterable, Mapping, Sequence
 import numpy as np
 from scipy import ndimage
 
+from ssomotion.body.heading import heading_towards, wrap_angle
 from ssomotion.errors import InputFileError, SSOMotionError, ValueRangeError
 from ssomotion.evaluation.metrics import as_walkable
 from ssomotion.io import save_json
@@ -264,16 +265,6 @@ def _sample_where(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray, ok: 
         if len(good):
             return p[good[0]]
     return None
-
-
-def heading_towards(src: Sequence[float], dst: Sequence[float]) -> float:
-    """Heading (radians, see the module docstring) of the direction ``src -> dst`` (xy)."""
-    d = np.asarray(dst, float)[:2] - np.asarray(src, float)[:2]
-    return math.atan2(-d[0], d[1])
-
-
-def _wrap(a: float) -> float:
-    return float(math.remainder(a, 2 * math.pi))
 
 
 def _xy(p: Sequence[float]) -> tuple[float, float]:
@@ -607,7 +598,7 @@ def sample_locomotion_pairs(scene_spec: SceneSpec, anchors: Sequence[Anchor], is
         r = raster.region_of(np.stack([start, goal]))
         if r[0] == 0 or r[0] != r[1]:
             continue
-        heading = _wrap(heading_towards(start, goal) + rng.uniform(-config.heading_noise, config.heading_noise))
+        heading = wrap_angle(heading_towards(start, goal) + rng.uniform(-config.heading_noise, config.heading_noise))
         out.append(LocomotionEpisode(f"{prefix}/{len(out):02d}", scene_spec, _xy(start), round(heading, 6), _xy(goal), int(around)))
     if len(out) < n:
         raise SSOMotionError(f"scene {scene_spec.name!r}: found only {len(out)} of {n} locomotion pairs; "
@@ -628,7 +619,7 @@ def sample_interaction_start(target: Sequence[float], is_walkable: WalkableFn, r
         a = rng.uniform(0.0, 2 * math.pi)
         p = t + r * np.array([math.cos(a), math.sin(a)])
         if is_walkable(p[None])[0] and raster.region_of(p[None])[0] == biggest:
-            h = _wrap(heading_towards(p, t) + rng.uniform(-config.heading_noise, config.heading_noise))
+            h = wrap_angle(heading_towards(p, t) + rng.uniform(-config.heading_noise, config.heading_noise))
             return _xy(p), round(h, 6)
     return None
 

@@ -32,6 +32,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ssomotion.body.heading import heading_towards
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.evaluation.episodes import (
     DEFAULT_INTERACTION,
@@ -42,7 +43,6 @@ from ssomotion.evaluation.episodes import (
     SceneSpec,
     WalkableRaster,
     _floor_bounds,
-    heading_towards,
     object_anchors,
     sample_locomotion_pairs,
 )

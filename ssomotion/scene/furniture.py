@@ -32,6 +32,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import trimesh
 
+from ssomotion.body.heading import wrap_angle
 from ssomotion.errors import ValueRangeError
 from ssomotion.scene.scene import SceneObject
 from ssomotion.semantics.vocab import GLOBAL
@@ -497,7 +498,7 @@ def _rigid(piece: Furniture, t: np.ndarray, yaw: float, keep_pose: bool = False)
         footprint=piece.footprint @ r.T + t,
         surfaces=tuple(transform_surface(s, r, t) for s in piece.surfaces),
         position=pos,
-        yaw=0.0 if keep_pose else _wrap(piece.yaw + yaw),
+        yaw=0.0 if keep_pose else wrap_angle(piece.yaw + yaw),
     )
 
 
@@ -516,9 +517,3 @@ def transform_surface(s: dict[str, Any], r: np.ndarray, t: np.ndarray) -> dict[s
         if k in s:
             out[k] = np.round(r @ np.asarray(s[k], float), 12).tolist()  # no 1e-17 noise in the JSON
     return out
-
-
-def _wrap(a: float) -> float:
-    """Angle ``a`` in (-pi, pi]."""
-    w = math.remainder(a, 2 * math.pi)
-    return math.pi if w == -math.pi else w

@@ -29,6 +29,7 @@ from typing import Sequence
 import numpy as np
 from scipy import ndimage
 
+from ssomotion.body.heading import heading_of
 from ssomotion.errors import SSOMotionError
 from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.semantics.vocab import GLOBAL
@@ -109,7 +110,7 @@ class Path:
         """Heading of the last segment (0 = +y, counter-clockwise), or None for a point."""
         d = np.diff(self.waypoints, axis=0)
         d = d[np.linalg.norm(d, axis=1) > 1e-9]
-        return None if len(d) == 0 else heading_deg_of(d[-1])
+        return None if len(d) == 0 else math.degrees(heading_of(d[-1]))
 
     def position_at(self, t: np.ndarray | float) -> np.ndarray:
         """``(..., 2)`` position at times ``t`` seconds (clamped to the path)."""
@@ -121,17 +122,6 @@ class Path:
         """``(T, 2)`` positions at every frame from the start to the goal (both included)."""
         n = max(1, int(math.ceil(self.duration * fps - 1e-9)))
         return self.position_at(np.arange(n + 1) / fps)
-
-
-def heading_deg_of(direction: Sequence[float]) -> float:
-    """Heading in degrees of a floor direction ``(dx, dy)``: 0 faces +y, counter-clockwise."""
-    return math.degrees(math.atan2(-float(direction[0]), float(direction[1])))
-
-
-def direction_of(heading_deg: float) -> np.ndarray:
-    """``(2,)`` unit floor direction of a heading in degrees (inverse of :func:`heading_deg_of`)."""
-    a = math.radians(heading_deg)
-    return np.array([-math.sin(a), math.cos(a)])
 
 
 @dataclass(eq=False)

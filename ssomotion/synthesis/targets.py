@@ -38,7 +38,8 @@ from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.scene.scene import Scene, SceneObject
 from ssomotion.synthesis.config import DEFAULT_TARGET, Range, TargetConfig, pick
 from ssomotion.synthesis.instructions import ObjectRef
-from ssomotion.synthesis.navigation import Navigator, direction_of, heading_deg_of
+from ssomotion.body.heading import direction_of, heading_of
+from ssomotion.synthesis.navigation import Navigator
 from ssomotion.synthesis.objects import ObjectCatalog
 from ssomotion.synthesis.surfaces import Surface, choose_surface, polygon_frame
 
@@ -160,7 +161,7 @@ def _initial(body_model, kind: str, surface: Surface, sdf: SDFQuery, near_xy, co
     if kind == "sit":
         d = np.asarray(surface["front"], float)
         d = d / np.linalg.norm(d)
-        heading = heading_deg_of(d)
+        heading = math.degrees(heading_of(d))
         v, j = _posed(body_model, pose_at(body_model, "sit", heading, (0.0, 0.0, 0.0)))
         near = np.linalg.norm(v[:, :2], axis=1) < config.contact_radius["sit"]
         below = -float(v[near & (v[:, 2] < 0), 2].min())
@@ -169,7 +170,7 @@ def _initial(body_model, kind: str, surface: Surface, sdf: SDFQuery, near_xy, co
     else:
         d = np.asarray(surface["head"], float)
         d = d / np.linalg.norm(d)
-        heading = heading_deg_of(d)
+        heading = math.degrees(heading_of(d))
         v, j = _posed(body_model, pose_at(body_model, "lie", heading, (0.0, 0.0, 0.0)))
         below = -float(v[:, 2].min())
         along = v[:, :2] @ d
@@ -302,15 +303,15 @@ def approach_spots(navigator: Navigator, kind: str, pelvis: np.ndarray, heading_
     Raises :class:`NoApproachError` when no spot fits."""
     p = np.asarray(pelvis, float)[:2]
     if kind == "sit":
-        front = direction_of(heading_deg)
+        front = direction_of(math.radians(heading_deg))
         found = _spot(navigator, p, front, _distances(config.approach, rng), target_box=target_box)
         if found is None:
             raise NoApproachError(f"no standing spot {config.approach[0]:g}-{config.approach[1]:g} m in front of the seat "
                                   "(within 60 degrees of its front) has room for a body and a clear way to it")
         approach, d = found
         leave = _spot(navigator, p, front, _distances(config.leave, rng), target_box=target_box)
-        return approach, heading_deg_of(d), approach if leave is None else leave[0]
-    head = direction_of(heading_deg)
+        return approach, math.degrees(heading_of(d)), approach if leave is None else leave[0]
+    head = direction_of(math.radians(heading_deg))
     poly, _, _ = polygon_frame(surface)
     options = []
     for side in (np.array([head[1], -head[0]]), np.array([-head[1], head[0]])):
@@ -327,7 +328,7 @@ def approach_spots(navigator: Navigator, kind: str, pelvis: np.ndarray, heading_
         raise NoApproachError(f"no standing spot {config.lie_approach[0]:g}-{config.lie_approach[1]:g} m beside the bed "
                               "on either side has room for a body and a clear way to it")
     _, _, xy, d = min(options, key=lambda o: (o[0], o[1]))
-    return xy, heading_deg_of(d), xy
+    return xy, math.degrees(heading_of(d)), xy
 
 
 # --------------------------------------------------------------------------- entry point
@@ -393,4 +394,4 @@ def _body_heading(params: np.ndarray, kind: str) -> float:
     """Heading of a posed body: its facing (sit) or head direction (lie), from the orient."""
     r = axis_angle_to_matrix(torch.as_tensor(np.asarray(params[:3], np.float64))).numpy()
     axis = r[:, 2] if kind == "sit" else r[:, 1]  # SMPL-X front (+z) / up (+y) in the world
-    return heading_deg_of(axis[:2])
+    return math.degrees(heading_of(axis[:2]))
