@@ -239,3 +239,27 @@ def test_per_step_guidance_only_for_the_step_actions(points, standing):
     assert not torch.equal(new, x) and loss is not None
     with pytest.raises(ValueRangeError, match="step_actions"):
         GuidanceConfig(step_actions=("run",))
+
+
+def test_farthest_points_are_greedy_spread_and_a_longer_run_extends_a_shorter_one():
+    """The resumed runs give what one greedy run from scratch gives (written out here), for
+    any order of requests, and the points are spread: each pick is the farthest from those
+    before it."""
+    from ssomotion.model.guidance import farthest_points
+
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(500, 3))
+
+    def greedy(k):
+        chosen = [0]
+        for _ in range(1, k):
+            d = np.min(np.linalg.norm(pts[:, None] - pts[chosen][None], axis=-1), axis=1)
+            chosen.append(int(np.argmax(d)))
+        return np.array(chosen)
+
+    want = greedy(60)
+    for k in (10, 60, 25, 1, 60):
+        np.testing.assert_array_equal(farthest_points(pts, k), want[:k])
+    assert len(set(farthest_points(pts, 60).tolist())) == 60
+    few = farthest_points(pts[:40], 80)  # more asked than there are: every point once
+    assert sorted(few.tolist()) == list(range(40))

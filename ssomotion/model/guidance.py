@@ -40,6 +40,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ssomotion.threads import torch_threads
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, FOOT_JOINTS, MOTION_DIM, NUM_JOINTS, GuidanceConfig, TermWeights
 from ssomotion.model.sdf import SceneSDF
@@ -118,14 +119,27 @@ def posed_vertices(body, params: Tensor, ids: Tensor) -> Tensor:
 
 def farthest_points(points: np.ndarray, k: int) -> np.ndarray:
     """``(k,) int64`` indices of ``k`` points spread over ``points (N, 3)`` (greedy farthest
-    point sampling from the lowest-index point; deterministic)."""
+    point sampling from the lowest-index point; deterministic). The first ``m`` of ``k`` are
+    the ``m`` points of a shorter run, so a run is resumed where the longest one on the same
+    points stopped (the body's 96, 192 and 768 surface samples cost one run of 768)."""
+    points = np.asarray(points, np.float64)
     k = min(k, len(points))
-    chosen = np.zeros(k, dtype=np.int64)
-    dist = np.full(len(points), np.inf)
-    for i in range(1, k):
-        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[i - 1]], axis=1))
-        chosen[i] = int(np.argmax(dist))
-    return chosen
+    key = (points.shape, hash(points.tobytes()))
+    chosen, dist = _FPS_RUNS.get(key, (np.zeros(1, np.int64), np.full(len(points), np.inf)))
+    if len(chosen) < k:
+        start = len(chosen)
+        chosen = np.concatenate([chosen, np.zeros(k - start, np.int64)])
+        dist = dist.copy()
+        for i in range(start, k):
+            d = points - points[chosen[i - 1]]
+            dist = np.minimum(dist, np.einsum("ij,ij->i", d, d))  # squared: the same argmax
+            chosen[i] = int(np.argmax(dist))
+        _FPS_RUNS[key] = (chosen, dist)
+    return chosen[:k].copy()
+
+
+#: The longest farthest-point run per point set: ``{key: (indices, squared distances)}``.
+_FPS_RUNS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def temporal_basis(frames: int, free_from: int = 0, spacing: float = 6.0, dtype=torch.float32,
@@ -366,10 +380,15 @@ class SceneGuidance:
         neighbours with it (one smooth displacement field over time). Each per-frame push
         used to be applied as is, and 16 of them of up to ``max_step`` per number dragged
         single frames 0.5 m under the floor (issue 14). Frames before ``free_from``
-        (history) are not moved."""
+        (history) are not moved. Runs on one torch thread (:mod:`ssomotion.threads`: its
+        small ops are faster so)."""
         n = self.cfg.final_iterations if iterations is None else iterations
         if n <= 0 or not self.refined.any():
             return x
+        with torch_threads(1):
+            return self._refine(x, free_from, n)
+
+    def _refine(self, x: Tensor, free_from: int, n: int) -> Tensor:
         frames = x.shape[1]
         tau = torch.clamp((torch.arange(frames, dtype=x.dtype, device=x.device) - (free_from - 1)) / max(frames - free_from, 1), 0, 1)
         ramp = tau * tau * (3 - 2 * tau)  # smoothstep: no velocity jump where it starts
