@@ -198,17 +198,12 @@ def wrap_degrees(deg: float) -> float:
 
 # --------------------------------------------------------------------------- free spots
 def floor_level(occ: SceneOccupancy) -> float | None:
-    """Height of the floor of ``occ`` (median top of its floor-labelled voxel columns,
-    metres), or None when it has no floor voxels."""
-    is_floor = FLOOR_LABELS[occ.label]
-    if not is_floor.any():
-        return None
-    iz = occ.index[is_floor, 2]
-    cols = occ.index[is_floor, 0].astype(np.int64) * int(occ.grid_size[1]) + occ.index[is_floor, 1]
-    top = np.full(int(cols.max()) + 1, -1, np.int64)
-    np.maximum.at(top, cols, iz)
-    tops = top[top >= 0]
-    return float(occ.min_bound[2] + (np.median(tops) + 0.5) * occ.voxel_size)
+    """Height of the floor of ``occ`` (metres: the library's
+    :func:`~ssomotion.synthesis.navigation.floor_height`, the one the rollout stands the body
+    on), or None when it has no floor-labelled voxels."""
+    from ssomotion.synthesis.navigation import floor_height
+
+    return floor_height(occ) if FLOOR_LABELS[occ.label].any() else None
 
 
 def free_spot(occ: SceneOccupancy, clearance: float = 0.3, body_height: float = 1.8) -> tuple[float, float] | None:
