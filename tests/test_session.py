@@ -558,3 +558,19 @@ def test_big_scenes_get_a_playback_preview():
     assert small is not None and len(small.faces) < 0.4 * len(big.faces)
     assert small.decimated_from == len(big.faces) and set(np.unique(small.face_labels)) <= set(np.unique(big.face_labels))
     assert PLAYBACK_FACES >= 50_000
+
+
+def test_the_viewers_start_pose_is_the_clis():
+    """One standing start: the viewer's body stands as `ssomotion synthesize` starts it
+    (pose, arms included, and soles on the floor), at any heading."""
+    from ssomotion.synthesis.targets import standing_params
+    from viewer.body import ModelPoser, load_body_poser
+
+    body = load_body_poser()
+    assert isinstance(body, ModelPoser), body.describe()
+    for x, y, floor_z, heading in ((0.5, -1.0, 0.0, 35.0), (-2.0, 0.3, 0.12, -150.0)):
+        got = body.stand_params(x, y, floor_z, heading)
+        np.testing.assert_array_equal(got, standing_params(body.model, (x, y), heading, floor_z))
+        verts, joints = body.pose(got[None])
+        assert verts[0, :, 2].min() == pytest.approx(floor_z, abs=1e-4)
+        assert joints[0, 0, :2] == pytest.approx((x, y), abs=0.05)

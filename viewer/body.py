@@ -15,58 +15,19 @@ from typing import Protocol
 
 import numpy as np
 from ssomotion.body.heading import heading_of
+from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y
+from ssomotion.data.rotations import from_rotvec, rot_z, to_rotvec
 
 log = logging.getLogger(__name__)
 
-#: Parents of the 22 SMPL-X body joints (pelvis .. right wrist).
-BODY_PARENTS = np.array([-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19], np.int64)
 #: SMPL-X rest frame (y up, facing +z) -> Z-up world facing +y (the project convention).
-Y_UP_TO_Z_UP = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
-
-
-def rot_z(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def axis_angle_to_matrix(rotvec: np.ndarray) -> np.ndarray:
-    """``(..., 3)`` axis-angle -> ``(..., 3, 3)`` (Rodrigues)."""
-    r = np.asarray(rotvec, np.float64)
-    theta = np.linalg.norm(r, axis=-1, keepdims=True)
-    k = r / np.where(theta < 1e-12, 1.0, theta)
-    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
-    zero = np.zeros_like(kx)
-    kmat = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], -1).reshape(*r.shape[:-1], 3, 3)
-    t = theta[..., None]
-    eye = np.broadcast_to(np.eye(3), kmat.shape)
-    return eye + np.sin(t) * kmat + (1 - np.cos(t)) * (kmat @ kmat)
-
-
-def matrix_to_axis_angle(mat: np.ndarray) -> np.ndarray:
-    """``(3, 3)`` rotation -> ``(3,)`` axis-angle."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(np.asarray(mat, np.float64)).as_rotvec()
+Y_UP_TO_Z_UP = Y_UP_TO_Z_UP_FACING_Y.double().numpy()
 
 
 def heading_of_orient(orient: np.ndarray) -> np.ndarray:
     """Heading (radians; 0 faces +y, counter-clockwise) of global orients ``(..., 3)``: the
     yaw of the rest front axis (+z of SMPL-X) after the orient."""
-    return np.asarray(heading_of(axis_angle_to_matrix(orient)[..., :, 2]))
-
-
-#: Arms lowered this far from the T-pose in the standing start pose, radians.
-STAND_ARM_DROP = 1.15
-LEFT_SHOULDER, RIGHT_SHOULDER = 16, 17
-
-
-def relaxed_body_pose() -> np.ndarray:
-    """``(63,)`` body pose of a relaxed stand (A-pose: the T-pose with the arms lowered by
-    :data:`STAND_ARM_DROP` about the body's front axis, +z of the rest frame)."""
-    pose = np.zeros((21, 3))
-    pose[LEFT_SHOULDER - 1] = (0.0, 0.0, -STAND_ARM_DROP)
-    pose[RIGHT_SHOULDER - 1] = (0.0, 0.0, STAND_ARM_DROP)
-    return pose.reshape(63)
+    return np.asarray(heading_of(from_rotvec(orient)[..., :, 2]))
 
 
 class BodyPoser(Protocol):
@@ -111,9 +72,9 @@ class ModelPoser:
         return self.model.describe()
 
     def stand_params(self, x: float, y: float, floor_z: float, heading_deg: float) -> np.ndarray:
-        orient = matrix_to_axis_angle(rot_z(math.radians(heading_deg)) @ Y_UP_TO_Z_UP)
-        transl = np.array([x, y, floor_z + self.pelvis_height]) - self.rest_pelvis
-        return np.concatenate([orient, relaxed_body_pose(), transl]).astype(np.float32)
+        from ssomotion.synthesis.targets import standing_params
+
+        return standing_params(self.model, (x, y), heading_deg, floor_z)  # the CLI's start pose
 
     def pose(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         import torch
@@ -169,7 +130,7 @@ class CapsulePoser:
         return f"stand-in capsule, not a body model (no BodyModel{why})"
 
     def stand_params(self, x: float, y: float, floor_z: float, heading_deg: float) -> np.ndarray:
-        orient = matrix_to_axis_angle(rot_z(math.radians(heading_deg)) @ Y_UP_TO_Z_UP)
+        orient = to_rotvec(rot_z(math.radians(heading_deg)) @ Y_UP_TO_Z_UP)
         return np.concatenate([orient, np.zeros(63), [x, y, floor_z + self.pelvis_height]]).astype(np.float32)
 
     def _rigid(self, params: np.ndarray):

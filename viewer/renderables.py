@@ -21,7 +21,7 @@ import pyvista as pv
 from ssomotion.occupancy.frame import sensor_points
 from ssomotion.semantics.palette import label_palette
 from ssomotion.semantics.vocab import GLOBAL
-from viewer.body import BODY_PARENTS
+from ssomotion.body.skeleton import BODY_PARENTS
 from viewer.geometry import WALL_LABELS, sensor_box_edges
 from viewer.session import SENSOR_POINT_STRIDE, Change, Session
 

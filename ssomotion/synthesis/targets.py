@@ -22,6 +22,7 @@ in the Z-up world; the pelvis is ``J0 + transl`` whatever the orientation.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
@@ -105,10 +106,17 @@ def pose_at(body_model, pose: str, heading_deg: float, pelvis: Sequence[float]) 
 
 
 def standing_params(body_model, xy: Sequence[float], heading_deg: float, floor_z: float) -> np.ndarray:
-    """``(69,) float32`` standing pose above ``xy`` facing ``heading_deg``, soles on ``floor_z``."""
-    probe = pose_at(body_model, "stand", heading_deg, (0.0, 0.0, 0.0))
-    v, _ = _posed(body_model, probe)
-    return pose_at(body_model, "stand", heading_deg, (xy[0], xy[1], floor_z - v[:, 2].min()))
+    """``(69,) float32`` standing pose above ``xy`` facing ``heading_deg``, soles on ``floor_z``
+    (the one standing start: the CLI's, the evaluation's and the viewer's)."""
+    return pose_at(body_model, "stand", heading_deg, (xy[0], xy[1], floor_z + _stand_pelvis_height(body_model)))
+
+
+@functools.lru_cache(maxsize=8)
+def _stand_pelvis_height(body_model) -> float:
+    """Height (m) of the standing pose's pelvis above its soles (a turn about the vertical
+    does not change it, so one posed mesh per body)."""
+    v, _ = _posed(body_model, pose_at(body_model, "stand", 0.0, (0.0, 0.0, 0.0)))
+    return float(-v[:, 2].min())
 
 
 def surface_height_at(sdf: SDFQuery, xy: Sequence[float], height: float, reach: float = 0.1) -> float:
