@@ -12,7 +12,7 @@ from ssomotion.occupancy.triplane import PLANES
 from ssomotion.scene.rooms import DEMO_STAND_POSE, cluttered_room
 from ssomotion.semantics.vocab import GLOBAL
 from viewer.body import CapsulePoser, heading_of_orient
-from viewer.geometry import FLOOR_LABELS, display_mesh, free_spot, heading_toward, sensor_box_corners
+from viewer.geometry import FLOOR_LABELS, display_mesh, heading_toward, sensor_box_corners
 from viewer.maps import pixel_info, plane_image
 from viewer.motion import load_motion
 from viewer.picking import FLOOR, OBJECT, STRUCTURE, floor_height
@@ -162,12 +162,15 @@ def test_decimated_preview_keeps_labels():
     assert (mesh.face_instances >= 0).any()
 
 
-def test_free_spot_is_free():
+def test_the_default_start_is_free():
+    """The viewer's default start (the library's standing_spot, as synthesize picks it)
+    leaves a standing body room: nothing but floor within 0.25 m."""
     # from the submodule: once it is imported, the package attribute `voxelize` is the module, not the function
     from ssomotion.occupancy.voxelizer import voxelize
+    from ssomotion.synthesis.navigation import standing_spot
 
     occ = voxelize(cluttered_room(3))
-    x, y = free_spot(occ)
+    x, y = standing_spot(occ)
     centres = occ.centers()
     near = (np.hypot(centres[:, 0] - x, centres[:, 1] - y) < 0.25) & (centres[:, 2] > 0.15) & (centres[:, 2] < 1.7)
     assert not near.any()

@@ -3,7 +3,6 @@
 * :class:`DisplayMesh` - the scene mesh as drawn: per-vertex colours and labels, per-face
   labels and instance ids; a decimated preview for big scenes.
 * :func:`sensor_box_edges` - the 12 edges of the body-centred sensor grid box.
-* :func:`free_spot` - a free standing spot on the floor of an occupancy (start pose default).
 * :func:`heading_toward` - the heading that faces a point.
 """
 
@@ -18,7 +17,6 @@ import numpy as np
 from ssomotion.body.heading import heading_towards
 from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame
-from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.scene.scene import Scene
 from ssomotion.semantics.groups import STRUCTURE_CLASSES, WALKABLE_CLASSES, WALL_CLASSES, label_mask
 from ssomotion.semantics.vocab import GLOBAL
@@ -194,47 +192,3 @@ def wrap_degrees(deg: float) -> float:
     if d <= 0:
         d += 360.0
     return d - 180.0
-
-
-# --------------------------------------------------------------------------- free spots
-def floor_level(occ: SceneOccupancy) -> float | None:
-    """Height of the floor of ``occ`` (metres: the library's
-    :func:`~ssomotion.synthesis.navigation.floor_height`, the one the rollout stands the body
-    on), or None when it has no floor-labelled voxels."""
-    from ssomotion.synthesis.navigation import floor_height
-
-    return floor_height(occ) if FLOOR_LABELS[occ.label].any() else None
-
-
-def free_spot(occ: SceneOccupancy, clearance: float = 0.3, body_height: float = 1.8) -> tuple[float, float] | None:
-    """A standing spot: a floor column with nothing but floor within ``clearance`` metres
-    around it up to ``body_height`` above the floor, nearest the centre of the floor.
-
-    Returns world ``(x, y)`` metres, or None when there is no such spot (or no floor).
-    """
-    from scipy import ndimage
-
-    zf = floor_level(occ)
-    if zf is None:
-        return None
-    vs = occ.voxel_size
-    gx, gy = int(occ.grid_size[0]), int(occ.grid_size[1])
-    i, j, k = occ.index[:, 0], occ.index[:, 1], occ.index[:, 2]
-    z = occ.min_bound[2] + (k + 0.5) * vs
-    is_floor = FLOOR_LABELS[occ.label]
-    floor = np.zeros((gx, gy), bool)
-    floor[i[is_floor], j[is_floor]] = True
-    blocking = ~is_floor & (z > zf + 0.1) & (z < zf + body_height)
-    obstacle = np.zeros((gx, gy), bool)
-    obstacle[i[blocking], j[blocking]] = True
-    r = max(1, int(round(clearance / vs)))
-    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-    disk = xx**2 + yy**2 <= r * r
-    clear = ndimage.binary_erosion(floor, disk) & ~ndimage.binary_dilation(obstacle, disk)
-    if not clear.any():
-        return None
-    fi, fj = np.nonzero(floor)
-    ci, cj = np.nonzero(clear)
-    d2 = (ci - fi.mean()) ** 2 + (cj - fj.mean()) ** 2
-    best = int(np.argmin(d2))
-    return (float(occ.min_bound[0] + (ci[best] + 0.5) * vs), float(occ.min_bound[1] + (cj[best] + 0.5) * vs))

@@ -44,7 +44,7 @@ from ssomotion.penetration import CHANNELS, PenetrationMeasure, PenetrationProfi
 from ssomotion.scene.scene import Scene, SceneObject
 from ssomotion.semantics.groups import LIE_CLASSES, SEAT_CLASSES
 from viewer.body import BodyPoser, load_body_poser
-from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, free_spot, heading_toward, playback_preview, wrap_degrees
+from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, heading_toward, playback_preview, wrap_degrees
 from viewer.maps import MAP_MODES
 from viewer.motion import MotionTrack, load_motion
 from viewer.penetration import BodyDepths, build_measure, standing_floor
@@ -322,14 +322,17 @@ def start_floor(picker: Picker, occ: SceneOccupancy, measure: PenetrationMeasure
 
 def suggested_start(scene: Scene | None, occ: SceneOccupancy, picker: Picker,
                     measure: PenetrationMeasure | None = None) -> StartPose:
-    """The demo room's standing spot, else a free floor spot near the middle, else the
-    centre; standing on the measure's floor (:func:`start_floor`)."""
+    """The demo room's standing spot, else the library's default start
+    (:func:`~ssomotion.synthesis.navigation.standing_spot`, as ``ssomotion synthesize``
+    picks it), else the centre; standing on the measure's floor (:func:`start_floor`)."""
     if scene is not None and scene.meta.get("generator") == "demo_room":
         from ssomotion.scene.rooms import DEMO_STAND_POSE
 
         x, y, h = DEMO_STAND_POSE
     else:
-        spot = free_spot(occ)
+        from ssomotion.synthesis.navigation import standing_spot
+
+        spot = standing_spot(occ)  # the CLI's default start
         centre = (occ.min_bound + occ.max_bound) / 2
         x, y = spot if spot is not None else (float(centre[0]), float(centre[1]))
         h = 0.0

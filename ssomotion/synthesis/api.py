@@ -183,15 +183,16 @@ def free_start(ctx: SceneContext, x: float, y: float) -> tuple[float, float]:
 
 
 def default_start(ctx: SceneContext) -> tuple[float, float, float]:
-    """The demo room's stand pose, else the walkable cell nearest the scene centre."""
+    """The demo room's stand pose, else :func:`~ssomotion.synthesis.navigation.standing_spot`."""
     from ssomotion.scene.rooms import DEMO_STAND_POSE
+    from ssomotion.synthesis.navigation import standing_spot
 
     if ctx.name == "demo_room":
         return DEMO_STAND_POSE
-    nav = ctx.planner.navigator
-    centre = ctx.occ.min_bound[:2] + ctx.occ.grid_size[:2] * ctx.occ.voxel_size / 2
-    xy, _ = nav.map("loose").nearest(centre)
-    return float(xy[0]), float(xy[1]), 0.0
+    xy = standing_spot(ctx.occ, ctx.planner.navigator)
+    if xy is None:
+        raise SSOMotionError(f"scene {ctx.name!r} has no walkable floor to start on")
+    return xy[0], xy[1], 0.0
 
 
 def run_rollout(rollout: Rollout, *, progress: bool = True) -> RolloutResult:

@@ -448,3 +448,24 @@ class Navigator:
 
     def is_walkable(self, xy: np.ndarray, radius: str = "loose") -> np.ndarray:
         return self.map(radius).is_walkable(xy)
+
+
+#: m of free floor around a default start: a standing body's half width with its arms.
+START_CLEARANCE = 0.3
+
+
+def standing_spot(occ: SceneOccupancy, navigator: "Navigator | None" = None,
+                  clearance: float = START_CLEARANCE) -> tuple[float, float] | None:
+    """Where a body starts when nobody says: the floor cell nearest the scene's centre with
+    ``clearance`` metres of free floor around it (a walkable map of that radius), else the
+    nearest cell of the loose map; None when the scene has no walkable floor. The one
+    default start of ``ssomotion synthesize`` and the viewer."""
+    nav = navigator if navigator is not None else Navigator(occ)
+    centre = occ.min_bound[:2] + occ.grid_size[:2] * occ.voxel_size / 2
+    for radius in (clearance, "loose"):
+        walk = nav.map(radius)
+        if walk.walkable.any():
+            xy, _ = walk.nearest(centre)
+            return float(xy[0]), float(xy[1])
+    return None
+
