@@ -282,7 +282,7 @@ def test_follow_camera_keeps_the_body_in_view_and_out_of_walls(laptop, tmp_path)
     from PySide6.QtCore import Qt
     from PySide6.QtTest import QTest
 
-    from viewer.camera import clear_distance
+    from ssomotion.render.camera import clear_distance
 
     win, s = laptop, laptop.session
     focus(win)

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 import pyvista as pv
 
+from ssomotion.render.cutaway import cut_direction, cut_key, cut_mask  # noqa: F401 (cut_mask: the viewer's layers)
 from ssomotion.occupancy.frame import sensor_points
 from ssomotion.semantics.palette import label_palette
 from ssomotion.semantics.vocab import GLOBAL
@@ -67,25 +68,11 @@ def _faces_cells(faces: np.ndarray) -> np.ndarray:
 
 
 def cutaway_view(plotter: pv.Plotter, mode: str) -> tuple[tuple, np.ndarray | None]:
-    """``(key, horizontal view direction)`` of the wall cut-away for the current camera; the
-    key changes only when the cut changes (mode, 5-degree azimuth step, top-down or not).
-    The direction is None when no wall is cut (``solid``, ``hidden`` or a top-down view)."""
+    """``(key, horizontal view direction)`` of the wall cut-away for the current camera
+    (:mod:`ssomotion.render.cutaway`); the key changes only when the cut changes. The
+    direction is None when no wall is cut (``solid``, ``hidden`` or a top-down view)."""
     cam = plotter.camera
-    d = np.asarray(cam.position) - np.asarray(cam.focal_point)
-    horiz = d[:2] / max(float(np.linalg.norm(d[:2])), 1e-9)
-    steep = bool(np.linalg.norm(d[:2]) < 0.2 * abs(d[2]))  # nearly top-down: keep all walls
-    az = round(math.degrees(math.atan2(horiz[1], horiz[0])) / 5.0)
-    return (mode, az, steep), (horiz if mode == "cutaway" and not steep else None)
-
-
-def cut_mask(points: np.ndarray, centre: np.ndarray, horiz: np.ndarray | None, mode: str) -> np.ndarray:
-    """``(N,) bool`` wall elements at ``points (N, 3)`` to hide: those on the camera side of
-    the room ``centre`` (cut-away), all (``hidden``) or none."""
-    if mode == "hidden":
-        return np.ones(len(points), bool)
-    if horiz is None:
-        return np.zeros(len(points), bool)
-    return (points[:, :2] - centre[:2]) @ horiz > 0.05
+    return cut_key(cam.position, cam.focal_point, mode), cut_direction(cam.position, cam.focal_point, mode)
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

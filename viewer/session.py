@@ -41,6 +41,7 @@ from ssomotion.occupancy.frame import BodyFrame
 from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.occupancy.triplane import PLANES, TriPlaneMaps, compute_triplanes
 from ssomotion.penetration import CHANNELS, PenetrationMeasure, PenetrationProfile, motion_penetration
+from ssomotion.render.cutaway import WALL_MODES
 from ssomotion.scene.scene import Scene, SceneObject
 from ssomotion.semantics.groups import LIE_CLASSES, SEAT_CLASSES
 from viewer.body import BodyPoser, load_body_poser
@@ -397,7 +398,6 @@ LAYER_DEFAULTS: Mapping[str, bool] = MappingProxyType({
     "legend": True,  # label legend (semantic colours)
 })  # fmt: skip
 SCENE_COLORS = ("rgb", "semantic")
-WALL_MODES = ("cutaway", "solid", "hidden")
 #: Pelvis above the soles of a standing body when no body model is loaded yet, metres.
 STANDING_PELVIS_HEIGHT = 0.93
 #: Sensor stride of the sparse sensor-point layer.

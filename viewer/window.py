@@ -19,7 +19,7 @@ from PySide6.QtGui import QAction, QImage, QKeySequence, QPainter, QShortcut
 from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMenu, QScrollArea, QWidget
 
 from ssomotion.errors import SSOMotionError
-from viewer.camera import FollowCamera, apply_camera
+from ssomotion.render.camera import FollowCamera, apply_camera
 from viewer.compare import Comparison, GhostBody, prepare_second, synthesize_second
 from viewer.layout import LayoutStore, apply_default_layout
 from viewer.recorder import VideoRecorder
@@ -291,7 +291,7 @@ class MainWindow(QMainWindow):
         return self.follow is not None
 
     def _place_follow_camera(self) -> None:
-        """Put the camera on the body shown now (see :mod:`viewer.camera`)."""
+        """Put the camera on the body shown now (see :mod:`ssomotion.render.camera`)."""
         s = self.session
         if self.follow is None or s.prepared is None:
             return

@@ -1,4 +1,12 @@
-"""Off-screen mp4 of a motion in its scene (pyvista; camera following the body)."""
+"""Off-screen mp4 of a motion in its scene (pyvista).
+
+The camera is the viewer's follow camera (:class:`~ssomotion.render.camera.FollowCamera`):
+it keeps the body's bounding box in view and is never placed inside a wall or behind
+furniture (the ray from the body to it is marched through the scene's SSO voxels). The
+wall faces (:data:`~ssomotion.semantics.groups.WALL_CLASSES`) on the camera's side of the
+room are cut away as in the viewer (:mod:`ssomotion.render.cutaway`). One
+:class:`MotionView` draws the frames; :func:`render_motion_video` writes them to an mp4.
+"""
 
 from __future__ import annotations
 
@@ -9,45 +17,132 @@ import numpy as np
 from ssomotion.conventions import FPS
 from ssomotion.io import atomic_path
 
+#: The body's colour in the videos (RGB, 0-1).
+BODY_RGB = (0.85, 0.62, 0.45)
+
+
+class MotionView:
+    """Frames of a posed motion in a scene, off-screen (see the module docstring).
+
+    Args:
+        ctx: the scene (:class:`~ssomotion.synthesis.api.SceneContext`: ``scene`` mesh or
+            None, ``occ``).
+        verts: ``(T, V, 3)`` posed body vertices, world metres; faces: ``(F, 3)``.
+        size: ``(width, height)`` pixels.
+        walls: ``cutaway`` (default), ``solid`` or ``hidden``.
+        label: text in the lower left corner (the body model's name).
+    """
+
+    def __init__(self, ctx, verts: np.ndarray, faces: np.ndarray, size: tuple[int, int] = (640, 480),
+                 walls: str = "cutaway", label: str = ""):
+        import pyvista as pv
+
+        from ssomotion.render.camera import FollowCamera
+
+        self.ctx, self.verts, self.walls = ctx, np.asarray(verts, np.float32), walls
+        self.plotter = pl = pv.Plotter(off_screen=True, window_size=size)
+        self.camera = FollowCamera()
+        self._wall_actor = None
+        self._cut = None
+        self.wall_faces: np.ndarray | None = None
+        occ = ctx.occ
+        self.centre = (np.asarray(occ.min_bound) + np.asarray(occ.max_bound)) / 2.0
+        if ctx.scene is not None:
+            self._add_scene(pv, ctx.scene)
+        else:
+            pts = pv.PolyData(occ.centers())
+            pts.point_data["rgb"] = occ.rgb
+            pl.add_mesh(pts, scalars="rgb", rgb=True, point_size=4, render_points_as_spheres=False)
+        cells = np.hstack([np.full((len(faces), 1), 3), faces]).ravel()
+        self.body = pv.PolyData(self.verts[0].copy(), cells)
+        self.body_actor = pl.add_mesh(self.body, color=BODY_RGB, smooth_shading=True)
+        if label:
+            pl.add_text(label, font_size=8, position="lower_left")
+
+    def _add_scene(self, pv, sc) -> None:
+        from ssomotion.semantics.groups import WALL_CLASSES, label_mask
+
+        faces = np.asarray(sc.faces)
+        is_wall = label_mask(WALL_CLASSES)[sc.face_label_array()]
+
+        def mesh_of(f: np.ndarray):
+            m = pv.PolyData(sc.vertices, np.hstack([np.full((len(f), 1), 3), f]).ravel())
+            m.point_data["rgb"] = sc.colors
+            return m
+
+        if (~is_wall).any():
+            self.plotter.add_mesh(mesh_of(faces[~is_wall]), scalars="rgb", rgb=True)
+        self.wall_faces = faces[is_wall]
+        self.wall_centres = np.asarray(sc.vertices)[self.wall_faces].mean(axis=1) if len(self.wall_faces) else np.zeros((0, 3))
+        self._mesh_of = mesh_of
+
+    def _update_walls(self, position, focal) -> None:
+        """Show the wall faces the cut-away keeps for this camera (re-cut on a turn only)."""
+        from ssomotion.render.cutaway import cut_direction, cut_key, cut_mask
+
+        if self.wall_faces is None or not len(self.wall_faces):
+            return
+        key = cut_key(position, focal, self.walls)
+        if key == self._cut:
+            return
+        self._cut = key
+        keep = ~cut_mask(self.wall_centres, self.centre, cut_direction(position, focal, self.walls), self.walls)
+        if self._wall_actor is not None:
+            self.plotter.remove_actor(self._wall_actor)
+            self._wall_actor = None
+        if keep.any():
+            self._wall_actor = self.plotter.add_mesh(self._mesh_of(self.wall_faces[keep]), scalars="rgb", rgb=True)
+
+    def frame(self, t: int) -> np.ndarray:
+        """``(H, W, 3) uint8`` image of frame ``t``."""
+        from ssomotion.render.camera import apply_camera
+
+        v = self.verts[t]
+        self.body.points = v
+        cam = self.plotter.camera
+        w, h = self.plotter.window_size
+        position, focal = self.camera.place(self.ctx.occ, v.min(axis=0), v.max(axis=0), cam.view_angle, w / h)
+        self._update_walls(position, focal)
+        apply_camera(self.plotter, position, focal)
+        self.plotter.render()
+        return self.plotter.screenshot(return_img=True)
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` pixel coordinates (x right, y down) of world ``points (N, 3)`` in the
+        last frame's view."""
+        ren = self.plotter.renderer
+        _, h = self.plotter.window_size
+        out = np.empty((len(points), 2))
+        for i, p in enumerate(np.asarray(points, np.float64)):
+            ren.SetWorldPoint(float(p[0]), float(p[1]), float(p[2]), 1.0)
+            ren.WorldToDisplay()
+            x, y, _ = ren.GetDisplayPoint()
+            out[i] = (x, h - 1 - y)
+        return out
+
+    def close(self) -> None:
+        self.plotter.close()
+
 
 def render_motion_video(ctx, params: np.ndarray, body, path: str | Path, fps: int = FPS,
-                        size: tuple[int, int] = (640, 480), stride: int = 1) -> Path:
+                        size: tuple[int, int] = (640, 480), stride: int = 1, walls: str = "cutaway") -> Path:
     """Render ``params (T, 69)`` in ``ctx``'s scene to ``path`` (mp4, atomic)."""
     import imageio.v2 as imageio
-    import pyvista as pv
     import torch
 
     with torch.no_grad():
         out = body(torch.as_tensor(np.asarray(params, np.float32)))
-    verts, faces = out.vertices.numpy(), np.asarray(out.faces)
-    pl = pv.Plotter(off_screen=True, window_size=size)
-    if ctx.scene is not None:
-        sc = ctx.scene
-        mesh = pv.PolyData(sc.vertices, np.hstack([np.full((len(sc.faces), 1), 3), sc.faces]).ravel())
-        mesh.point_data["rgb"] = sc.colors
-        pl.add_mesh(mesh, scalars="rgb", rgb=True)
-    else:
-        pts = pv.PolyData(ctx.occ.centers())
-        pts.point_data["rgb"] = ctx.occ.rgb
-        pl.add_mesh(pts, scalars="rgb", rgb=True, point_size=4, render_points_as_spheres=False)
-    cells = np.hstack([np.full((len(faces), 1), 3), faces]).ravel()
-    body_mesh = pv.PolyData(verts[0].copy(), cells)
-    pl.add_mesh(body_mesh, color=(0.85, 0.62, 0.45), smooth_shading=True)
-    pl.add_text("built-in mannequin (not SMPL-X)" if "mannequin" in body.describe() else body.describe(),
-                font_size=8, position="lower_left")
+    label = "built-in mannequin (not SMPL-X)" if "mannequin" in body.describe() else body.describe()
+    view = MotionView(ctx, out.vertices.numpy(), np.asarray(out.faces), size, walls, label)
     path = Path(path)
-    with atomic_path(path, suffix=".mp4") as tmp:
-        writer = imageio.get_writer(str(tmp), fps=fps // stride, codec="libx264", quality=7, macro_block_size=8)
-        try:
-            for t in range(0, len(verts), stride):
-                body_mesh.points = verts[t]
-                pelvis = out.joints[t, 0].numpy()
-                pl.camera.focal_point = pelvis
-                pl.camera.position = pelvis + np.array([1.2, -1.8, 2.4])  # above and behind, inside most rooms
-                pl.camera.up = (0, 0, 1)
-                pl.render()
-                writer.append_data(pl.screenshot(return_img=True))
-        finally:
-            writer.close()
-            pl.close()
+    try:
+        with atomic_path(path, suffix=".mp4") as tmp:
+            writer = imageio.get_writer(str(tmp), fps=max(1, fps // stride), codec="libx264", quality=7, macro_block_size=8)
+            try:
+                for t in range(0, len(view.verts), stride):
+                    writer.append_data(view.frame(t))
+            finally:
+                writer.close()
+    finally:
+        view.close()
     return path

@@ -1,4 +1,4 @@
-"""The follow camera (key F): keeps the body in view while playing, never from inside a wall.
+"""The follow camera (the viewer's key F, and the videos'): keeps the body in view, never from inside a wall.
 
 The camera looks at the centre of the body's bounding box from a kept direction (the view
 direction when follow was switched on, or after the user turned the view), at the distance
