@@ -40,10 +40,10 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ssomotion.threads import torch_threads
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, FOOT_JOINTS, MOTION_DIM, NUM_JOINTS, GuidanceConfig, TermWeights
 from ssomotion.model.sdf import SceneSDF
+from ssomotion.threads import torch_threads
 
 #: Vertex keypoints of the body model used as the lowest foot points (toes and heels).
 FOOT_KEYPOINTS = ("left_big_toe", "left_small_toe", "left_heel", "right_big_toe", "right_small_toe", "right_heel")
