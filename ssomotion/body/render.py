@@ -22,14 +22,14 @@ def render_poses(body_model, poses: list[str], path: str | Path, size: tuple[int
     path = Path(path)
     width, height = size
     plotter = pv.Plotter(off_screen=True, shape=(1, len(poses)), window_size=(width * len(poses), height), border=False)
-    faces = np.hstack([np.full((len(body_model.faces), 1), 3), body_model.faces]).ravel()
+    faces = np.asarray(body_model.faces)
     for i, name in enumerate(poses):
         params = named_pose(name, body_model)
         with torch.no_grad():
             vertices = body_model(torch.tensor(params)[None]).vertices[0].cpu().numpy()
         plotter.subplot(0, i)
         plotter.set_background("white")
-        plotter.add_mesh(pv.PolyData(vertices, faces), color=SKIN, smooth_shading=True, specular=0.2)
+        plotter.add_mesh(pv.PolyData.from_regular_faces(vertices, faces), color=SKIN, smooth_shading=True, specular=0.2)
         lo, hi = vertices.min(0), vertices.max(0)
         centre = 0.5 * (lo + hi)
         floor = pv.Plane(center=(centre[0], centre[1], 0.0), direction=(0, 0, 1), i_size=hi[0] - lo[0] + 0.6, j_size=hi[1] - lo[1] + 0.6)

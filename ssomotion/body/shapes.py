@@ -171,7 +171,7 @@ def smooth_and_decimate(vertices: np.ndarray, faces: np.ndarray, target_vertices
     """Taubin-smooth (volume preserving) then quadric-decimate to about ``target_vertices``."""
     import pyvista as pv
 
-    surf = pv.PolyData(vertices, np.hstack([np.full((len(faces), 1), 3), faces]).ravel())
+    surf = pv.PolyData.from_regular_faces(vertices, np.asarray(faces))
     if smooth_iterations:
         surf = surf.smooth_taubin(n_iter=smooth_iterations, pass_band=0.05)
     reduction = 1.0 - target_vertices / surf.n_points

@@ -49,7 +49,7 @@ def render_strip(rows: Sequence[StripRow], path: str | Path, body_model, width: 
 
     path = Path(path)
     plotter = pv.Plotter(off_screen=True, shape=(len(rows), 1), window_size=(width, row_height * len(rows)), border=False)
-    faces = np.hstack([np.full((len(body_model.faces), 1), 3), body_model.faces]).ravel()
+    faces = np.asarray(body_model.faces)
     for r, row in enumerate(rows):
         plotter.subplot(r, 0)
         plotter.set_background("white")
@@ -68,12 +68,12 @@ def render_strip(rows: Sequence[StripRow], path: str | Path, body_model, width: 
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         for k, v in enumerate(verts):
             v = v + k * row.spacing * along
-            plotter.add_mesh(pv.PolyData(v, faces), color=SKIN, smooth_shading=True, specular=0.2)
+            plotter.add_mesh(pv.PolyData.from_regular_faces(v, faces), color=SKIN, smooth_shading=True, specular=0.2)
             lo, hi = np.minimum(lo, v.min(0)), np.maximum(hi, v.max(0))
         for k in range(len(verts) if row.spacing else 1):
             for pv_, pf in row.props:
                 shifted = np.asarray(pv_) + k * row.spacing * along
-                plotter.add_mesh(pv.PolyData(shifted, np.hstack([np.full((len(pf), 1), 3), pf]).ravel()), color=PROP,
+                plotter.add_mesh(pv.PolyData.from_regular_faces(shifted, np.asarray(pf)), color=PROP,
                                  smooth_shading=False, opacity=0.85)  # fmt: skip
                 lo, hi = np.minimum(lo, shifted.min(0)), np.maximum(hi, shifted.max(0))
         centre = 0.5 * (lo + hi)

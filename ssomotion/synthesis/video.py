@@ -53,28 +53,31 @@ class MotionView:
             pts = pv.PolyData(occ.centers())
             pts.point_data["rgb"] = occ.rgb
             pl.add_mesh(pts, scalars="rgb", rgb=True, point_size=4, render_points_as_spheres=False)
-        cells = np.hstack([np.full((len(faces), 1), 3), faces]).ravel()
-        self.body = pv.PolyData(self.verts[0].copy(), cells)
+        self.body = pv.PolyData.from_regular_faces(self.verts[0].copy(), np.asarray(faces))
         self.body_actor = pl.add_mesh(self.body, color=BODY_RGB, smooth_shading=True)
         if label:
             pl.add_text(label, font_size=8, position="lower_left")
 
     def _add_scene(self, pv, sc) -> None:
+        """The scene mesh as two actors: everything but the walls, and the walls (re-cut per
+        view in :meth:`_update_walls`)."""
         from ssomotion.semantics.groups import WALL_CLASSES, label_mask
 
         faces = np.asarray(sc.faces)
         is_wall = label_mask(WALL_CLASSES)[sc.face_label_array()]
-
-        def mesh_of(f: np.ndarray):
-            m = pv.PolyData(sc.vertices, np.hstack([np.full((len(f), 1), 3), f]).ravel())
-            m.point_data["rgb"] = sc.colors
-            return m
-
         if (~is_wall).any():
-            self.plotter.add_mesh(mesh_of(faces[~is_wall]), scalars="rgb", rgb=True)
+            self.plotter.add_mesh(self._scene_mesh(faces[~is_wall]), scalars="rgb", rgb=True)
         self.wall_faces = faces[is_wall]
-        self.wall_centres = np.asarray(sc.vertices)[self.wall_faces].mean(axis=1) if len(self.wall_faces) else np.zeros((0, 3))
-        self._mesh_of = mesh_of
+        self.wall_centres = np.asarray(sc.vertices)[self.wall_faces].mean(axis=1)
+
+    def _scene_mesh(self, faces: np.ndarray):
+        """The scene's triangles ``faces (F, 3)`` with its vertex colours."""
+        import pyvista as pv
+
+        sc = self.ctx.scene
+        m = pv.PolyData.from_regular_faces(sc.vertices, faces)
+        m.point_data["rgb"] = sc.colors
+        return m
 
     def _update_walls(self, position, focal) -> None:
         """Show the wall faces the cut-away keeps for this camera (re-cut on a turn only)."""
@@ -91,7 +94,7 @@ class MotionView:
             self.plotter.remove_actor(self._wall_actor)
             self._wall_actor = None
         if keep.any():
-            self._wall_actor = self.plotter.add_mesh(self._mesh_of(self.wall_faces[keep]), scalars="rgb", rgb=True)
+            self._wall_actor = self.plotter.add_mesh(self._scene_mesh(self.wall_faces[keep]), scalars="rgb", rgb=True)
 
     def frame(self, t: int) -> np.ndarray:
         """``(H, W, 3) uint8`` image of frame ``t``."""
