@@ -59,20 +59,19 @@ def demo_walk(body, seed: int = 0) -> np.ndarray:
     world (soles on its floor). ``body`` is a viewer body poser; without a body model (the
     stand-in capsule) the walk is a glide of standing poses along the same path."""
     path = np.asarray(DEMO_WALK_PATH, np.float64)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])  # arc length, m
+
+    def along(n: int) -> np.ndarray:
+        return np.stack([np.interp(np.linspace(0, s[-1], n), s, path[:, k]) for k in range(2)], 1)
+
     model = getattr(body, "model", None)
     if model is not None:
         from ssomotion.data import synthetic as syn
         from ssomotion.data.posing import BodyGeometry
 
-        seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
-        dense = np.stack([np.interp(np.linspace(0, s[-1], 80), s, path[:, k]) for k in range(2)], 1)
-        motion = syn.walk(np.random.default_rng(seed), BodyGeometry.of(model), path=dense)
+        motion = syn.walk(np.random.default_rng(seed), BodyGeometry.of(model), path=along(80))
         return np.asarray(motion.params, np.float32)
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    t = np.linspace(0, s[-1], max(2, int(s[-1] / 1.0 * 30)))
-    xy = np.stack([np.interp(t, s, path[:, k]) for k in range(2)], 1)
+    xy = along(max(2, int(s[-1] / 1.0 * 30)))
     d = np.gradient(xy, axis=0)
     heads = np.degrees(heading_of(d))
     return np.stack([body.stand_params(x, y, 0.0, h) for (x, y), h in zip(xy, heads)]).astype(np.float32)

@@ -324,11 +324,6 @@ def place(motion: Motion, xy: np.ndarray, yaw: float, body_model) -> Motion:
     return motion.transformed(rot_z(yaw), np.array([xy[0], xy[1], 0.0]), body_model)
 
 
-def yaw_facing(direction: np.ndarray) -> float:
-    """Heading (rad) whose forward vector is ``direction (2,)``."""
-    return heading_of(direction)
-
-
 def synthetic_walk_episode(room: Room, rng, geom: BodyGeometry, body_model) -> PairedWindows | None:
     route = walk_route(room, rng)
     if route is None:
@@ -377,7 +372,7 @@ def _seat_target(surface: dict, seat_height: float) -> tuple[np.ndarray, float] 
     centre = poly.mean(axis=0)
     edge = float(((poly - centre) @ front).max())
     target = centre + (edge - syn.seat_front_for(seat_height)) * front
-    return target, yaw_facing(front)
+    return target, heading_of(front)
 
 
 def sit_episodes(room: Room, rng, geom: BodyGeometry, body_model, stand_up: bool = False) -> list[PairedWindows]:
@@ -441,7 +436,7 @@ def _lie_placement(surf: dict, rng) -> tuple[np.ndarray, float, float, float] | 
     sgn = 1.0 if rng.random() < 0.5 else -1.0  # which long side to sit on
     n_out = sgn * side
     edge_point_offset = float(((poly - centre) @ n_out).max())
-    yaw = yaw_facing(n_out)
+    yaw = heading_of(n_out)
     x_axis = np.array([math.cos(yaw), math.sin(yaw)])  # canonical +x in the world
     head = 1.0 if x_axis @ head_dir > 0 else -1.0
     # pelvis about 0.95 m from the head end (head top ~0.85 m above the pelvis)

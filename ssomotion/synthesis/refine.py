@@ -238,7 +238,7 @@ class InteractionRefiner:
         opt = torch.optim.Adam([coef, resid], lr=cfg.lr)
         near = None if self.sdf is None else NearSurface(self.sdf, cfg.penetration_tol, SDF_MARGIN)
         with torch.no_grad():
-            start_loss = self.window_losses(x, torch.zeros_like(x), torch.zeros_like(x), lay)
+            start_loss = self.window_losses(x, torch.zeros_like(x), torch.zeros_like(x), lay, near)
         for _ in range(cfg.iterations):
             with torch.enable_grad():
                 smooth = (basis @ coef) * gate  # the gate makes the fixed frames exact (the basis is ~1e-17 there)
@@ -250,7 +250,7 @@ class InteractionRefiner:
         with torch.no_grad():
             smooth, r = (basis @ coef) * gate, resid * gate
             q = x + smooth + r
-            better = (self.window_losses(q, smooth, r, lay) < start_loss).tolist()
+            better = (self.window_losses(q, smooth, r, lay, near) < start_loss).tolist()
         q = q.numpy()
         return [q[a:b] if ok else w.params for w, (a, b), ok in zip(windows, lay.spans, better)]
 
@@ -273,13 +273,13 @@ class InteractionRefiner:
         frame) of the stacked windows ``q (N, 69)``, the weighted term's value and the
         weight that makes its sum over a window that window's mean (0 where a row is not
         counted: a difference across two windows, a lie-down's lean). ``near``: the
-        furniture depth sampled near the surfaces only (the same values,
-        :class:`~ssomotion.model.sdf.NearSurface`; None: every point)."""
+        furniture depth of a fit's iterations (:class:`~ssomotion.model.sdf.NearSurface`,
+        which samples only near the surfaces; None: a new one, for one call)."""
         cfg = self.config
         joints, pts = self.skinner(q)  # (N, 22, 3), (N, P, 3)
         out = {}
         if self.sdf is not None:
-            depth = near.depth(pts) if near is not None else torch.relu(-self.sdf.query(pts) - cfg.penetration_tol)
+            depth = (near or NearSurface(self.sdf, cfg.penetration_tol, SDF_MARGIN)).depth(pts)
             out["penetration"] = (cfg.w_penetration * depth.pow(2).sum(-1), lay.per_frame)
         out["floor"] = (cfg.w_floor * torch.relu(self.floor_z - pts[..., 2]).pow(2).sum(-1), lay.per_frame)
         acc = joints[2:] - 2 * joints[1:-1] + joints[:-2]
