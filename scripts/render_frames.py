@@ -29,7 +29,7 @@ def main() -> None:
     import pyvista as pv
 
     from ssomotion.body.model import default_body_model
-    from ssomotion.body.motion import read_motion_file
+    from ssomotion.body.motion_file import read_motion_file
     from ssomotion.evaluation.whole_motion import facing
     from ssomotion.occupancy.voxelizer import voxelize
     from ssomotion.penetration import PenetrationMeasure, vertex_penetration
@@ -37,7 +37,7 @@ def main() -> None:
     from ssomotion.scene.rooms import demo_room
     from ssomotion.semantics.groups import CEILING_CLASSES, label_mask
 
-    motion = read_motion_file(args.motion)
+    motion = read_motion_file(args.motion).motion
     scene = demo_room() if args.scene is None else load_scene(args.scene)
     measure = PenetrationMeasure.of_scene(voxelize(scene), scene)
     body = default_body_model()

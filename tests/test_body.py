@@ -13,6 +13,7 @@ from ssomotion.body import skeleton as sk
 from ssomotion.body.mannequin import MannequinSpec, write_mannequin
 from ssomotion.body.model import ENV_SMPLX_DIR, BodyModel
 from ssomotion.body.motion import MIRROR_WORLD, Motion
+from ssomotion.body.motion_file import read_motion_file, write_motion_file
 from ssomotion.body.poses import POSE_NAMES, named_pose, upright_orient
 from ssomotion.body.rotations import matrix_to_6d, sixd_to_matrix, slerp_axis_angle
 from ssomotion.errors import InputFileError, ValueRangeError
@@ -349,8 +350,8 @@ def test_motion_slice_concat_save_load(tmp_path, model):
     joined = Motion.concat(parts)
     np.testing.assert_array_equal(joined.params, m.params)
     assert joined.actions == m.actions and len(parts[0]) == 4
-    path = m.save(tmp_path / "clip.npz")
-    back = Motion.load(path)
+    path = write_motion_file(tmp_path / "clip.npz", m)
+    back = read_motion_file(path).motion
     np.testing.assert_array_equal(back.params, m.params)
     np.testing.assert_array_equal(back.betas, m.betas)
     assert (back.fps, back.actions, back.source) == (m.fps, m.actions, m.source)
@@ -364,10 +365,10 @@ def test_motion_slice_concat_save_load(tmp_path, model):
     with pytest.raises(ValueRangeError):
         Motion(np.zeros((2, 69)), actions=("walk", "dance"))
     np.savez(tmp_path / "other.npz", x=np.zeros(3))
-    with pytest.raises(InputFileError, match="not a ssomotion motion"):
-        Motion.load(tmp_path / "other.npz")
+    with pytest.raises(InputFileError, match="not a motion file"):
+        read_motion_file(tmp_path / "other.npz")
     with pytest.raises(InputFileError):
-        Motion.load(tmp_path / "missing.npz")
+        read_motion_file(tmp_path / "missing.npz")
 
 
 def test_named_poses_stand_on_the_floor(model):

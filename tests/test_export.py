@@ -22,7 +22,8 @@ from scipy.spatial.transform import Rotation
 
 from ssomotion.body import skeleton as sk
 from ssomotion.body.model import default_body_model
-from ssomotion.body.motion import FORMAT, Motion, read_motion_file
+from ssomotion.body.motion import Motion
+from ssomotion.body.motion_file import FORMAT, read_motion_file, write_motion_file
 from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y
 from ssomotion.cli import main
 from ssomotion.data.readers.amass import read_amass
@@ -88,14 +89,14 @@ def write_synthesis_file(path: Path, motion: Motion, body, older: bool = False) 
 
 
 def test_reads_both_motion_layouts(tmp_path, motion, body):
-    saved = read_motion_file(motion.save(tmp_path / "clip.npz"))
-    synth = read_motion_file(write_synthesis_file(tmp_path / "motion.npz", motion, body))
-    older = read_motion_file(write_synthesis_file(tmp_path / "old.npz", motion, body, older=True))
+    saved = read_motion_file(write_motion_file(tmp_path / "clip.npz", motion)).motion
+    synth = read_motion_file(write_synthesis_file(tmp_path / "motion.npz", motion, body)).motion
+    older = read_motion_file(write_synthesis_file(tmp_path / "old.npz", motion, body, older=True)).motion
     for m in (saved, synth, older):
         np.testing.assert_array_equal(m.params, motion.params)
         assert m.fps == FPS and m.actions == motion.actions
     np.savez(tmp_path / "bare.npz", params=motion.params)
-    bare = read_motion_file(tmp_path / "bare.npz")
+    bare = read_motion_file(tmp_path / "bare.npz").motion
     assert bare.fps == FPS and bare.actions == ("",) * len(motion)
 
 
@@ -111,7 +112,7 @@ def test_read_motion_file_refuses(tmp_path, motion, case):
     elif case in ("nan", "nan_tagged"):
         p = motion.params.copy()
         p[3, 10] = np.nan
-        extra = {"format": np.array(FORMAT), "actions": np.array(motion.actions)} if case == "nan_tagged" else {}
+        extra = {"format": np.array(FORMAT), "action": np.array(motion.actions)} if case == "nan_tagged" else {}
         np.savez(path, params=p, fps=np.array(30.0), **extra)
     elif case == "shape":
         np.savez(path, params=np.zeros((4, 66)))
@@ -313,7 +314,7 @@ def test_cli_exports_both_layouts(tmp_path, motion, body, joints, capsys):
     names = Bvh((tmp_path / "out.bvh").read_text()).get_joints_names()
     world = pos[:, [names.index(n) for n in sk.BODY_JOINT_NAMES]] @ TO_WORLD["y"]
     assert np.linalg.norm(world - joints, axis=-1).max() < MM
-    saved = motion.save(tmp_path / "clip.npz")
+    saved = write_motion_file(tmp_path / "clip.npz", motion)
     rc, out, _ = run_cli(capsys, saved, "-o", tmp_path / "amass.npz")
     assert rc == 0 and "AMASS" in out
     np.testing.assert_allclose(read_amass(tmp_path / "amass.npz", body).params, motion.params, atol=2e-6)
@@ -351,7 +352,7 @@ def test_cli_bad_input_exit_2_nothing_written(tmp_path, motion, body, capsys, ca
 @pytest.mark.slow
 def test_cli_subprocess(tmp_path, motion):
     """The installed entry point, as a user runs it: success and a bad file."""
-    src = motion.save(tmp_path / "clip.npz")
+    src = write_motion_file(tmp_path / "clip.npz", motion)
     ok = subprocess.run([sys.executable, "-m", "ssomotion", "export", str(src), "-o", str(tmp_path / "m.bvh")],
                         capture_output=True, text=True, cwd=REPO, timeout=300)  # fmt: skip
     assert ok.returncode == 0, ok.stderr

@@ -147,8 +147,10 @@ def _measure(cfg: ViewerBenchConfig, progress: bool) -> dict:
             raise SSOMotionError(f"bench viewer: could not load the demo room ({session.status.text})")
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "bench_walk.npz"
-            params = demo_walk(session.body, cfg.seed)
-            np.savez(path, params=params, fps=np.float64(FPS))
+            from ssomotion.body.motion import Motion
+            from ssomotion.body.motion_file import write_motion_file
+
+            write_motion_file(path, Motion(demo_walk(session.body, cfg.seed), fps=FPS, source="bench viewer: demo walk"))
             if not win.load_motion(path) or not win.wait_idle(120) or session.motion is None:
                 raise SSOMotionError(f"bench viewer: could not load the walk ({session.status.text})")
         n = session.num_frames

@@ -1,20 +1,16 @@
-"""Motion files the viewer plays: the synthesis output ``.npz``.
+"""Motions the viewer plays: :class:`MotionTrack`, read from any motion file ssomotion
+writes through :func:`ssomotion.body.motion_file.read_motion_file` (the one motion file
+format, older files included; its docstring lists the entries).
 
-Keys (synthesis writes them; only ``params`` is required here):
-
-* ``params`` ``(T, 69)`` float: global orient axis-angle 3 + body pose 63 + translation 3,
-  in the Z-up world (see :mod:`ssomotion.body.model`).
-* ``joints`` ``(T, 22, 3)`` float, optional: world joints (computed from ``params`` with the
-  body model when absent).
-* ``fps`` scalar (default 30), and optional strings / numbers ``action``, ``task``,
-  ``instruction``, ``scene``, ``seed``, ``checkpoint``; ``round_frames`` and ``history``
-  (ints: frames per synthesis round and history frames each round carries over; the
-  viewer's "step round" uses them, defaults 30 and 5 as in the paper).
+The viewer uses ``params`` ``(T, 69)``; ``joints`` ``(T, 22, 3)`` when the file has them
+(computed with the body model when absent); ``fps``; ``round_frames`` and ``history`` (the
+viewer's "step round": frames per synthesis round and history frames each round carries
+over, defaults 30 and 5 as in the paper) and the entries :data:`META_KEYS` (``action``,
+``task``, ``instruction``, ``scene``, ``seed``, ``checkpoint``).
 """
 
 from __future__ import annotations
 
-import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -22,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from ssomotion.conventions import FPS, HISTORY_FRAMES, MOTION_DIM, NUM_BODY_JOINTS, ROUND_FRAMES  # noqa: F401
-from ssomotion.errors import InputFileError
 
 META_KEYS = ("action", "task", "instruction", "scene", "seed", "checkpoint")
 
@@ -95,51 +90,15 @@ class MotionTrack:
         return replace(self, params=p, joints=j)
 
 
-def _scalar(value: np.ndarray) -> Any:
-    v = value.item() if value.size == 1 else value.tolist()
-    return v.decode() if isinstance(v, bytes) else v
-
-
-def _int_entry(path: Path, z, key: str, default: int) -> int:
-    """Integer scalar ``key`` of an open ``.npz`` (``default`` when absent)."""
-    if key not in z.files:
-        return default
-    v = np.asarray(z[key])
-    if v.size != 1 or not (np.issubdtype(v.dtype, np.integer) or (np.issubdtype(v.dtype, np.floating) and float(v) == int(v))):
-        raise InputFileError(path, f"'{key}' must be one integer, got {v.tolist()!r}")
-    return int(v.reshape(()))
-
-
 def load_motion(path: str | Path) -> MotionTrack:
-    """Read a motion ``.npz``; raises :class:`InputFileError` naming the file and the problem."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputFileError(path, "no such motion file")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            if "params" not in z.files:
-                raise InputFileError(path, f"not a motion file: no 'params' array (keys: {', '.join(z.files) or 'none'})")
-            params = np.asarray(z["params"])
-            joints = np.asarray(z["joints"]) if "joints" in z.files else None
-            fps = float(z["fps"]) if "fps" in z.files else float(FPS)
-            rf = _int_entry(path, z, "round_frames", ROUND_FRAMES)
-            hist = _int_entry(path, z, "history", HISTORY_FRAMES)
-            meta = {k: _scalar(z[k]) for k in META_KEYS if k in z.files}
-    except InputFileError:
-        raise
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError, TypeError) as e:
-        raise InputFileError(path, f"unreadable motion .npz ({type(e).__name__}: {e})") from None
-    if params.ndim != 2 or params.shape[1] != MOTION_DIM or len(params) == 0:
-        raise InputFileError(path, f"'params' must be (T, {MOTION_DIM}) with T >= 1, got {params.shape}")
-    if not np.isfinite(params).all():
-        raise InputFileError(path, "'params' contains NaN or infinite values")
-    if joints is not None and joints.shape != (len(params), NUM_BODY_JOINTS, 3):
-        raise InputFileError(path, f"'joints' must be ({len(params)}, {NUM_BODY_JOINTS}, 3) like 'params', got {joints.shape}")
-    if not (np.isfinite(fps) and fps > 0):
-        raise InputFileError(path, f"'fps' must be a positive number, got {fps}")
-    if rf < 1 or not 0 <= hist < rf:
-        raise InputFileError(path, f"'round_frames' must be >= 1 and 'history' in [0, round_frames), got {rf} and {hist}")
+    """Read a motion ``.npz``; raises :class:`~ssomotion.errors.InputFileError` naming the file and the problem."""
+    from ssomotion.body.motion_file import read_motion_file
+
+    f = read_motion_file(path)
+    meta = {k: f.value(k) for k in META_KEYS if k in f.meta}
+    if "action" not in meta and any(f.motion.actions):
+        meta["action"] = list(f.motion.actions)
     return MotionTrack(
-        params=params.astype(np.float32), joints=None if joints is None else joints.astype(np.float32),
-        fps=fps, round_frames=rf, history=hist, meta=meta, source=path,
+        params=np.array(f.motion.params, np.float32), joints=None if f.joints is None else np.array(f.joints, np.float32),
+        fps=f.motion.fps, round_frames=f.round_frames, history=f.history, meta=meta, source=f.path,
     )  # fmt: skip

@@ -1,5 +1,6 @@
 """Bodies: the SMPL-X kinematic tree, the body model (real SMPL-X or the built-in
-mannequin), and the :class:`Motion` clip type.
+mannequin), the :class:`Motion` clip type and its one file format
+(:mod:`ssomotion.body.motion_file`).
 
 Conventions (see :mod:`ssomotion.body.model`): the world is Z up; body parameters are SMPL-X
 parameters stored directly in that world (``global_orient`` includes the Y-up -> Z-up
@@ -16,6 +17,7 @@ _EXPORTS = {
     "ACTIONS": "actions",
     "BodyModel": "model", "BodyOutput": "model", "default_body_model": "model",
     "Motion": "motion",
+    "MotionFile": "motion_file", "read_motion_file": "motion_file", "write_motion_file": "motion_file",
     "BODY_JOINT_NAMES": "skeleton", "JOINT_NAMES": "skeleton", "MIRROR_INDEX": "skeleton", "PARENTS": "skeleton",
 }
 

@@ -9,13 +9,15 @@ Rigid moves of a clip (:meth:`Motion.transformed`, :meth:`Motion.canonicalize`) 
 body about its pelvis joint, not the origin, so the translation is corrected with the rest
 pelvis ``J0`` of the body model: for a world move ``x -> R x + t``,
 ``orient' = R orient`` and ``transl' = R (J0 + transl) + t - J0``.
+
+Files: :mod:`ssomotion.body.motion_file` reads and writes clips (``write_motion_file``,
+``read_motion_file``), the one motion file format.
 """
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -31,10 +33,8 @@ from ssomotion.body.rotations import (
     slerp_axis_angle,
 )
 from ssomotion.conventions import FPS
-from ssomotion.errors import InputFileError, ValueRangeError
-from ssomotion.io import save_npz
+from ssomotion.errors import ValueRangeError
 
-FORMAT = "ssomotion.motion/1"
 #: World reflection used by :meth:`Motion.mirror`: across the plane x = 0.
 MIRROR_WORLD = np.diag([-1.0, 1.0, 1.0])
 
@@ -264,48 +264,6 @@ class Motion:
         actions = tuple(self.actions[int(round(s))] for s in src)
         return self.replace(params=torch.cat([rot.reshape(n_new, -1), transl], dim=1).numpy(), fps=fps, actions=actions)
 
-    # ------------------------------------------------------------------ files
-
-    def save(self, path: str | Path) -> Path:
-        """Write the clip to ``path`` (.npz), atomically."""
-        arrays = dict(
-            format=np.array(FORMAT),
-            params=self.params,
-            fps=np.array(self.fps),
-            actions=np.array(self.actions, dtype=np.str_),
-            source=np.array(self.source),
-        )
-        if self.betas is not None:
-            arrays["betas"] = self.betas
-        return save_npz(path, **arrays)
-
-    @classmethod
-    def load(cls, path: str | Path) -> "Motion":
-        """Read a clip written by :meth:`save`."""
-        path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                if "format" not in data.files or str(data["format"]) != FORMAT:
-                    raise InputFileError(path, f"not a ssomotion motion file (expected format {FORMAT!r})")
-                missing = [k for k in ("params", "fps", "actions") if k not in data.files]
-                if missing:
-                    raise InputFileError(path, f"motion file lacks {', '.join(missing)}")
-                fields = dict(
-                    params=data["params"],
-                    fps=float(data["fps"]),
-                    actions=tuple(str(a) for a in data["actions"]),
-                    source=str(data["source"]) if "source" in data.files else "",
-                    betas=data["betas"] if "betas" in data.files else None,
-                )
-        except FileNotFoundError:
-            raise InputFileError(path, "no such file") from None
-        except (OSError, ValueError, EOFError) as e:
-            raise InputFileError(path, f"not a readable .npz motion file ({e})") from None
-        try:
-            return cls(**fields)
-        except ValueRangeError as e:
-            raise InputFileError(path, str(e)) from None
-
     def to_json(self) -> dict:
         """A small summary (not the data)."""
         return {"frames": len(self), "fps": self.fps, "duration": self.duration, "source": self.source,
@@ -332,62 +290,3 @@ def body_frame(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     t = -r @ np.array([pelvis[0], pelvis[1], 0.0])
     return r, t
 
-
-
-#: Keys of the synthesis output (:func:`ssomotion.synthesis.api.save_motion`) that
-#: :func:`read_motion_file` uses: ``params`` is required, ``fps`` and ``action`` optional.
-SYNTHESIS_KEYS = ("params", "fps", "action")
-
-
-def read_motion_file(path: str | Path) -> Motion:
-    """Any motion ``.npz`` ssomotion writes, as a :class:`Motion`.
-
-    * a clip written by :meth:`Motion.save` (``format`` = :data:`FORMAT`): read by
-      :meth:`Motion.load`;
-    * a synthesis output (``ssomotion synthesize``, the viewer's saves, older ones too):
-      ``params (T, 69)``, optional ``fps`` (default: :class:`Motion`'s) and per-frame
-      ``action`` names (kept when they are all :data:`ACTIONS` labels). Other keys (joints,
-      instruction, samples, ...) are ignored; with several samples, ``params`` is the one
-      the file was written for.
-
-    Raises :class:`InputFileError` naming the file and what was expected: not a readable
-    ``.npz``, neither layout, wrong shapes, NaN or infinite values.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise InputFileError(path, "no such motion file")
-    expected = f"a ssomotion motion .npz (format {FORMAT!r}, or a synthesis output with 'params' (T, 69))"
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            files = list(data.files)
-            if "format" in files:
-                tagged = True
-            elif "params" in files:
-                tagged = False
-                params = np.asarray(data["params"])
-                fps = data["fps"] if "fps" in files else None
-                actions = np.asarray(data["action"]) if "action" in files else None
-            else:
-                hint = " (this looks like an AMASS file)" if {"poses", "trans"} <= set(files) else ""
-                raise InputFileError(path, f"not {expected}{hint}; it has {', '.join(files) or 'no arrays'}")
-    except InputFileError:
-        raise
-    except (OSError, ValueError, EOFError) as e:
-        raise InputFileError(path, f"not {expected}: unreadable ({type(e).__name__}: {e})") from None
-    if tagged:
-        return Motion.load(path)
-    if params.ndim != 2 or params.shape[1] != 69 or len(params) == 0:
-        raise InputFileError(path, f"'params' must be (T, 69) with T >= 1, got {params.shape}")
-    fields: dict = {"source": f"synthesis:{path.name}"}
-    if fps is not None:
-        if fps.size != 1 or not np.issubdtype(fps.dtype, np.number):
-            raise InputFileError(path, f"'fps' must be one number, got {fps.tolist()!r}")
-        fields["fps"] = float(fps.reshape(()))
-    if actions is not None and actions.shape == (len(params),):
-        names = tuple(str(a) for a in actions)
-        if all(a in ACTIONS or a == "" for a in names):
-            fields["actions"] = names
-    try:
-        return Motion(params, **fields)
-    except ValueRangeError as e:
-        raise InputFileError(path, str(e)) from None

@@ -2,10 +2,11 @@
 
     ssomotion export MOTION.npz -o OUT.npz|OUT.bvh [--up z|y] [--body-model PATH] [--gender G]
 
-MOTION.npz is any motion file ssomotion writes (``synthesize`` output, older ones too, or a
-saved :class:`~ssomotion.body.motion.Motion`). ``OUT.npz`` is an AMASS-style SMPL-X file
-(:mod:`ssomotion.export.amass`), ``OUT.bvh`` a BVH of the 22-joint body skeleton
-(:mod:`ssomotion.export.bvh`); ``--up y`` writes the BVH Y up, for Blender's default importer.
+MOTION.npz is any motion file ssomotion writes or wrote (:mod:`ssomotion.body.motion_file`:
+``synthesize`` output, a saved :class:`~ssomotion.body.motion.Motion`, older files too).
+``OUT.npz`` is an AMASS-style SMPL-X file (:mod:`ssomotion.export.amass`), ``OUT.bvh`` a BVH
+of the 22-joint body skeleton (:mod:`ssomotion.export.bvh`); ``--up y`` writes the BVH Y up,
+for Blender's default importer.
 """
 
 from __future__ import annotations
@@ -33,14 +34,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _recorded_body(path: Path) -> str | None:
-    """The ``body_model`` description a synthesis output records, if any."""
-    import numpy as np
-
-    with np.load(path, allow_pickle=False) as z:
-        return str(z["body_model"]) if "body_model" in z.files else None
-
-
 def run(args: argparse.Namespace) -> int:
     from ssomotion.errors import ValueRangeError
     from ssomotion.export import export_format
@@ -50,12 +43,13 @@ def run(args: argparse.Namespace) -> int:
         raise ValueRangeError(f"{args.out}: the output would overwrite the input motion; give another -o")
 
     from ssomotion.body.model import BodyModel
-    from ssomotion.body.motion import read_motion_file
+    from ssomotion.body.motion_file import read_motion_file
     from ssomotion.export import export_motion
 
-    motion = read_motion_file(args.motion)
+    file = read_motion_file(args.motion)
+    motion = file.motion
     body = BodyModel(args.body_model, gender=args.gender)
-    recorded = _recorded_body(args.motion)
+    recorded = file.value("body_model")  # what a synthesis output records
     if recorded and recorded != body.describe():
         log.warning("%s was made with body model %r; exporting with %r (choose with --body-model)", args.motion, recorded, body.describe())
     out = export_motion(motion, args.out, body, up=args.up)

@@ -18,7 +18,6 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ssomotion.errors import InputFileError, SSOMotionError
-from ssomotion.io import save_npz
 from ssomotion.occupancy import BodyFrame, SceneOccupancy
 from ssomotion.paths import asset_path
 from ssomotion.scene import Scene
@@ -252,25 +251,26 @@ def run_rollout(rollout: Rollout, *, progress: bool = True) -> RolloutResult:
 
 def save_motion(path: str | Path, result: RolloutResult, body, *, instruction: str, scene: str, seed: int,
                 checkpoint: str | Path | None, config: RolloutConfig | None = None, sample: int = 0) -> Path:
-    """Write the motion ``.npz`` (atomic) of sample ``sample``: ``params (T, 69)``, ``joints
-    (T, 22, 3)`` world, ``fps``, ``action (T,)`` names, ``task (T,)``, ``instruction``,
-    ``scene``, ``seed``, ``checkpoint``, ``body_model``, ``timeouts``, ``round_frames`` (S)
-    and ``history`` (H) of the rollout's ``config`` (default: :class:`RolloutConfig`'s); with
-    several samples also ``samples (B, T_max, 69)`` (each padded with its last frame) and
-    their ``lengths (B,)``."""
+    """Write the motion file (:mod:`ssomotion.body.motion_file`, atomic) of sample
+    ``sample``: ``params (T, 69)``, ``joints (T, 22, 3)`` world, ``fps``, ``action (T,)``
+    names, ``round_frames`` (S) and ``history`` (H) of the rollout's ``config`` (default:
+    :class:`RolloutConfig`'s), and the metadata ``task (T,)``, ``instruction``, ``scene``,
+    ``seed``, ``checkpoint``, ``body_model``, ``timeouts``; with several samples also
+    ``samples (B, T_max, 69)`` (each padded with its last frame) and their ``lengths (B,)``."""
     from ssomotion.body.motion import Motion
+    from ssomotion.body.motion_file import write_motion_file
 
     cfg = config if config is not None else RolloutConfig()
     params = result.sample(sample)
     n = len(params)
-    joints = Motion(params).joints(body).astype(np.float32)
-    extra = {"samples": result.params, "lengths": result.lengths.astype(np.int64)} if result.params.shape[0] > 1 else {}
-    return save_npz(path, params=params, joints=joints, fps=np.int64(result.fps),
-                    action=np.array(result.sample_actions[sample][:n]), task=result.sample_tasks[sample, :n].astype(np.int64),
-                    instruction=np.array(instruction), scene=np.array(scene),
-                    seed=np.int64(seed), checkpoint=np.array(str(checkpoint or "")),
-                    body_model=np.array(body.describe()), timeouts=np.array(result.sample_timeouts[sample], np.int64),
-                    round_frames=np.int64(cfg.round_frames), history=np.int64(cfg.history), **extra)
+    motion = Motion(params, fps=result.fps, actions=result.sample_actions[sample][:n], source="ssomotion synthesis")
+    joints = motion.joints(body).astype(np.float32)
+    meta = dict(task=result.sample_tasks[sample, :n].astype(np.int64), instruction=np.array(instruction),
+                scene=np.array(scene), seed=np.int64(seed), checkpoint=np.array(str(checkpoint or "")),
+                body_model=np.array(body.describe()), timeouts=np.array(result.sample_timeouts[sample], np.int64))
+    if result.params.shape[0] > 1:
+        meta.update(samples=result.params, lengths=result.lengths.astype(np.int64))
+    return write_motion_file(path, motion, joints=joints, round_frames=cfg.round_frames, history=cfg.history, meta=meta)
 
 
 def check_instruction(text: str) -> str:
