@@ -13,6 +13,7 @@ from ssomotion.data import checks
 from ssomotion.data import synthetic as syn
 from ssomotion.data.labels import runs
 from ssomotion.data.posing import BodyGeometry
+from ssomotion.evaluation import whole_motion as wm
 
 SEEDS = range(6)
 
@@ -118,3 +119,79 @@ def test_lying_down_onto_a_bed(seed):
     assert (np.maximum(h - v[..., 2], 0) * over).max() < 0.07
     up, _ = syn.get_up(np.random.default_rng(seed), geom(), h)
     assert set(up.actions) == {"stand_up"}
+
+
+@pytest.mark.parametrize("seed, turn_deg, lateral", [(0, 0.0, 0.1), (1, 90.0, -0.15), (2, -100.0, 0.0), (3, 175.0, 0.05)])
+def test_a_sit_steps_back_and_turns_to_the_seat(seed, turn_deg, lateral):
+    """From a rollout's approach pose (0.9 m in front, back to the seat), side on, or facing
+    the seat: the body starts there, steps and turns onto its seated feet, sits on the
+    target facing the front, and the whole clip passes the clip checks."""
+    bm = default_body_model()
+    approach = syn.SitApproach(distance=0.9, lateral=lateral, turn=np.radians(turn_deg))
+    m, info = syn.sit_down(np.random.default_rng(seed), geom(), 0.45, approach=approach)
+    j = m.joints(bm)
+    assert set(m.actions) == {"sit"}
+    assert np.linalg.norm(j[0, 0, :2] - [lateral, 0.9]) < 0.03  # starts standing at the approach
+    assert wm.angle_between(wm.facing(j[0]), [-np.sin(approach.turn), np.cos(approach.turn)]) < 12
+    assert j[0, 0, 2] > 0.85
+    assert np.linalg.norm(j[-1, 0] - info.target) < 0.05 and np.linalg.norm(j[info.contact, 0] - info.target) < 0.01
+    assert wm.angle_between(wm.facing(j[-1]), [0.0, 1.0]) < 5  # seated facing the seat's front (+y)
+    # it stepped: each foot ends on its seated spot, having left its start
+    start_feet, end_feet = j[0, [7, 8], :2], j[-1, [7, 8], :2]
+    np.testing.assert_allclose(end_feet, info.feet, atol=0.01)
+    assert np.linalg.norm(end_feet - start_feet, axis=1).min() > 0.1
+    assert checks.clip_faults(j, m.vertices(bm), m.body_pose, m.actions) == []
+    # stance feet do not slide (toe base within 1 cm over every flat stretch)
+    rest = geom().rest_foot_heights()
+    low = np.abs(j[:, [7, 8, 10, 11], 2] - rest) < 0.005
+    on_floor = low[:, :2] & low[:, 2:]
+    for side in range(2):
+        for a, b in runs(tuple("x" if f else "" for f in on_floor[:, side])):
+            assert np.linalg.norm(j[a:b, 10 + side, :2] - j[a, 10 + side, :2], axis=1).max() < 0.01
+
+
+def test_approach_draws_cover_every_side():
+    rng = np.random.default_rng(0)
+    turns = np.degrees([syn.SitApproach.sample(rng).turn for _ in range(300)])
+    assert (np.abs(turns) < 30).mean() > 0.35 and (np.abs(np.abs(turns) - 85) < 30).mean() > 0.2
+    assert (np.abs(turns) > 145).mean() > 0.1 and (turns > 0).mean() > 0.3 and (turns < 0).mean() > 0.3
+
+
+def test_sits_without_an_approach_keep_their_draws():
+    """The approach is optional: without it the sit is the same function of its seed."""
+    a, _ = syn.sit_down(np.random.default_rng(7), geom(), 0.5)
+    b, _ = syn.sit_down(np.random.default_rng(7), geom(), 0.5, approach=None)
+    np.testing.assert_array_equal(a.params, b.params)
+
+
+def test_clip_checks_name_what_a_person_would_see():
+    bm = default_body_model()
+    m, _ = syn.sit_down(np.random.default_rng(1), geom(), 0.45, approach=syn.SitApproach(0.9, 0.0, 0.0))
+    j, v = m.joints(bm), m.vertices(bm)
+    assert checks.clip_faults(j, v, m.body_pose, m.actions) == []
+    jump = j.copy()
+    jump[40:41] += [0.0, 0.0, -0.5]  # one frame half a metre down
+    faults = checks.clip_faults(jump, v, m.body_pose, m.actions)
+    assert [f.split(" ")[1] for f in faults] == ["speed", "acceleration"] and faults[0].endswith("m/s > 3")
+    sunk = v.copy()
+    sunk[60, :, 2] -= 0.05 + v[60, :, 2].min()  # the lowest vertex of one frame 5 cm under
+    assert checks.clip_faults(j, sunk, m.body_pose, m.actions) == ["a vertex 0.050 m under the floor > 0.01"]
+    back = j.copy()
+    back[:, 12, 1] -= 0.4  # neck far behind the pelvis (the body faces +y): leaning back
+    assert any(f.startswith("trunk leans back") for f in checks.clip_faults(back, v, m.body_pose, m.actions))
+    # lying frames lean back by nature: not counted
+    assert checks.clip_faults(back, v, m.body_pose, ("lie",) * len(m)) == []
+    bent = m.body_pose.copy()
+    bent[50, 9:12] = [0.0, 0.0, 2.5]  # a knee (joint 4) twisted 143 degrees sideways
+    assert any(f.startswith("beyond joint limits: left_knee") for f in checks.clip_faults(j, v, bent, m.actions))
+
+
+def test_checked_draws_again_until_a_clip_passes():
+    bm = default_body_model()
+    good, _ = syn.sit_down(np.random.default_rng(2), geom(), 0.45)
+    bad = good.replace(params=good.params - np.array([0.0] * 66 + [0.0, 0.0, 0.3], np.float32))  # 0.3 m under the floor
+    draws = iter([(bad, "first"), (good, "second")])
+    m, info, faults = syn.checked(lambda: next(draws), bm)
+    assert info == "second" and len(faults) == 1 and "under the floor" in faults[0]
+    m, info, faults = syn.checked(lambda: (bad, None), bm, tries=3)
+    assert m is None and len(faults) == 3

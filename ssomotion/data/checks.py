@@ -15,6 +15,18 @@ from ssomotion.conventions import FPS
 #: Thresholds of the DIMOS contact score: speed in m/s, height in metres.
 CONTACT_SPEED = 0.075
 CONTACT_HEIGHT = 0.05
+#: What a person does not do in any frame (the synthesis gates and the training clips'
+#: checks share them): pelvis faster than SPEED_BOUND m/s, accelerating more than ACC_BOUND
+#: m/s^2, the trunk leaning back more than LEAN_BOUND degrees while upright (training data:
+#: walks 1.5, synthetic sits 5.9, ``scripts/pelvis_bounds.py``; 20 leaves room for a
+#: reclined backrest).
+SPEED_BOUND = 3.0
+ACC_BOUND = 15.0
+LEAN_BOUND = 20.0
+#: Actions whose frames keep the trunk upright (a stand-up may start lying).
+UPRIGHT_ACTIONS = ("walk", "sit")
+#: Deepest a training clip's vertex may go under the floor, metres.
+CLIP_FLOOR = 0.01
 
 
 def _foot(joints: np.ndarray) -> np.ndarray:
@@ -92,6 +104,58 @@ def foot_skating(joints: np.ndarray, fps: float = FPS, height: float = 0.05, res
     v = np.linalg.norm(np.diff(f[..., :2], axis=-3), axis=-1) * fps
     m = h < height
     return float(v[m].mean()) if m.any() else 0.0
+
+
+def pelvis_speed(pelvis: np.ndarray, fps: float) -> np.ndarray:
+    """``(T-1,)`` m/s of a pelvis track ``(T, 3)`` (forward differences)."""
+    p = np.asarray(pelvis, np.float64)
+    return np.linalg.norm(np.diff(p, axis=0), axis=-1) * fps
+
+
+def pelvis_acceleration(pelvis: np.ndarray, fps: float) -> np.ndarray:
+    """``(T-2,)`` m/s^2 of a pelvis track ``(T, 3)`` (second differences)."""
+    p = np.asarray(pelvis, np.float64)
+    return np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1) * fps**2
+
+
+def lean_back(joints: np.ndarray) -> np.ndarray:
+    """``(...,)`` degrees the trunk (pelvis -> neck) of joints ``(..., J, 3)`` leans back
+    from the vertical, in the plane of the body's facing (negative: forward). A person
+    sitting down leans forward (the synthetic sit clips up to 45 degrees) and sits upright or
+    against a backrest; leaning far back on the way down is falling. The numpy face of
+    :func:`ssomotion.body.posture.lean_back`, which the refinement's lean term uses."""
+    import torch
+
+    from ssomotion.body import posture
+
+    return np.degrees(posture.lean_back(torch.as_tensor(np.asarray(joints, np.float64))).numpy())
+
+
+def clip_faults(joints: np.ndarray, vertices: np.ndarray, body_pose: np.ndarray, actions, fps: float = FPS,
+                floor: float = 0.0) -> list[str]:  # fmt: skip
+    """Why a training clip is not training data: the whole-motion checks of the synthesis
+    gates on every frame (pelvis speed and acceleration, trunk leaning back in the frames of
+    :data:`UPRIGHT_ACTIONS`, as the gates check walks and sits), no vertex more than :data:`CLIP_FLOOR` under the floor, every joint within
+    :data:`JOINT_LIMITS_DEG`. Empty when it passes.
+
+    joints ``(T, J, 3)``, vertices ``(T, V, 3)``, body_pose ``(T, 63)``, actions ``(T,)``
+    names, metres in the Z-up world.
+    """
+    j = np.asarray(joints, dtype=np.float64)
+    pelvis = j[:, 0]
+    out = []
+    if len(j) > 1 and (v := float(pelvis_speed(pelvis, fps).max())) > SPEED_BOUND:
+        out.append(f"pelvis speed {v:.2f} m/s > {SPEED_BOUND:g}")
+    if len(j) > 2 and (a := float(pelvis_acceleration(pelvis, fps).max())) > ACC_BOUND:
+        out.append(f"pelvis acceleration {a:.1f} m/s^2 > {ACC_BOUND:g}")
+    upright = np.array([a in UPRIGHT_ACTIONS for a in actions], dtype=bool)
+    if upright.any() and (lean := float(lean_back(j[upright]).max())) > LEAN_BOUND:
+        out.append(f"trunk leans back {lean:.1f} deg > {LEAN_BOUND:g}")
+    if (depth := floor_penetration(vertices, floor)) > CLIP_FLOOR:
+        out.append(f"a vertex {depth:.3f} m under the floor > {CLIP_FLOOR:g}")
+    if limits := joint_limit_violations(body_pose):
+        out.append("beyond joint limits: " + ", ".join(f"{k} {v:.0f} deg" for k, v in sorted(limits.items())))
+    return out
 
 
 # ------------------------------------------------------------------ joint limits

@@ -179,8 +179,12 @@ def read_humanise_clips(root: Path, body_model, issues: Issues) -> list[Clip]:
     return out
 
 
-def synthetic_clips(n: int, seed: int, body_model, progress: bool = False) -> list[Clip]:
-    """``n`` procedural clips: half walks, then sit, stand up, lie and get up in turn."""
+def synthetic_clips(n: int, seed: int, body_model, progress: bool = False, issues: Issues | None = None) -> list[Clip]:
+    """``n`` procedural clips: half walks, then sit, stand up, lie and get up in turn. A
+    share (:data:`~ssomotion.data.synthetic.APPROACH_SHARE`) of the sits and stand-ups step
+    to the seat from a random approach (:class:`~ssomotion.data.synthetic.SitApproach`).
+    Each clip passes the whole-motion checks (:func:`ssomotion.data.synthetic.checked`):
+    a draw that fails is drawn again (noted in ``issues``), up to 5 times, else left out."""
     from ssomotion.data import synthetic as syn
     from ssomotion.data.posing import BodyGeometry
 
@@ -191,17 +195,32 @@ def synthetic_clips(n: int, seed: int, body_model, progress: bool = False) -> li
     for k in progress_bar(range(n), progress, desc="synthetic", unit="clip"):
         rng = np.random.default_rng(seqs[k])
         kind = kinds[k % len(kinds)]
-        if kind == "walk":
-            m, meta = syn.walk(rng, geom), {}
-        elif kind in ("sit", "stand_up"):
-            h = float(rng.uniform(0.35, 0.65))
-            m, info = (syn.sit_down if kind == "sit" else syn.stand_up)(rng, geom, h)
-            meta = {"seat_height": h, "contact": info.contact}
-        else:
+        meta: dict = {}
+
+        def make():
+            meta.clear()
+            if kind == "walk":
+                return syn.walk(rng, geom), None
+            if kind in ("sit", "stand_up"):
+                h = float(rng.uniform(0.35, 0.65))
+                approach = syn.SitApproach.sample(rng) if rng.random() < syn.APPROACH_SHARE else None
+                m, info = (syn.sit_down if kind == "sit" else syn.stand_up)(rng, geom, h, approach=approach)
+                meta.update(seat_height=h, contact=info.contact)
+                if approach is not None:
+                    meta["approach"] = {"distance": approach.distance, "lateral": approach.lateral, "turn_deg": float(np.degrees(approach.turn))}
+                return m, info
             h = float(rng.uniform(0.40, 0.60))
             m, info = (syn.lie_down if kind == "lie" else syn.get_up)(rng, geom, h)
-            meta = {"surface_height": h, "contact": info.contact}
-        out.append(Clip(f"synthetic/{kind}_{k:05d}", "synthetic", m, {"seed": [seed, k], "kind": kind, **meta}))
+            meta.update(surface_height=h, contact=info.contact)
+            return m, info
+
+        clip_id = f"synthetic/{kind}_{k:05d}"
+        m, _, faults = syn.checked(make, body_model)
+        if issues is not None:
+            for i, why in enumerate(faults):
+                issues.add(f"{clip_id}: draw {i + 1} failed the clip checks ({why}); " + ("drawn again" if m is not None else "left out"))
+        if m is not None:
+            out.append(Clip(clip_id, "synthetic", m, {"seed": [seed, k], "kind": kind, **meta}))
     return out
 
 
@@ -253,7 +272,7 @@ def _build(config: BuildConfig, body_model) -> BuildResult:
     if cfg.humanise is not None:
         clips += read_humanise_clips(cfg.humanise, body_model, issues)
     if cfg.synthetic > 0:
-        clips += synthetic_clips(cfg.synthetic, cfg.seed, body_model, cfg.progress)
+        clips += synthetic_clips(cfg.synthetic, cfg.seed, body_model, cfg.progress, issues)
     for c in clips:
         if len(c.motion) < WINDOW and c.source != "synthetic":
             issues.add(f"clip {c.id}: {len(c.motion)} frames, shorter than one {WINDOW}-frame window (skipped)")

@@ -376,7 +376,11 @@ def _seat_target(surface: dict, seat_height: float) -> tuple[np.ndarray, float] 
 
 
 def sit_episodes(room: Room, rng, geom: BodyGeometry, body_model, stand_up: bool = False) -> list[PairedWindows]:
-    """A sit (or stand-up) on every seat surface of the room that has room for it."""
+    """A sit (or stand-up) on every seat surface of the room that has room for it. A share
+    (:data:`~ssomotion.data.synthetic.APPROACH_SHARE`) first steps to the seat from a random
+    approach; where that approach collides, the sit starts from the approach pose behind
+    the seat's front instead (back to the seat, no turn), then on its seated feet. Every
+    clip passes the whole-motion clip checks first."""
     out = []
     for obj in room.scene.objects:
         for k, surf in enumerate(s for s in obj.surfaces if s["kind"] == "seat"):
@@ -385,9 +389,18 @@ def sit_episodes(room: Room, rng, geom: BodyGeometry, body_model, stand_up: bool
                 continue
             target_xy, yaw = _seat_target(surf, h)
             gen = syn.stand_up if stand_up else syn.sit_down
-            motion, info = gen(rng, geom, h)
-            placed = place(motion, target_xy, yaw, body_model)
-            if not collision_free(room, placed, body_model, obstacles_for(room, obj, h)):
+            drawn = syn.SitApproach.sample(rng) if rng.random() < syn.APPROACH_SHARE else None
+            starts = [drawn] + ([syn.SitApproach(drawn.distance, 0.0, 0.0), None] if drawn is not None else [])
+            placed = info = None
+            for approach in dict.fromkeys(starts):
+                motion, info, _ = syn.checked(lambda: gen(rng, geom, h, approach=approach), body_model, tries=2)
+                if motion is None:
+                    continue
+                placed = place(motion, target_xy, yaw, body_model)
+                if collision_free(room, placed, body_model, obstacles_for(room, obj, h)):
+                    break
+                placed = None
+            if placed is None:
                 continue
             action = "stand_up" if stand_up else "sit"
             pw = _paired(placed, body_model, room, "synthetic", f"synthetic/{action}_room{room.seed}_{obj.instance}_{k}",

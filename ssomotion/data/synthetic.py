@@ -306,24 +306,42 @@ def plan_steps(path: np.ndarray, gait: Gait, style: Style, rng: np.random.Genera
     centre_s = np.minimum(np.cumsum([0.0] + lengths), length_total)
     pts, yaws = _on_path(path, centre_s)
     first = "right" if rng.random() < 0.5 else "left"
-    sides = [first if k % 2 == 0 else ("left" if first == "right" else "right") for k in range(len(lengths))]
+    sides = [first if k % 2 == 0 else _other(first) for k in range(len(lengths))]
+    start = {s: _placed(style, s, pts[0], yaws[0]) for s in SIDES}
+    steps = [(side, *_placed(style, side, pts[k], yaws[k])) for k, side in enumerate(sides, start=1)]
+    return _schedule(start, steps, gait)
+
+
+def _other(side: str) -> str:
+    return "left" if side == "right" else "right"
+
+
+def _placed(style: Style, side: str, centre: np.ndarray, yaw: float) -> tuple[np.ndarray, float]:
+    """Where foot ``side`` stands, ankle ``xy (2,)`` and foot yaw, for a body standing at
+    ``centre`` facing ``yaw``: ``step_width`` to its side, toes turned out ``toe_out``."""
+    sgn = 1.0 if side == "right" else -1.0
+    return centre + sgn * style.step_width * right_xy(yaw), float(yaw - sgn * style.toe_out)
+
+
+def _schedule(start: dict[str, tuple[np.ndarray, float]], steps: list[tuple[str, np.ndarray, float]],
+              gait: Gait) -> tuple[list[Plant], float]:  # fmt: skip
+    """The plants of a stepping sequence: both feet planted at ``start[side] = (xy, yaw)``,
+    then each of ``steps = [(side, xy, yaw), ...]`` in turn, one ``gait.step_time`` apart
+    (double support after each heel strike, the first swing a little slower, the last a
+    little quicker), ending with ``gait.hold[1]`` s standing; returns the plants and the end
+    time (s)."""
     t0 = gait.hold[0]
     ds = 0.24 * gait.step_time  # double support after each heel strike
     swing = gait.step_time - ds
-    plants: dict[str, list[Plant]] = {s: [] for s in SIDES}
-    for side in SIDES:  # initial stance, both feet beside the start
-        sgn = 1.0 if side == "right" else -1.0
-        toe = -sgn * style.toe_out
-        plants[side].append(Plant(side, pts[0] + sgn * style.step_width * right_xy(yaws[0]), float(yaws[0] + toe), -np.inf, np.inf))
+    plants: dict[str, list[Plant]] = {s: [Plant(s, np.asarray(start[s][0], float), float(start[s][1]), -np.inf, np.inf)]
+                                      for s in SIDES}  # fmt: skip
     lift = t0
-    for k, side in enumerate(sides, start=1):
-        sgn = 1.0 if side == "right" else -1.0
-        dur = swing * (1.15 if k == 1 else 0.9 if k == len(sides) else 1.0)
+    for k, (side, xy, yaw) in enumerate(steps, start=1):
+        dur = swing * (1.15 if k == 1 else 0.9 if k == len(steps) else 1.0)
         land = lift + dur
-        xy = pts[k] + sgn * style.step_width * right_xy(yaws[k])
         prev = plants[side][-1]
         plants[side][-1] = replace(prev, up=lift)
-        plants[side].append(Plant(side, xy, float(yaws[k] - sgn * style.toe_out), land, np.inf))
+        plants[side].append(Plant(side, np.asarray(xy, float), float(yaw), land, np.inf))
         lift = land + ds
     end = lift - ds + 0.25 + gait.hold[1]
     return plants["left"] + plants["right"], end
@@ -377,6 +395,15 @@ def walk(rng: np.random.Generator, geom: BodyGeometry, path: np.ndarray | None =
     style = style or Style.sample(rng)
     path = random_path(rng, _u(rng, 2.0, 7.0)) if path is None else np.asarray(path, dtype=np.float64)
     plants, end = plan_steps(path, gait, style, rng, max_steps)
+    g, pelvis = _stepping(rng, geom, gait, style, plants, end)
+    return motion_from_globals(geom, g, pelvis, "walk", f"{SOURCE}:walk")
+
+
+def _stepping(rng: np.random.Generator, geom: BodyGeometry, gait: Gait, style: Style, plants: list[Plant],
+              end: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Joint world rotations ``(T, 22, 3, 3)`` and pelvis ``(T, 3)`` of a body stepping
+    through ``plants`` until ``end`` s: the feet on their tracks, the pelvis over the centre
+    of support, legs by IK, arms swinging against the legs, head level."""
     t = np.arange(int(np.ceil(end * FPS)) + 1) / FPS
     feet = {s: foot_track(geom, [p for p in plants if p.side == s], t, gait.heel_roll, gait.toe_roll, gait.clearance) for s in SIDES}
     tk, pk, yk = _support_keys(plants, gait, geom, t[-1], sway=_u(rng, 0.02, 0.035))
@@ -407,7 +434,7 @@ def walk(rng: np.random.Generator, geom: BodyGeometry, path: np.ndarray | None =
     local = {**_spine_locals(np.full(len(t), style.lean * 0.4), twist), **arms}
     g = chain_globals(g0, local, fixed)
     g = _finish_head(g, base_heading, np.full(len(t), style.head_pitch))
-    return motion_from_globals(geom, g, pelvis, "walk", f"{SOURCE}:walk")
+    return g, pelvis
 
 
 def _foot_yaw(foot_rot: np.ndarray) -> np.ndarray:
@@ -444,28 +471,104 @@ def _seated_feet(geom: BodyGeometry, seat_height: float, rng: np.random.Generato
     return float(forward), float(style.step_width + _u(rng, 0.0, 0.06))
 
 
+@dataclass(frozen=True)
+class SitApproach:
+    """Where a sit starts when the body first steps to the seat, in the sit's canonical
+    frame (seated pelvis at the origin, the seat's front +y): standing with the pelvis
+    ``distance`` m in front of the seated pelvis and ``lateral`` m to its side (+x), facing
+    ``turn`` radians from the seat's front (0: its back to the seat, as a rollout's approach
+    pose stands; pi: facing the seat). The body steps back and turns to its seated feet, then
+    sits down."""
+
+    distance: float
+    lateral: float
+    turn: float
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator) -> "SitApproach":
+        """Half the sits start with the back to the seat (a rollout's approach pose, 0.75-1.05
+        m in front: the official 0.8-1.0 and a margin), a third side on, the rest facing it."""
+        kind = rng.choice(3, p=(0.5, 0.3, 0.2))
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        turn = (_u(rng, -25.0, 25.0), sign * _u(rng, 60.0, 110.0), sign * _u(rng, 150.0, 180.0))[kind] * DEG
+        return cls(distance=_u(rng, 0.75, 1.05), lateral=_u(rng, -0.2, 0.2), turn=turn)
+
+
+#: Share of the corpus' sits (and stand-ups) that first step to the seat from a
+#: :class:`SitApproach`; the rest start standing on their seated feet.
+APPROACH_SHARE = 0.75
+#: Most a stepping turn turns the body per step, radians.
+STEP_TURN = 40.0 * DEG
+#: Longest body travel per step when stepping back to a seat, metres.
+STEP_BACK = 0.28
+
+
+def approach_steps(rng: np.random.Generator, style: Style, approach: SitApproach,
+                   feet: dict[str, tuple[np.ndarray, float]]) -> tuple[list[Plant], float, Gait]:  # fmt: skip
+    """Footsteps from the ``approach`` stance to the seated ``feet[side] = (xy, yaw)``:
+    short, slow steps (0.5-0.65 s, low heel and toe roll), turning at most
+    :data:`STEP_TURN` and travelling at most :data:`STEP_BACK` per step, the foot on the
+    side of the turn (or of the travel) first; the last two steps put each foot on its
+    seated spot. Returns the plants, the end time (s) and the gait."""
+    gait = replace(Gait.sample(rng, speed=0.5), step_time=_u(rng, 0.5, 0.65), clearance=_u(rng, 0.025, 0.045),
+                   heel_roll=_u(rng, 3.0, 8.0) * DEG, toe_roll=_u(rng, 8.0, 14.0) * DEG,
+                   hold=(_u(rng, 0.15, 0.5), _u(rng, 0.05, 0.15)))  # fmt: skip
+    c0 = np.array([approach.lateral, approach.distance])
+    c1 = 0.5 * (feet["left"][0] + feet["right"][0])
+    y0 = float(approach.turn)
+    dy = float(np.angle(np.exp(-1j * y0)))  # the short way round to facing the front (yaw 0)
+    n = max(2, int(np.ceil(abs(dy) / STEP_TURN)) + 1, int(np.ceil(np.linalg.norm(c1 - c0) / STEP_BACK)) + 1)
+    if abs(dy) > 10 * DEG:
+        first = "left" if dy > 0 else "right"  # a left (counter-clockwise) turn opens with the left foot
+    else:
+        first = "right" if float(np.dot(c1 - c0, right_xy(y0))) > 0 else "left"
+    sides = [first if k % 2 == 0 else _other(first) for k in range(n)]
+    steps = []
+    for k, side in enumerate(sides, start=1):
+        if k >= n - 1:
+            steps.append((side, *feet[side]))
+            continue
+        f = k / (n - 1)
+        steps.append((side, *_placed(style, side, c0 + f * (c1 - c0), y0 + f * dy)))
+    start = {s: _placed(style, s, c0, y0) for s in SIDES}
+    plants, end = _schedule(start, steps, gait)
+    return plants, end, gait
+
+
+#: Joints whose rotations blend from the steps' last frame into the sit over its first
+#: frames (the spine, head and arms; the pelvis and legs follow the feet exactly).
+_UPPER = [J[n] for n in ("spine1", "spine2", "spine3", "neck", "head", "left_collar", "right_collar", "left_shoulder",
+                         "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")]  # fmt: skip
+#: Frames of that blend.
+BLEND_FRAMES = 8
+
+
 def sit_down(rng: np.random.Generator, geom: BodyGeometry, seat_height: float, style: Style | None = None,
-             seat_front: float | None = None, speed: float | None = None) -> tuple[Motion, SitInfo]:  # fmt: skip
+             seat_front: float | None = None, speed: float | None = None,
+             approach: SitApproach | None = None) -> tuple[Motion, SitInfo]:  # fmt: skip
     """Stand in front of a seat of ``seat_height`` m and sit down (feet planted), hold; label
     ``sit``. ``seat_front``: the seat's front edge (y) in front of the pelvis target, which
-    the buttocks must pass above (default :func:`seat_front_for`)."""
+    the buttocks must pass above (default :func:`seat_front_for`). ``approach``: start
+    there and step back / turn to the seat first (:func:`approach_steps`); default: start
+    standing on the seated feet."""
     style = style or Style.sample(rng)
     seat_front = seat_front_for(seat_height) if seat_front is None else seat_front
     fwd, half = _seated_feet(geom, seat_height, rng, style)
+    feet = {s: (np.array([(-1.0 if s == "left" else 1.0) * half, fwd]), float((1.0 if s == "left" else -1.0) * style.toe_out * 0.7))
+            for s in SIDES}  # fmt: skip
+    lead = None
+    if approach is not None:
+        plants, end, gait = approach_steps(rng, style, approach, feet)
+        lead = _stepping(rng, geom, gait, style, plants, end)
     target = np.array([0.0, 0.0, seat_height + geom.sit_offset])
     hold0, hold1 = _u(rng, 0.2, 0.7), _u(rng, 0.4, 1.2)
     duration = np.clip((fwd + target[2]) / (speed if speed else _u(rng, 0.45, 0.6)) * 0.85, 1.2, 2.4)
     t = np.arange(int(np.ceil((hold0 + duration + hold1) * FPS)) + 1) / FPS
     u = (t - hold0) / duration
-    ankles = {}
-    feet_xy = {}
-    for s in SIDES:
-        sgn = -1.0 if s == "left" else 1.0
-        xy = np.array([sgn * half, fwd])
-        yaw = -sgn * style.toe_out * 0.7
-        a, f = _rocked(geom, xy, yaw, np.zeros(len(t)))
-        ankles[s], feet_xy[s] = (a, f), xy
+    ankles = {s: _rocked(geom, feet[s][0], feet[s][1], np.zeros(len(t))) for s in SIDES}
     stand = np.array([0.0, fwd - _u(rng, 0.02, 0.07), geom.pelvis_height - _u(rng, 0.0, 0.015)])
+    if lead is not None:
+        stand = lead[1][-1]
     lean_max = _u(rng, 28.0, 45.0) * DEG
     lean_sit = _u(rng, -4.0, 8.0) * DEG
     lean = style.lean * 0.5 + (lean_max - style.lean * 0.5) * ramp(u, 0.0, 0.45) - (lean_max - lean_sit) * ramp(u, 0.6, 1.0)
@@ -486,9 +589,24 @@ def sit_down(rng: np.random.Generator, geom: BodyGeometry, seat_height: float, s
     local = {**_spine_locals(style.lean * 0.3 + 0.25 * (lean - lean_sit) * (1 - settle) + breathe), **arms}
     g = chain_globals(g0, local, fixed)
     g = _finish_head(g, np.zeros(len(t)), style.head_pitch + 0.4 * np.maximum(lean, 0.0))
+    if lead is not None:
+        g, pelvis = _joined(lead, (g, pelvis))
     motion = motion_from_globals(geom, g, pelvis, "sit", f"{SOURCE}:sit")
     contact = int(np.argmax(np.linalg.norm(pelvis - target, axis=1) < 0.01))
-    return motion, SitInfo(target, contact, float(seat_height), np.stack([feet_xy[s] for s in SIDES]))
+    return motion, SitInfo(target, contact, float(seat_height), np.stack([feet[s][0] for s in SIDES]))
+
+
+def _joined(first: tuple[np.ndarray, np.ndarray], second: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Two ``(world rotations (T, 22, 3, 3), pelvis (T, 3))`` runs where the second starts
+    on the first's last frame, as one run: the second's first frame is dropped and its
+    upper body (:data:`_UPPER`) eased from the first's last pose over :data:`BLEND_FRAMES`."""
+    (g1, p1), (g2, p2) = first, second
+    g2 = g2.copy()
+    k = min(BLEND_FRAMES, len(g2) - 1)
+    w = smooth_step(np.arange(k + 1) / k)  # (k+1,)
+    g2[: k + 1, _UPPER] = rot.slerp(np.broadcast_to(g1[-1, _UPPER], g2[: k + 1, _UPPER].shape), g2[: k + 1, _UPPER],
+                                   w[:, None])  # fmt: skip
+    return np.concatenate([g1, g2[1:]]), np.concatenate([p1, p2[1:]])
 
 
 def _planted_legs(geom: BodyGeometry, g0: np.ndarray, pelvis: np.ndarray, ankles: dict, style: Style) -> dict[str, np.ndarray]:
@@ -605,3 +723,20 @@ def get_up(rng: np.random.Generator, geom: BodyGeometry, surface_height: float, 
     m, info = lie_down(rng, geom, surface_height, **kwargs)
     rev = m.replace(params=m.params[::-1], actions=("stand_up",) * len(m), source=f"{SOURCE}:get_up")
     return rev, replace(info, contact=len(m) - 1 - info.contact)
+
+
+def checked(make, body_model, tries: int = 5):
+    """The first of up to ``tries`` draws ``make() -> (motion, info)`` that passes the
+    whole-motion clip checks (:func:`ssomotion.data.checks.clip_faults`), as ``(motion,
+    info, faults)`` with the faults of the draws before it (one line each); ``(None, None,
+    faults)`` when every draw failed."""
+    from ssomotion.data.checks import clip_faults
+
+    faults: list[str] = []
+    for _ in range(tries):
+        motion, info = make()
+        found = clip_faults(motion.joints(body_model), motion.vertices(body_model), motion.body_pose, motion.actions, motion.fps)
+        if not found:
+            return motion, info, faults
+        faults.append("; ".join(found))
+    return None, None, faults

@@ -33,6 +33,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ssomotion.body.heading import heading_towards
+from ssomotion.data.checks import ACC_BOUND, LEAN_BOUND, SPEED_BOUND
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.evaluation.episodes import (
     DEFAULT_INTERACTION,
@@ -58,10 +59,6 @@ APPROACHES: Mapping[str, tuple[float, float]] = {"front": (0.0, 40.0), "side": (
 SITS_PER_ROOM = 3
 #: The default run: demo room + 16 cluttered + 5 single-object + 8 PROX-file rooms = 30.
 DEFAULT_ROOMS, DEFAULT_PROX_ROOMS = 16, 8
-ACC_BOUND = 15.0
-#: Most the trunk may lean back in a walk or sit frame, degrees (training data: walks 1.5,
-#: synthetic sits 5.9, ``scripts/pelvis_bounds.py``; 20 leaves room for a reclined backrest).
-LEAN_BOUND = 20.0
 
 
 @dataclass(frozen=True)
@@ -110,7 +107,7 @@ def _every_frame(task: str, depth: float) -> tuple[Gate, ...]:
         *upright,
         Gate(task, "depth_objects", "<=", depth, "worst vertex depth into furniture and walls, any frame (m)"),
         Gate(task, "depth_floor", "<=", 0.05, "worst vertex depth under the floor, any frame (m)"),
-        Gate(task, "speed_max", "<=", 3.0, "pelvis speed, any frame (m/s)"),
+        Gate(task, "speed_max", "<=", SPEED_BOUND, "pelvis speed, any frame (m/s)"),
         Gate(task, "acc_max", "<=", ACC_BOUND, "pelvis acceleration, any frame (m/s^2)"),
         Gate(task, "timeout", "<=", 0.0, "no round-cap timeout", share=0.95),
     )

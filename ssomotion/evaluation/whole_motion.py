@@ -31,6 +31,7 @@ import torch
 
 from ssomotion.body import posture
 from ssomotion.body.skeleton import PELVIS
+from ssomotion.data.checks import lean_back, pelvis_acceleration, pelvis_speed
 from ssomotion.evaluation.metrics import distance_to_polygon
 from ssomotion.penetration import PenetrationMeasure, PenetrationProfile, vertex_penetration
 
@@ -63,31 +64,10 @@ class SampleInfo:
     actions: tuple[str, ...] = ()
 
 
-def pelvis_speed(pelvis: np.ndarray, fps: float) -> np.ndarray:
-    """``(T-1,)`` m/s of a pelvis track ``(T, 3)`` (forward differences)."""
-    p = np.asarray(pelvis, np.float64)
-    return np.linalg.norm(np.diff(p, axis=0), axis=-1) * fps
-
-
-def pelvis_acceleration(pelvis: np.ndarray, fps: float) -> np.ndarray:
-    """``(T-2,)`` m/s^2 of a pelvis track ``(T, 3)`` (second differences)."""
-    p = np.asarray(pelvis, np.float64)
-    return np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1) * fps**2
-
-
 def facing(joints: np.ndarray) -> np.ndarray:
     """``(..., 2)`` unit horizontal facing of joints ``(..., J, 3)``: ``(left - right hip) x z``
     (:func:`ssomotion.body.posture.facing`, numpy in and out)."""
     return posture.facing(torch.as_tensor(np.asarray(joints, np.float64))).numpy()
-
-
-def lean_back(joints: np.ndarray) -> np.ndarray:
-    """``(...,)`` degrees the trunk (pelvis -> neck) of joints ``(..., J, 3)`` leans back
-    from the vertical, in the plane of the body's facing (negative: forward). A person
-    sitting down leans forward (the synthetic sit clips up to 45 degrees) and sits upright or
-    against a backrest; leaning far back on the way down is falling (the refinement's lean
-    term uses the same :func:`ssomotion.body.posture.lean_back`)."""
-    return np.degrees(posture.lean_back(torch.as_tensor(np.asarray(joints, np.float64))).numpy())
 
 
 def angle_between(a: Sequence[float], b: Sequence[float]) -> float:
