@@ -20,6 +20,7 @@ from ssomotion.body.motion import Motion
 from ssomotion.body.poses import named_pose
 from ssomotion.conventions import FPS
 from ssomotion.data import rotations as rot
+from ssomotion.data.kinematics import local_rotations
 from ssomotion.data.retarget import W
 
 #: Joint indices of the 22 body joints by name.
@@ -137,10 +138,7 @@ def leg_ik(geom: BodyGeometry, side: str, hip: np.ndarray, ankle: np.ndarray, kn
 def params_from_globals(geom: BodyGeometry, g: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
     """``(T, 69)`` motion vectors from world rotations ``g (T, 22, 3, 3)`` and world pelvis
     positions ``(T, 3)``."""
-    local = np.empty_like(g)
-    local[:, 0] = g[:, 0]
-    local[:, 1:] = np.swapaxes(g[:, PARENTS[1:]], -1, -2) @ g[:, 1:]
-    aa = rot.to_rotvec(local).reshape(len(g), -1)
+    aa = rot.to_rotvec(local_rotations(g, PARENTS)).reshape(len(g), -1)
     return np.concatenate([aa, pelvis - geom.joints[0]], axis=1)
 
 
@@ -160,20 +158,6 @@ def chain_globals(g0: np.ndarray, local: dict[str, np.ndarray], fixed: dict[str,
         else:
             g[:, j] = g[:, PARENTS[j]]
     return g
-
-
-def joint_positions(geom: BodyGeometry, g: np.ndarray, pelvis: np.ndarray, names: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """World positions ``(T, 3)`` of joints ``names`` given world rotations and the pelvis
-    (each joint's parent chain is walked; cheap for a few joints)."""
-    out = {"pelvis": pelvis}
-    rest = geom.joints
-    for j in range(1, sk.NUM_BODY_JOINTS):
-        name = sk.BODY_JOINT_NAMES[j]
-        p = PARENTS[j]
-        parent = sk.BODY_JOINT_NAMES[p]
-        if parent in out:
-            out[name] = out[parent] + np.einsum("tij,j->ti", g[:, p], rest[j] - rest[p])
-    return {n: out[n] for n in names}
 
 
 def hip_positions(geom: BodyGeometry, g0: np.ndarray, pelvis: np.ndarray) -> dict[str, np.ndarray]:

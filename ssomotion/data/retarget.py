@@ -40,6 +40,7 @@ from ssomotion.body.motion import Motion
 from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y
 from ssomotion.conventions import FPS
 from ssomotion.data import rotations as rot
+from ssomotion.data.kinematics import local_rotations
 from ssomotion.errors import ValueRangeError
 
 #: The SMPL-X rest frame -> the Z-up world (an upright body facing +y).
@@ -246,10 +247,8 @@ class Retargeter:
         """``(F, 69) float64`` SMPL-X motion vectors at the clip's own frame rate (floor not
         yet fixed)."""
         g = self.global_rotations(clip)
-        local = np.empty_like(g)
+        local = local_rotations(g, sk.BODY_PARENTS)
         local[:, 0] = W @ g[:, 0]
-        par = sk.BODY_PARENTS[1:]
-        local[:, 1:] = np.swapaxes(g[:, par], -1, -2) @ g[:, 1:]
         j0 = self.J[0]
         if self.anchor == "root":
             pelvis = self._to_world(clip, self._world_of(clip, self.mapping["pelvis"]))
