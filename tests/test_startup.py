@@ -44,7 +44,7 @@ def _probe(argv: list[str], cwd: Path) -> tuple[dict, str]:
     (["--instruction", "walk to the bed", "--steps", "0"], "--steps 0: both must be >= 1"),
     (["--instruction", "walk to the bed", "--start", "1"], "--start 1: expected X Y"),
     (["--instruction", "walk to the bed", "--no-such-flag"], "unrecognized arguments: --no-such-flag"),
-    # the demo room's objects: the scene stack (trimesh, scipy) loads, the model does not
+    # the demo room's objects: the room is built (numpy, scipy.ndimage for its objects), the model is not loaded
     (["--instruction", "walk to the piano, then sit on it"], "demo_room has no 'piano'; it has armchair (#3, #4)"),
     (["--instruction", "sit on #99"], "demo_room has no object #99"),
 ])
@@ -54,9 +54,9 @@ def test_synthesize_input_errors_come_before_torch(argv, message, tmp_path):
     assert res["rc"] == 2, err
     lines = err.splitlines()
     assert message in lines[-1] and (len(lines) == 1 or lines[0].startswith("usage:")), err  # argparse: usage first
-    assert "torch" not in res["loaded"], res
+    assert "torch" not in res["loaded"] and "trimesh" not in res["loaded"], res
     if "demo_room" not in message:  # the wording, the counts and the files need not even the scene stack
-        assert "trimesh" not in res["loaded"], res
+        assert "scipy" not in res["loaded"], res
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
@@ -80,4 +80,5 @@ def test_bench_startup_prints_both_import_times(capsys):
     assert res["torch_import_s"] > 0 and res["synthesize_imports_s"] > 0
     assert res["extra_s"] == pytest.approx(res["synthesize_imports_s"] - res["torch_import_s"], abs=2e-3)
     assert res["modules"] > 100 and not res["torch_dynamo"] and not res["roma"]
+    assert not res["trimesh"]  # the demo room's primitives are built with numpy (scene/primitives.py)
     assert "torch" not in res["heaviest_beyond_torch_s"]

@@ -91,13 +91,17 @@ def _time_imports(names_file: Path | None) -> float:
 def heaviest_packages(names_file: Path, top: int = 8) -> dict[str, float]:
     """Top-level packages other than torch by their modules' own import time (seconds, the
     "self" column of ``-X importtime``, which adds its own overhead), largest first. Torch
-    is imported first, so what is listed comes on top of it."""
+    is imported first and the lines up to its own (numpy, cuda, ... that torch imports) are
+    left out, so what is listed comes on top of it."""
     proc = _python(["-c", "import torch\n" + _TIMED, str(names_file)], importtime=True)
     per_package: dict[str, float] = defaultdict(float)
+    after_torch = False
     for line in proc.stderr.splitlines():
-        m = re.match(r"import time:\s+(\d+) \|\s+\d+ \| +(\S+)$", line)
-        if m:
-            per_package[m.group(2).split(".")[0]] += int(m.group(1)) / 1e6
+        m = re.match(r"import time:\s+(\d+) \|\s+\d+ \|( +)(\S+)$", line)
+        if m and after_torch:
+            per_package[m.group(3).split(".")[0]] += int(m.group(1)) / 1e6
+        elif m and m.group(3) == "torch" and len(m.group(2)) == 1:
+            after_torch = True
     ranked = sorted(((k, v) for k, v in per_package.items() if k not in ("torch", "torchgen")), key=lambda kv: -kv[1])
     return {k: round(v, 3) for k, v in ranked[:top]}
 
@@ -128,6 +132,6 @@ def run_startup_bench(cfg: StartupBenchConfig = StartupBenchConfig(), progress: 
         "met": bool(s - t <= TARGET_EXTRA_S), "repeats": cfg.repeats,
         "torch_runs_s": [round(v, 3) for v in torch_s], "synthesize_runs_s": [round(v, 3) for v in synth_s],
         "modules": len(names), "packages": len(roots),
-        "torch_dynamo": "torch._dynamo" in names, "roma": "roma" in names,
+        "torch_dynamo": "torch._dynamo" in names, "roma": "roma" in names, "trimesh": "trimesh" in names,
         "heaviest_beyond_torch_s": heavy,
     }

@@ -40,17 +40,18 @@ import json
 import logging
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.optimize
-import scipy.sparse
-import scipy.sparse.linalg
 
 from ssomotion.body import skeleton as sk
 from ssomotion.body import shapes
 from ssomotion.body.shapes import Primitive, evaluate, mesh_sdf, sample_sdf, smooth_and_decimate
 from ssomotion.io import save_npz
 from ssomotion.paths import cache_dir as cache_root
+
+if TYPE_CHECKING:  # scipy.sparse / scipy.optimize are imported where the mannequin is built, not
+    import scipy.sparse  # where a cached one is read (synthesize's start-up)
 
 log = logging.getLogger(__name__)
 
@@ -315,6 +316,8 @@ def _cotangent_stiffness(vertices: np.ndarray, faces: np.ndarray, edge_scale: np
     """Cotangent Laplacian ``K`` (V, V) with positive weights (cotangents floored at 0.05),
     each edge scaled by the smaller ``edge_scale`` (V,) of its ends and dropped where
     ``edge_allowed(i, j)`` is False."""
+    import scipy.sparse
+
     rows, cols, vals = [], [], []
     for k in range(3):
         i, j, o = faces[:, (k + 1) % 3], faces[:, (k + 2) % 3], faces[:, k]
@@ -357,6 +360,9 @@ def skinning_weights(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray
     :func:`label_adjacency` allows). Weights below ``prune`` are
     dropped and rows renormalised to sum to 1.
     """
+    import scipy.sparse
+    import scipy.sparse.linalg
+
     mass = vertex_areas(vertices, faces)
     adjacency = label_adjacency()
     stiffness = _cotangent_stiffness(vertices, faces, lengths[labels] ** 2, lambda i, j: adjacency[labels[i], labels[j]])
@@ -371,6 +377,8 @@ def skinning_weights(vertices: np.ndarray, faces: np.ndarray, labels: np.ndarray
 def regress_joint(vertices: np.ndarray, target: np.ndarray, sigma: float = 0.02) -> np.ndarray:
     """Non-negative weights (V,) summing to 1 over the vertices around ``target`` whose
     weighted mean is ``target`` (to < 0.1 mm where the surrounding shell allows)."""
+    import scipy.optimize
+
     dist = np.linalg.norm(vertices - target, axis=1)
     radius = 1.5 * dist.min() + 0.01
     for _ in range(6):

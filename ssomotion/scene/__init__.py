@@ -1,6 +1,19 @@
-"""Scenes: the Scene type, loaders for PROX / PROX-E / Replica / any mesh, procedural rooms."""
+"""Scenes: the Scene type, loaders for PROX / PROX-E / Replica / any mesh, procedural rooms.
 
-from ssomotion.scene.loaders import SCENE_FORMATS, detect_format, load_scene, save_scene
-from ssomotion.scene.scene import Scene, SceneObject
+Names are imported lazily (PEP 562), so the procedural rooms and the Scene type load
+without the file loaders.
+"""
 
-__all__ = ["SCENE_FORMATS", "Scene", "SceneObject", "detect_format", "load_scene", "save_scene"]
+from __future__ import annotations
+
+from ssomotion.lazy import lazy_exports
+
+_EXPORTS = {
+    "SCENE_FORMATS": "loaders", "detect_format": "loaders", "load_scene": "loaders", "save_scene": "loaders",
+    "Scene": "scene", "SceneObject": "scene",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -27,15 +27,18 @@ import math
 from dataclasses import dataclass, field
 from functools import partial
 from types import MappingProxyType, SimpleNamespace
-from typing import Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
-import trimesh
 
 from ssomotion.body.heading import wrap_angle
 from ssomotion.errors import ValueRangeError
+from ssomotion.scene.primitives import Mesh, box_mesh, cylinder_mesh
 from ssomotion.scene.scene import SceneObject
 from ssomotion.semantics.vocab import GLOBAL
+
+if TYPE_CHECKING:  # trimesh is imported where a Trimesh is made (its import costs 0.7 s)
+    import trimesh
 
 RGB = tuple[int, int, int]
 Range = tuple[float, float]
@@ -80,7 +83,7 @@ def shade(rgb: Sequence[int], factor: float) -> RGB:
 class Part:
     """One closed (watertight) primitive mesh and its colour."""
 
-    mesh: trimesh.Trimesh
+    mesh: Mesh
     rgb: RGB
 
 
@@ -89,13 +92,12 @@ def box(lo: Sequence[float], hi: Sequence[float], rgb: Sequence[int]) -> Part:
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     if np.any(hi - lo <= 0):
         raise ValueRangeError(f"box corners must be strictly ordered, got lo={lo.tolist()} hi={hi.tolist()}")
-    return Part(trimesh.creation.box(bounds=np.stack([lo, hi])), tuple(rgb))
+    return Part(box_mesh(np.stack([lo, hi])), tuple(rgb))
 
 
 def cylinder(cx: float, cy: float, z0: float, z1: float, radius: float, rgb: Sequence[int], sections: int = 16) -> Part:
     """Vertical cylinder of ``radius`` around (cx, cy) from height ``z0`` to ``z1``."""
-    tf = trimesh.transformations.translation_matrix([cx, cy, (z0 + z1) / 2])
-    return Part(trimesh.creation.cylinder(radius=radius, height=z1 - z0, sections=sections, transform=tf), tuple(rgb))
+    return Part(cylinder_mesh(radius, z1 - z0, sections, center=(cx, cy, (z0 + z1) / 2)), tuple(rgb))
 
 
 def corner_posts(hx: float, hy: float, z0: float, z1: float, size: float, rgb: Sequence[int], round_: bool = False) -> list[Part]:
@@ -408,6 +410,8 @@ class Furniture:
         return [s for s in self.surfaces if s["kind"] == kind]
 
     def to_trimesh(self) -> trimesh.Trimesh:
+        import trimesh
+
         rgba = np.concatenate([self.colors, np.full((len(self.colors), 1), 255, np.uint8)], axis=1)
         return trimesh.Trimesh(self.vertices, self.faces, vertex_colors=rgba, process=False)
 

@@ -30,16 +30,18 @@ from __future__ import annotations
 import json
 import logging
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
-import trimesh
 
 from ssomotion.errors import InputFileError, ValueRangeError
 from ssomotion.io import atomic_path, save_json
 from ssomotion.scene.plyio import PlyData, PlyList, PlyOutElement, encode_ply, read_ply, read_ply_header, triangulate
 from ssomotion.scene.scene import Scene, SceneObject
 from ssomotion.semantics.vocab import GLOBAL, MPCAT40, Vocabulary, get_vocabulary, to_global
+
+if TYPE_CHECKING:  # imported where a generic mesh is read (its import costs 0.7 s)
+    import trimesh
 
 log = logging.getLogger(__name__)
 
@@ -88,6 +90,8 @@ def detect_format(path: str | Path) -> str:
         if vertex is not None and vertex.property("label") is not None:
             return "ssomotion"
         return "prox" if path.parent.name == "scenes" else "mesh"
+    import trimesh
+
     if suffix.lstrip(".") in trimesh.available_formats():
         return "mesh"
     raise InputFileError(path, f"unrecognised scene file type {suffix or '(none)'!r}; expected .ply, "
@@ -452,6 +456,8 @@ def load_mesh(path: str | Path, labels: str | Path | None = None) -> Scene:
 
 def _trimesh_load(path: Path) -> trimesh.Trimesh:
     """Read ``path`` with trimesh into one Trimesh (geometries concatenated with their transforms)."""
+    import trimesh
+
     if not path.is_file():
         raise InputFileError(path, "is a folder; expected a mesh file" if path.is_dir() else "file not found")
     try:

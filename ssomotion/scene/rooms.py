@@ -22,7 +22,6 @@ from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import trimesh
 
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.scene.furniture import (
@@ -35,6 +34,7 @@ from ssomotion.scene.furniture import (
     place,
     rotation_2d,
 )
+from ssomotion.scene.primitives import Mesh, box_mesh
 from ssomotion.scene.scene import Scene
 from ssomotion.semantics.vocab import GLOBAL
 
@@ -76,7 +76,7 @@ def _inside(poly: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
 
 
 # --------------------------------------------------------------------------- assembly
-def _shell_parts(lo: np.ndarray, hi: np.ndarray, wall_height: float) -> list[tuple[trimesh.Trimesh, int]]:
+def _shell_parts(lo: np.ndarray, hi: np.ndarray, wall_height: float) -> list[tuple[Mesh, int]]:
     """Floor slab (top at z = 0) and four walls standing just outside ``[lo, hi]``."""
     t, f = WALL_THICKNESS, FLOOR_THICKNESS
     (x0, y0), (x1, y1) = lo, hi
@@ -88,7 +88,7 @@ def _shell_parts(lo: np.ndarray, hi: np.ndarray, wall_height: float) -> list[tup
         ((x1, y0, -f), (x1 + t, y1, wall_height), wall),
         ((x0 - t, y0, -f), (x0, y1, wall_height), wall),
     ]
-    return [(trimesh.creation.box(bounds=np.array([b0, b1], float)), label) for b0, b1, label in boxes]
+    return [(box_mesh(np.array([b0, b1], float)), label) for b0, b1, label in boxes]
 
 
 def furnished_room(

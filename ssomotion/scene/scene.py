@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import trimesh
 
 from ssomotion.errors import ValueRangeError
 from ssomotion.semantics.vocab import GLOBAL, Vocabulary
+
+if TYPE_CHECKING:  # imported by to_trimesh (its import costs 0.7 s)
+    import trimesh
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,8 @@ class Scene:
         return np.where((b == c) & (a != b), b, a).astype(np.int32)
 
     def to_trimesh(self) -> trimesh.Trimesh:
+        import trimesh
+
         colors = np.concatenate([self.colors, np.full((len(self.colors), 1), 255, np.uint8)], axis=1)
         return trimesh.Trimesh(self.vertices, self.faces, vertex_colors=colors, process=False)
 

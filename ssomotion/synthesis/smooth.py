@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from scipy.linalg import solveh_banded
 
 from ssomotion.errors import ValueRangeError
 
@@ -89,6 +88,8 @@ def whittaker(x: np.ndarray, w: np.ndarray, lam: np.ndarray) -> np.ndarray:
     for i, j in ((0, 1), (1, 2)):
         off1[i:n - 2 + i] += lam * coef[i] * coef[j]
     off2 += lam * coef[0] * coef[2]
+    from scipy.linalg import solveh_banded  # here: synthesize needs no scipy.linalg before its first round
+
     ab = np.zeros((3, n))  # upper form for solveh_banded
     ab[0, 2:] = off2
     ab[1, 1:] = off1
