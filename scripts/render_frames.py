@@ -26,8 +26,6 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
 
-    import pyvista as pv
-
     from ssomotion.body.model import default_body_model
     from ssomotion.body.motion_file import read_motion_file
     from ssomotion.evaluation.whole_motion import facing
@@ -35,7 +33,8 @@ def main() -> None:
     from ssomotion.penetration import PenetrationMeasure, vertex_penetration
     from ssomotion.scene.loaders import load_scene
     from ssomotion.scene.rooms import demo_room
-    from ssomotion.semantics.groups import CEILING_CLASSES, label_mask
+    from ssomotion.render import offscreen
+    from ssomotion.semantics.groups import CEILING_CLASSES
 
     motion = read_motion_file(args.motion).motion
     scene = demo_room() if args.scene is None else load_scene(args.scene)
@@ -48,22 +47,19 @@ def main() -> None:
     picks = set(np.linspace(0, len(verts) - 1, args.frames).round().astype(int).tolist())
     picks |= {i for i in (prof.objects.worst, prof.floor.worst) if i >= 0}
     picks = sorted(picks)
-    walls = label_mask(("wall", "door", "window", "curtain", "blinds") + CEILING_CLASSES)[scene.face_label_array()]
-    keep = np.asarray(scene.faces)[~walls]
-    room = pv.PolyData(scene.vertices, np.hstack([np.full((len(keep), 1), 3), keep]).ravel())
-    room.point_data["rgb"] = scene.colors
-    cells = np.hstack([np.full((len(faces), 1), 3), faces]).ravel()
+    shown, _ = offscreen.scene_faces(scene, ("wall", "door", "window", "curtain", "blinds") + CEILING_CLASSES)
+    room = offscreen.scene_mesh(scene, shown)
     f_end = facing(joints[-1])
     views = {"side": np.array([-f_end[1], f_end[0]]), "behind": -f_end}
     for name, d in views.items():
         tiles = []
         for t in picks:
-            pl = pv.Plotter(off_screen=True, window_size=(360, 420))
+            pl = offscreen.plotter((360, 420))
             pl.add_mesh(room, scalars="rgb", rgb=True)
-            m = pv.PolyData(verts[t].copy(), cells)
+            m = offscreen.mesh(verts[t].copy(), faces)
             obj, flo = measure.depths(verts[t])
             m.point_data["pen"] = ((obj > 0.01) | (flo > 0.01)).astype(float)
-            pl.add_mesh(m, scalars="pen", cmap=["#d9a070", "#ff0000"], clim=(0, 1), show_scalar_bar=False)
+            pl.add_mesh(m, scalars="pen", cmap=[offscreen.SKIN, (1.0, 0.0, 0.0)], clim=(0, 1), show_scalar_bar=False)
             pelvis = joints[t, 0]
             pl.camera.focal_point = (pelvis[0], pelvis[1], 0.7)
             pl.camera.position = (pelvis[0] + 2.6 * d[0], pelvis[1] + 2.6 * d[1], 1.4)

@@ -8,9 +8,7 @@ import numpy as np
 import torch
 
 from ssomotion.body.poses import named_pose
-from ssomotion.io import atomic_path
-
-SKIN = (0.83, 0.69, 0.55)
+from ssomotion.render import offscreen
 
 
 def render_poses(body_model, poses: list[str], path: str | Path, size: tuple[int, int] = (480, 720)) -> Path:
@@ -19,9 +17,8 @@ def render_poses(body_model, poses: list[str], path: str | Path, size: tuple[int
     captioned with :meth:`BodyModel.describe`."""
     import pyvista as pv
 
-    path = Path(path)
     width, height = size
-    plotter = pv.Plotter(off_screen=True, shape=(1, len(poses)), window_size=(width * len(poses), height), border=False)
+    plotter = offscreen.plotter((width * len(poses), height), shape=(1, len(poses)))
     faces = np.asarray(body_model.faces)
     for i, name in enumerate(poses):
         params = named_pose(name, body_model)
@@ -29,11 +26,11 @@ def render_poses(body_model, poses: list[str], path: str | Path, size: tuple[int
             vertices = body_model(torch.tensor(params)[None]).vertices[0].cpu().numpy()
         plotter.subplot(0, i)
         plotter.set_background("white")
-        plotter.add_mesh(pv.PolyData.from_regular_faces(vertices, faces), color=SKIN, smooth_shading=True, specular=0.2)
+        plotter.add_mesh(offscreen.mesh(vertices, faces), color=offscreen.SKIN, smooth_shading=True, specular=0.2)
         lo, hi = vertices.min(0), vertices.max(0)
         centre = 0.5 * (lo + hi)
         floor = pv.Plane(center=(centre[0], centre[1], 0.0), direction=(0, 0, 1), i_size=hi[0] - lo[0] + 0.6, j_size=hi[1] - lo[1] + 0.6)
-        plotter.add_mesh(floor, color=(0.93, 0.93, 0.95), lighting=False)
+        plotter.add_mesh(floor, color=offscreen.FLOOR, lighting=False)
         if name == "sit":
             plotter.add_mesh(_seat(vertices), color=(0.66, 0.56, 0.48))
         view = np.array([-0.45, 0.85, 0.28])
@@ -43,10 +40,7 @@ def render_poses(body_model, poses: list[str], path: str | Path, size: tuple[int
         plotter.add_text(name, position="upper_left", font_size=12, color="black")
         if i == 0:
             plotter.add_text(body_model.describe(), position="lower_left", font_size=9, color="dimgray")
-    with atomic_path(path, suffix=".png") as tmp:
-        plotter.screenshot(str(tmp))
-    plotter.close()
-    return path
+    return offscreen.save_png(plotter, path)
 
 
 def _seat(vertices: np.ndarray):

@@ -158,6 +158,25 @@ def clip_faults(joints: np.ndarray, vertices: np.ndarray, body_pose: np.ndarray,
     return out
 
 
+def foot_slide(joints: np.ndarray, flat: float = 0.02) -> float:
+    """The most either foot slides over the floor while it stands flat, metres: per foot, the
+    horizontal path of its toe-base joint (SMPL-X 10 / 11) summed over consecutive frames in
+    which both its ankle and its toe-base joint are within ``flat`` of their lowest height
+    in ``joints (T, J, 3)``; the larger of the two feet. A foot that steps (lifts, moves,
+    lands) or rolls over heel or toe adds nothing; a planted foot that glides adds its
+    glide. Synthetic sits, stepping back to the seat included: under 0.01 m."""
+    j = np.asarray(joints, dtype=np.float64)
+    if len(j) < 2:
+        return 0.0
+    out = 0.0
+    for ankle, toe in ((FOOT_JOINTS[0], FOOT_JOINTS[2]), (FOOT_JOINTS[1], FOOT_JOINTS[3])):
+        za, zt = j[:, ankle, 2], j[:, toe, 2]
+        down = (za - za.min() < flat) & (zt - zt.min() < flat)
+        step = np.linalg.norm(np.diff(j[:, toe, :2], axis=0), axis=-1)
+        out = max(out, float((step * (down[1:] & down[:-1])).sum()))
+    return out
+
+
 # ------------------------------------------------------------------ joint limits
 #: Human ranges of motion (degrees) of the local SMPL-X joint rotations, per joint and
 #: per axis of its own (rest) frame: x = left, y = up, z = front. ``sign`` +1 applies to

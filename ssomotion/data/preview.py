@@ -14,10 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from ssomotion.body.motion import Motion
-from ssomotion.io import atomic_path
-
-SKIN = (0.83, 0.69, 0.55)
-PROP = (0.62, 0.64, 0.68)
+from ssomotion.render import offscreen
 
 
 @dataclass
@@ -47,8 +44,7 @@ def render_strip(rows: Sequence[StripRow], path: str | Path, body_model, width: 
     """Render ``rows`` to the PNG ``path`` (atomic); returns the path."""
     import pyvista as pv
 
-    path = Path(path)
-    plotter = pv.Plotter(off_screen=True, shape=(len(rows), 1), window_size=(width, row_height * len(rows)), border=False)
+    plotter = offscreen.plotter((width, row_height * len(rows)), shape=(len(rows), 1))
     faces = np.asarray(body_model.faces)
     for r, row in enumerate(rows):
         plotter.subplot(r, 0)
@@ -68,18 +64,18 @@ def render_strip(rows: Sequence[StripRow], path: str | Path, body_model, width: 
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         for k, v in enumerate(verts):
             v = v + k * row.spacing * along
-            plotter.add_mesh(pv.PolyData.from_regular_faces(v, faces), color=SKIN, smooth_shading=True, specular=0.2)
+            plotter.add_mesh(offscreen.mesh(v, faces), color=offscreen.SKIN, smooth_shading=True, specular=0.2)
             lo, hi = np.minimum(lo, v.min(0)), np.maximum(hi, v.max(0))
         for k in range(len(verts) if row.spacing else 1):
             for pv_, pf in row.props:
                 shifted = np.asarray(pv_) + k * row.spacing * along
-                plotter.add_mesh(pv.PolyData.from_regular_faces(shifted, np.asarray(pf)), color=PROP,
+                plotter.add_mesh(offscreen.mesh(shifted, pf), color=offscreen.PROP,
                                  smooth_shading=False, opacity=0.85)  # fmt: skip
                 lo, hi = np.minimum(lo, shifted.min(0)), np.maximum(hi, shifted.max(0))
         centre = 0.5 * (lo + hi)
         size = hi - lo
         floor = pv.Plane(center=(centre[0], centre[1], 0.0), direction=(0, 0, 1), i_size=size[0] + 1.0, j_size=size[1] + 1.0)
-        plotter.add_mesh(floor, color=(0.90, 0.90, 0.92), lighting=False)
+        plotter.add_mesh(floor, color=offscreen.FLOOR, lighting=False)
         eye = centre + 10.0 * side + np.array([0.0, 0.0, 1.2])
         plotter.camera_position = [tuple(eye), tuple(centre), (0.0, 0.0, 1.0)]
         plotter.enable_parallel_projection()
@@ -90,10 +86,7 @@ def render_strip(rows: Sequence[StripRow], path: str | Path, body_model, width: 
             plotter.add_text(row.title, position="upper_left", font_size=11, color="black")
         if r == len(rows) - 1 and caption:
             plotter.add_text(caption, position="lower_right", font_size=9, color="dimgray")
-    with atomic_path(path, suffix=".png") as tmp:
-        plotter.screenshot(str(tmp))
-    plotter.close()
-    return path
+    return offscreen.save_png(plotter, path)
 
 
 # ---------------------------------------------------------------------------- the docs strips
@@ -125,7 +118,8 @@ def retarget_rows(body_model, mocap_dir: Path) -> list[StripRow]:
 
 
 def synthetic_rows(body_model, seed: int = 0) -> list[StripRow]:
-    """Rows of the synthetic strip: a walk, sits on a low and a high seat, a lie on a bed."""
+    """Rows of the synthetic strip: a walk, sits on a low and a high seat, a lie on a bed,
+    and a sit that first turns and steps back to the seat (:class:`~ssomotion.data.synthetic.SitApproach`)."""
     import trimesh
 
     from ssomotion.data import synthetic as syn
@@ -149,4 +143,11 @@ def synthetic_rows(body_model, seed: int = 0) -> list[StripRow]:
     bed.apply_translation([0.05, -0.7, h / 2])
     rows.append(StripRow(m, _frames(info.contact // 3, info.contact + 10, 6), f"synthetic lie on a {h:.2f} m bed: sit on the edge, lift the legs, turn, lie back",
                          spacing=2.3, props=[(bed.vertices, bed.faces)], view=(0.15, 1.0)))  # fmt: skip
+    h = 0.45
+    approach = syn.SitApproach(distance=0.9, lateral=0.1, turn=np.radians(170.0))
+    m, info = syn.sit_down(np.random.default_rng([seed, 1]), geom, h, approach=approach)
+    seat = trimesh.creation.box(extents=[0.46, 0.46, h])
+    seat.apply_translation([0.0, syn.seat_front_for(h) - 0.23, h / 2])
+    rows.append(StripRow(m, _frames(0, len(m), 10), "synthetic sit from 0.9 m away, facing the seat: turns and steps back in short steps, then sits",
+                         spacing=0.8, props=[(seat.vertices, seat.faces)], view=(-1.0, 0.0)))  # fmt: skip
     return rows

@@ -16,9 +16,7 @@ import numpy as np
 
 from ssomotion.conventions import FPS
 from ssomotion.io import atomic_path
-
-#: The body's colour in the videos (RGB, 0-1).
-BODY_RGB = (0.85, 0.62, 0.45)
+from ssomotion.render import offscreen
 
 
 class MotionView:
@@ -40,7 +38,7 @@ class MotionView:
         from ssomotion.render.camera import FollowCamera
 
         self.ctx, self.verts, self.walls = ctx, np.asarray(verts, np.float32), walls
-        self.plotter = pl = pv.Plotter(off_screen=True, window_size=size)
+        self.plotter = pl = offscreen.plotter(size)
         self.camera = FollowCamera()
         self._wall_actor = None
         self._cut = None
@@ -48,36 +46,25 @@ class MotionView:
         occ = ctx.occ
         self.centre = (np.asarray(occ.min_bound) + np.asarray(occ.max_bound)) / 2.0
         if ctx.scene is not None:
-            self._add_scene(pv, ctx.scene)
+            self._add_scene(ctx.scene)
         else:
             pts = pv.PolyData(occ.centers())
             pts.point_data["rgb"] = occ.rgb
             pl.add_mesh(pts, scalars="rgb", rgb=True, point_size=4, render_points_as_spheres=False)
-        self.body = pv.PolyData.from_regular_faces(self.verts[0].copy(), np.asarray(faces))
-        self.body_actor = pl.add_mesh(self.body, color=BODY_RGB, smooth_shading=True)
+        self.body = offscreen.mesh(self.verts[0].copy(), faces)
+        self.body_actor = pl.add_mesh(self.body, color=offscreen.SKIN, smooth_shading=True)
         if label:
             pl.add_text(label, font_size=8, position="lower_left")
 
-    def _add_scene(self, pv, sc) -> None:
+    def _add_scene(self, sc) -> None:
         """The scene mesh as two actors: everything but the walls, and the walls (re-cut per
         view in :meth:`_update_walls`)."""
-        from ssomotion.semantics.groups import WALL_CLASSES, label_mask
+        from ssomotion.semantics.groups import WALL_CLASSES
 
-        faces = np.asarray(sc.faces)
-        is_wall = label_mask(WALL_CLASSES)[sc.face_label_array()]
-        if (~is_wall).any():
-            self.plotter.add_mesh(self._scene_mesh(faces[~is_wall]), scalars="rgb", rgb=True)
-        self.wall_faces = faces[is_wall]
+        shown, self.wall_faces = offscreen.scene_faces(sc, WALL_CLASSES)
+        if len(shown):
+            self.plotter.add_mesh(offscreen.scene_mesh(sc, shown), scalars="rgb", rgb=True)
         self.wall_centres = np.asarray(sc.vertices)[self.wall_faces].mean(axis=1)
-
-    def _scene_mesh(self, faces: np.ndarray):
-        """The scene's triangles ``faces (F, 3)`` with its vertex colours."""
-        import pyvista as pv
-
-        sc = self.ctx.scene
-        m = pv.PolyData.from_regular_faces(sc.vertices, faces)
-        m.point_data["rgb"] = sc.colors
-        return m
 
     def _update_walls(self, position, focal) -> None:
         """Show the wall faces the cut-away keeps for this camera (re-cut on a turn only)."""
@@ -94,7 +81,7 @@ class MotionView:
             self.plotter.remove_actor(self._wall_actor)
             self._wall_actor = None
         if keep.any():
-            self._wall_actor = self.plotter.add_mesh(self._scene_mesh(self.wall_faces[keep]), scalars="rgb", rgb=True)
+            self._wall_actor = self.plotter.add_mesh(offscreen.scene_mesh(self.ctx.scene, self.wall_faces[keep]), scalars="rgb", rgb=True)
 
     def frame(self, t: int) -> np.ndarray:
         """``(H, W, 3) uint8`` image of frame ``t``."""

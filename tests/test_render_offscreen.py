@@ -1,0 +1,51 @@
+"""The off-screen pieces every headless picture draws with (real pyvista, real files)."""
+
+from __future__ import annotations
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+
+from ssomotion.render import offscreen
+from ssomotion.scene.rooms import demo_room
+from ssomotion.semantics.groups import WALL_CLASSES, label_mask
+
+
+def _skin(img: np.ndarray) -> np.ndarray:
+    """Pixels of the body's colour under any shading: warm (red well above blue), not grey."""
+    rgb = img[..., :3].astype(int)
+    return (rgb[..., 0] - rgb[..., 2] > 40) & (rgb[..., 0] > 60)
+
+
+def test_a_scene_splits_into_shown_and_wall_faces():
+    scene = demo_room()
+    shown, hidden = offscreen.scene_faces(scene, WALL_CLASSES)
+    assert len(shown) + len(hidden) == len(scene.faces) and len(hidden) > 0 and len(shown) > 0
+    labels = scene.face_label_array()
+    walls = label_mask(WALL_CLASSES)[labels]
+    assert {tuple(f) for f in hidden} == {tuple(f) for f in np.asarray(scene.faces)[walls]}
+
+
+def test_a_body_mesh_draws_in_skin_and_the_png_is_written_whole(tmp_path):
+    pl = offscreen.plotter((200, 160))
+    box = offscreen.mesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float), np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]))
+    pl.add_mesh(box, color=offscreen.SKIN)
+    pl.set_background("white")
+    path = offscreen.save_png(pl, tmp_path / "tet.png")
+    img = imageio.imread(path)
+    assert img.shape[:2] == (160, 200) and _skin(img).mean() > 0.02
+    assert [p.name for p in tmp_path.iterdir()] == ["tet.png"]  # no temporary left behind
+
+
+@pytest.mark.slow
+def test_the_synthetic_strip_shows_a_body_in_every_row(tmp_path):
+    """``ssomotion data preview synthetic``: five rows (walk, two sits, a lie, a sit that
+    turns and steps back), each with the body drawn."""
+    from ssomotion.cli import main
+
+    out = tmp_path / "strip.png"
+    assert main(["data", "preview", "synthetic", "--out", str(out)]) == 0
+    img = imageio.imread(out)
+    assert img.shape[0] == 5 * 420
+    for r in range(5):
+        assert _skin(img[r * 420 : (r + 1) * 420]).mean() > 0.01, f"row {r} shows no body"
