@@ -11,6 +11,9 @@ import pytest
 from ssomotion.occupancy.triplane import PLANES
 from ssomotion.scene.rooms import DEMO_STAND_POSE, cluttered_room
 from ssomotion.semantics.vocab import GLOBAL
+from ssomotion.synthesis.events import (
+    DenoiseStepEvent, Finished, PathPlanned, RolloutResult, RoundDone, RoundStarted, TaskSwitched,
+)
 from viewer.body import CapsulePoser, heading_of_orient
 from viewer.geometry import FLOOR_LABELS, display_mesh, heading_toward, sensor_box_corners
 from viewer.maps import pixel_info, plane_image
@@ -20,13 +23,7 @@ from viewer.session import (
     NEEDS_CHECKPOINT,
     Change,
     ClickTracker,
-    DenoisingStep,
-    Finished,
-    PathPlanned,
-    RoundDone,
-    RoundStarted,
     Session,
-    TaskSwitched,
     find_rollout_backend,
 )
 
@@ -403,12 +400,14 @@ def test_synthesis_backend_drives_the_session(demo_prepared, tmp_path, tiny_ckpt
     assert session.start_rollout()
     events = session.step_rollout("all")
     kinds = {type(e).__name__ for e in events}
-    assert {"RoundStarted", "DenoisingStep", "RoundDone", "Finished"} <= kinds
+    assert {"RoundStarted", "DenoiseStepEvent", "RoundDone", "Finished"} <= kinds
     assert session.motion is not None and len(session.motion) > 30
 
 
 class FakeBackend:
-    """Stands in for synthesis in this test only: two rounds of 3 denoising steps."""
+    """Stands in for synthesis in this test only: the library's events (in the world frame,
+    one sample) of a plan whose first task is done at the start, then two rounds of 3
+    denoising steps (30 new frames each) on a walk to the goal."""
 
     name = "fake"
 
@@ -419,17 +418,18 @@ class FakeBackend:
     def __call__(self, request):
         self.requests.append(request)
         yield PathPlanned(np.array([[request.start.x, request.start.y, 0.0], [request.goal[0], request.goal[1], 0.0]]))
-        yield TaskSwitched(0, "walk", "goal")
+        yield TaskSwitched(0, 1, "reached", next_action="walk", next_target="goal")
         frames = []
         for r in range(2):
-            yield RoundStarted(r, 30 * r, maps=None)
+            yield RoundStarted(r, 1, "walk", None, None, frame_offset=30 * r)
             x0 = np.stack([self.body.stand_params(request.start.x + 0.01 * (30 * r + i), request.start.y, 0.0, -90.0)
                            for i in range(30)])
             for k in range(3):
-                yield DenoisingStep(r, k, 3, x_t=np.zeros((30, 69)), x0=x0)
+                yield DenoiseStepEvent(r, k, 3, 999, np.zeros((1, 30, 69)), x0[None], None)
             frames.append(x0)
-            yield RoundDone(r, x0)
-        yield Finished(params=np.concatenate(frames))
+            yield RoundDone(r, 1, np.concatenate(frames)[None])
+        motion = np.concatenate(frames)[None].astype(np.float32)
+        yield Finished(RolloutResult(motion, np.array([60]), (("walk",) * 60,), np.ones((1, 60), np.int64), ((),), 2))
 
 
 def test_rollout_event_protocol(demo_prepared):
@@ -442,7 +442,7 @@ def test_rollout_event_protocol(demo_prepared):
     assert s.can_synthesize and s.start_rollout()
     events = s.step_rollout("step")
     assert backend.requests[0].instruction == "walk to the window" and backend.requests[0].goal[:2] == (0.3, 1.5)
-    assert [type(e) for e in events] == [PathPlanned, TaskSwitched, RoundStarted, DenoisingStep]
+    assert [type(e) for e in events] == [PathPlanned, TaskSwitched, RoundStarted, DenoiseStepEvent]
     assert s.planned_path.shape == (2, 3) and s.rollout.preview_x0.shape == (30, 69) and s.rollout.step == 0
     s.step_rollout("round")
     assert s.num_frames == 30 and s.frame_index == 29 and s.rollout.preview_x0 is None

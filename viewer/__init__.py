@@ -5,9 +5,10 @@ Layers, bottom up (each imports only the ones above it in this list):
 * :mod:`viewer.geometry`, :mod:`viewer.picking`, :mod:`viewer.body`, :mod:`viewer.motion`,
   :mod:`viewer.maps`, :mod:`viewer.penetration` - numpy helpers: display meshes, ray
   picking, posed bodies, motion files, map images, penetration adapters. No window, no Qt.
-* :mod:`viewer.protocol` - the rollout protocol: the request a session sends a synthesis
-  backend and the events it gets back; :mod:`viewer.backend` - that backend over
-  :mod:`ssomotion.synthesis`.
+* :mod:`viewer.protocol` - the rollout request a session sends a synthesis backend (the
+  events it gets back are the library's, :mod:`ssomotion.synthesis.events`);
+  :mod:`viewer.backend` - that backend: it starts a :mod:`ssomotion.synthesis` rollout for a
+  request and hands its events on as they are.
 * :mod:`viewer.session` - :class:`~viewer.session.Session`: all state and commands, change
   notifications. Tested without Qt.
 * :mod:`viewer.renderables` - pyvista actors drawn from a session; works on any

@@ -1,8 +1,10 @@
-"""The synthesis backend of the viewer: adapts :class:`ssomotion.synthesis.rollout.Rollout`
-events to the viewer's rollout protocol (:mod:`viewer.protocol`).
+"""The synthesis backend of the viewer: starts a library rollout for a viewer
+:class:`~viewer.protocol.RolloutRequest` (the scene prepared once per occupancy, the
+instruction and start taken from the request) and hands back the library's own event stream,
+:meth:`ssomotion.synthesis.api.Synthesizer.events`, untranslated.
 
-Heavy work (loading the model, preparing the scene's SDF and navigation) happens lazily on
-the first ``next()``, i.e. in the viewer's worker thread.
+Heavy work (loading the model, preparing the scene's SDF and navigation, planning) happens
+lazily on the first ``next()``, i.e. in the viewer's worker thread.
 """
 
 from __future__ import annotations
@@ -10,10 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Iterator
 
-import numpy as np
-
-from ssomotion.conventions import DEFAULT_STEPS, FPS
+from ssomotion.conventions import DEFAULT_STEPS
 from viewer import protocol as vs
+
 
 class SynthesisBackend:
     """``backend(request) -> events`` over a :class:`~ssomotion.synthesis.api.Synthesizer`."""
@@ -46,33 +47,12 @@ class SynthesisBackend:
         return self._contexts[key]
 
     def _events(self, request: vs.RolloutRequest) -> Iterator[vs.RolloutEvent]:
-        from ssomotion.synthesis import rollout as ro
+        from ssomotion.synthesis.rollout import RolloutConfig
 
         synth = self._synthesizer()
         ctx = self._context(request)
-        text = instruction_of(request)
         start = (request.start.x, request.start.y, request.start.heading_deg)
-        cfg = ro.RolloutConfig(steps=self.steps, seed=request.seed)
-        rollout, plan = synth.rollout(ctx, text, start, cfg)
-        for task in plan:
-            if task.path is not None:
-                pts = np.asarray(task.path.waypoints, np.float64)
-                yield vs.PathPlanned(np.column_stack([pts, np.full(len(pts), ctx.floor_z + 0.02)]))
-        sent = 0
-        for ev in rollout:
-            if isinstance(ev, ro.RoundStarted):
-                yield vs.RoundStarted(ev.round, sent, ev.maps, ev.task_index)
-            elif isinstance(ev, ro.DenoiseStepEvent):
-                yield vs.DenoisingStep(ev.round, ev.step, ev.num_steps, ev.x_t[0], ev.x0[0])
-            elif isinstance(ev, ro.RoundDone):
-                params = ev.params[0]
-                yield vs.RoundDone(ev.round, params[sent:], None, float(FPS), cfg.round_frames, cfg.history)
-                sent = len(params)
-            elif isinstance(ev, ro.TaskSwitched) and ev.sample == 0 and ev.next_index is not None:
-                nxt = plan[ev.next_index]
-                yield vs.TaskSwitched(ev.next_index, nxt.action, nxt.task.text, nxt.object_instance or -1)
-            elif isinstance(ev, ro.Finished):
-                yield vs.Finished(None, ev.result.params[0], None, float(ev.result.fps))
+        yield from synth.events(ctx, instruction_of(request), start, RolloutConfig(steps=self.steps, seed=request.seed))
 
 
 def instruction_of(request: vs.RolloutRequest) -> str:

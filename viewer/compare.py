@@ -20,9 +20,10 @@ import pyvista as pv
 
 from ssomotion.conventions import FPS
 from ssomotion.penetration import PenetrationProfile
+from ssomotion.synthesis.events import DenoiseStepEvent, Finished, RoundDone
 from viewer.motion import MotionTrack
 from viewer.renderables import Renderable, _faces_cells, _write_points, vertex_normals
-from viewer.session import Cancelled, Change, DenoisingStep, Finished, RoundDone, Session, prepare_motion
+from viewer.session import Cancelled, Change, Session, prepare_motion
 
 #: The ghost body's colour (RGB 0..255) and opacity.
 GHOST_RGB = (40, 170, 230)
@@ -49,10 +50,10 @@ def synthesize_second(session: Session, seed: int, progress: Callable[[float, st
                       cancelled: Callable[[], bool]) -> SecondMotion:
     """Roll out the session's current request (start, goal, task, instruction) with ``seed``
     to the end, without touching the session's own rollout or motion (worker-safe; raises
-    :class:`Cancelled`). The motion is the rollout's final one (``Finished``), else its
-    rounds' frames joined."""
+    :class:`Cancelled`). The motion is sample 0's final one (``Finished``), else its motion
+    after the last round."""
     events = iter(session.rollout_backend(session.rollout_request(seed)))
-    parts: list[np.ndarray] = []
+    so_far: np.ndarray | None = None
     final, fps, rounds = None, float(FPS), {}
     for ev in events:
         if cancelled():
@@ -60,15 +61,15 @@ def synthesize_second(session: Session, seed: int, progress: Callable[[float, st
             if close is not None:
                 close()
             raise Cancelled()
-        if isinstance(ev, DenoisingStep):
+        if isinstance(ev, DenoiseStepEvent):
             progress((ev.step + 1) / max(ev.num_steps, 1), f"seed {seed}: round {ev.round + 1}, step {ev.step + 1}/{ev.num_steps}")
         elif isinstance(ev, RoundDone):
-            parts.append(np.asarray(ev.params, np.float32).reshape(-1, 69))
-            fps, rounds = ev.fps, {"round_frames": ev.round_frames, "history": ev.history}
+            so_far = np.asarray(ev.params[0], np.float32).reshape(-1, 69)
+            rounds = {"round_frames": ev.round_frames, "history": ev.history}
         elif isinstance(ev, Finished):
-            final, fps = ev.params, ev.fps
+            final, fps = ev.result.sample(0), float(ev.result.fps)
             break
-    params = np.asarray(final, np.float32) if final is not None else np.concatenate(parts) if parts else None
+    params = np.asarray(final, np.float32) if final is not None else so_far
     if params is None or len(params) == 0:
         from ssomotion.errors import SSOMotionError
 

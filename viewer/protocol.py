@@ -1,7 +1,8 @@
-"""The viewer's rollout protocol: what a session asks a synthesis backend for
-(:class:`RolloutRequest`, with the :class:`StartPose` and the clicked :class:`Task`) and
-the events a backend yields (:class:`RoundStarted`, :class:`DenoisingStep`,
-:class:`RoundDone`, :class:`TaskSwitched`, :class:`PathPlanned`, :class:`Finished`).
+"""What the viewer asks a synthesis backend for: :class:`RolloutRequest`, with the
+:class:`StartPose` and the clicked :class:`Task`; and :class:`RolloutBackend`, the callable
+that turns a request into the events of one rollout. The events are the library's own
+(:mod:`ssomotion.synthesis.events`: ``PathPlanned``, ``RoundStarted``, ``DenoiseStepEvent``,
+``RoundDone``, ``TaskSwitched``, ``Finished``); the viewer has no event types of its own.
 
 Its own module, so that the session (:mod:`viewer.session`) and the synthesis backend
 (:mod:`viewer.backend`) both import it and not each other.
@@ -11,14 +12,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Protocol, Union
+from typing import Iterator, Protocol
 
-import numpy as np
-
-from ssomotion.conventions import FPS, HISTORY_FRAMES, ROUND_FRAMES
 from ssomotion.occupancy.sso import SceneOccupancy
-from ssomotion.occupancy.triplane import TriPlaneMaps
 from ssomotion.scene.scene import Scene
+from ssomotion.synthesis.events import Event as RolloutEvent
 
 
 @dataclass(frozen=True)
@@ -70,75 +68,9 @@ class RolloutRequest:
     seed: int = 0
 
 
-@dataclass(frozen=True, eq=False)
-class RoundStarted:
-    """A round of synthesis begins; ``maps`` are the tri-plane maps the model gets,
-    ``frame_offset`` the motion frame the round starts at."""
-
-    round: int
-    frame_offset: int
-    maps: TriPlaneMaps | None = None
-    task_index: int = 0
-
-
-@dataclass(frozen=True, eq=False)
-class DenoisingStep:
-    """One denoising step of the current round: ``x_t`` in the model's own representation
-    (opaque here), ``x0`` the predicted clean motion as body parameters ``(N, 69)``."""
-
-    round: int
-    step: int
-    num_steps: int
-    x_t: Any
-    x0: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class RoundDone:
-    """A round finished: its new frames ``params (N, 69)`` (``joints (N, 22, 3)`` or None)
-    are appended to the motion."""
-
-    round: int
-    params: np.ndarray
-    joints: np.ndarray | None = None
-    fps: float = float(FPS)
-    round_frames: int = ROUND_FRAMES
-    history: int = HISTORY_FRAMES
-
-
-@dataclass(frozen=True)
-class TaskSwitched:
-    """The rollout moved on to task ``task_index`` (``action`` on ``target``)."""
-
-    task_index: int
-    action: str
-    target: str = ""
-    instance: int = -1
-
-
-@dataclass(frozen=True, eq=False)
-class PathPlanned:
-    """A navigation path was planned: ``points (K, 3)`` world, metres."""
-
-    points: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class Finished:
-    """The rollout is complete; ``params``/``joints`` (optional) are the final motion and
-    ``motion_path`` the ``.npz`` written, if any."""
-
-    motion_path: Path | None = None
-    params: np.ndarray | None = None
-    joints: np.ndarray | None = None
-    fps: float = float(FPS)
-
-
-RolloutEvent = Union[RoundStarted, DenoisingStep, RoundDone, TaskSwitched, PathPlanned, Finished]
-
-
 class RolloutBackend(Protocol):
-    """A synthesis backend: ``backend(request)`` returns the events of one rollout, lazily
+    """A synthesis backend: ``backend(request)`` returns the events of one rollout
+    (:mod:`ssomotion.synthesis.events`, the same types the library's rollout yields), lazily
     (each ``next()`` does the work up to the next event)."""
 
     name: str

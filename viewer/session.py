@@ -16,9 +16,10 @@ Slow work is split into a pure *prepare* step that may run on a worker thread
 commands (:meth:`Session.load_scene`, :meth:`Session.load_motion`) do both.
 
 Rollouts (synthesis) plug in through :class:`~viewer.protocol.RolloutBackend`: a callable taking a
-:class:`~viewer.protocol.RolloutRequest` and returning an iterator of the event dataclasses of
-:mod:`viewer.protocol` (:class:`RoundStarted`, :class:`DenoisingStep`, :class:`RoundDone`, :class:`TaskSwitched`,
-:class:`PathPlanned`, :class:`Finished`). :func:`find_rollout_backend` returns the
+:class:`~viewer.protocol.RolloutRequest` and returning an iterator of the library's rollout
+events (:mod:`ssomotion.synthesis.events`: :class:`PathPlanned`, :class:`RoundStarted`,
+:class:`DenoiseStepEvent`, :class:`RoundDone`, :class:`TaskSwitched`, :class:`Finished`), which the
+session applies as they are, following sample 0. :func:`find_rollout_backend` returns the
 synthesis backend (:mod:`viewer.backend`) for a checkpoint (default: the shipped one);
 without a checkpoint the session can only play motion files.
 """
@@ -35,6 +36,7 @@ from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
+from ssomotion.conventions import FPS
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame
@@ -44,16 +46,14 @@ from ssomotion.penetration import CHANNELS, PenetrationMeasure, PenetrationProfi
 from ssomotion.render.cutaway import WALL_MODES
 from ssomotion.scene.scene import Scene, SceneObject
 from ssomotion.semantics.groups import LIE_CLASSES, SEAT_CLASSES
+from ssomotion.synthesis.events import DenoiseStepEvent, Finished, PathPlanned, RoundDone, RoundStarted, TaskSwitched
 from viewer.body import BodyPoser, load_body_poser
 from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, heading_toward, playback_preview, wrap_degrees
 from viewer.maps import MAP_MODES
 from viewer.motion import MotionTrack, load_motion
 from viewer.penetration import BodyDepths, build_measure, standing_floor
 from viewer.picking import FLOOR, OBJECT, Hit, MeshPicker, OccupancyPicker, Picker, floor_height
-from viewer.protocol import (  # noqa: F401 (the rollout protocol, re-exported)
-    DenoisingStep, Finished, PathPlanned, RolloutBackend, RolloutEvent, RolloutRequest, RoundDone, RoundStarted,
-    StartPose, Task, TaskSwitched,
-)
+from viewer.protocol import RolloutBackend, RolloutEvent, RolloutRequest, StartPose, Task  # noqa: F401 (re-exported)
 
 log = logging.getLogger(__name__)
 
@@ -181,6 +181,13 @@ class ClickTracker:
 
 NEEDS_CHECKPOINT = "needs a checkpoint (synthesis module)"
 
+#: A planned path is drawn this far above the floor the rollout plans on, metres.
+PATH_LIFT = 0.02
+
+#: What :meth:`Session.pull_rollout` returns last when a backend's events end without a
+#: ``Finished`` (applying it ends the rollout, keeping the motion so far).
+ENDED = "ended"
+
 
 def find_rollout_backend(checkpoint: str | Path | None) -> tuple[RolloutBackend | None, str]:
     """``(backend, "")`` for ``checkpoint`` (default: the shipped one, when it exists), or
@@ -205,10 +212,21 @@ class RolloutState:
     frame_offset: int = 0
     step: int = 0
     num_steps: int = 0
-    preview_x0: np.ndarray | None = None
+    #: the denoising step shown (None between rounds); its x0 is converted when first read
+    preview: DenoiseStepEvent | None = None
     round_maps: TriPlaneMaps | None = None
     task_index: int = 0
     finished: bool = False
+    #: frames of sample 0's motion taken from the rounds so far (a round adds the ones past it)
+    frames: int = 0
+
+    @property
+    def preview_x0(self) -> np.ndarray | None:
+        """``(S, 69)`` the shown step's predicted clean motion of sample 0, world."""
+        ev = self.preview
+        if ev is None or 0 not in ev.samples:
+            return None
+        return np.asarray(ev.x0[ev.samples.index(0)], np.float32).reshape(-1, 69)
 
 
 # =========================================================================== scene loading
@@ -839,7 +857,7 @@ class Session:
         self.frame_index = 0
         self.showing = "motion" if self.motion is not None else "start"
         if self.rollout is not None:
-            self.rollout.preview_x0 = None
+            self.rollout.preview = None
         self.info("reset")
         self._emit(Change.PLAYBACK, Change.FRAME, Change.ROLLOUT)
 
@@ -1064,10 +1082,11 @@ class Session:
         or ``all`` (finished) and return the events on the way, without applying them
         (worker-safe: it only advances the backend's iterator). ``on_event(ev)`` sees each
         event as it comes (progress); when ``cancelled()`` turns true the events so far are
-        returned (the iterator stays where it is, so applying them keeps the state whole)."""
+        returned (the iterator stays where it is, so applying them keeps the state whole).
+        Events ending without a ``Finished`` end with :data:`ENDED`."""
         if self.rollout is None or self.rollout.finished:
             return []
-        stop = {"step": (DenoisingStep, RoundDone, Finished), "round": (RoundDone, Finished), "all": (Finished,)}[until]
+        stop = {"step": (DenoiseStepEvent, RoundDone, Finished), "round": (RoundDone, Finished), "all": (Finished,)}[until]
         out: list[RolloutEvent] = []
         for ev in self.rollout.events:
             out.append(ev)
@@ -1076,7 +1095,9 @@ class Session:
             if isinstance(ev, stop) or (cancelled is not None and cancelled()):
                 break
         else:
-            out.append(Finished())
+            out.append(ENDED)
+        if out and isinstance(out[-1], DenoiseStepEvent):
+            out[-1].x0  # the step to show: its world x0 converted here (the worker), not when drawn
         return out
 
     def apply_rollout_event(self, ev: RolloutEvent) -> None:
@@ -1086,39 +1107,41 @@ class Session:
             return
         if isinstance(ev, RoundStarted):
             r.round, r.frame_offset, r.round_maps, r.task_index = ev.round, ev.frame_offset, ev.maps, ev.task_index
-            r.step, r.preview_x0 = 0, None
+            r.step, r.preview = 0, None
             self.info(f"round {ev.round} started at frame {ev.frame_offset}")
-        elif isinstance(ev, DenoisingStep):
-            r.step, r.num_steps = ev.step, ev.num_steps
-            r.preview_x0 = np.asarray(ev.x0, np.float32).reshape(-1, 69)
+        elif isinstance(ev, DenoiseStepEvent):
+            r.step, r.num_steps, r.preview = ev.step, ev.num_steps, ev
             self.info(f"round {ev.round}: denoising step {ev.step + 1}/{ev.num_steps}")
         elif isinstance(ev, RoundDone):
-            joints = ev.joints if ev.joints is not None else self.body.joints(ev.params)
+            so_far = np.asarray(ev.params[0], np.float32).reshape(-1, 69)  # sample 0's motion so far
+            params, r.frames = so_far[r.frames:], len(so_far)
+            joints = np.asarray(self.body.joints(params), np.float32)
             if self.motion is None:
-                motion = MotionTrack(np.asarray(ev.params, np.float32).reshape(-1, 69), np.asarray(joints, np.float32), ev.fps,
-                                     round_frames=ev.round_frames, history=ev.history)
+                motion = MotionTrack(params, joints, float(FPS), round_frames=ev.round_frames, history=ev.history)
             else:
-                motion = self.motion.appended(ev.params, joints)
+                motion = self.motion.appended(params, joints)
             self.motion, self.showing, self.playing = motion, "motion", False
             self.frame_index = len(motion) - 1
-            r.preview_x0 = None
+            r.preview = None
             self.info(f"round {ev.round} done: {len(motion)} frames")
             self._emit(Change.MOTION, Change.FRAME)
         elif isinstance(ev, TaskSwitched):
-            r.task_index = ev.task_index
-            self.info(f"task {ev.task_index}: {ev.action} {ev.target}".rstrip())
+            if ev.sample == 0 and ev.next_index is not None:
+                r.task_index = ev.next_index
+                self.info(f"task {ev.next_index}: {ev.next_action} {ev.next_target}".rstrip())
         elif isinstance(ev, PathPlanned):
-            self.set_path(ev.points)
-        elif isinstance(ev, Finished):
-            r.finished, r.preview_x0 = True, None
-            if ev.params is not None:
-                joints = ev.joints if ev.joints is not None else self.body.joints(ev.params)
+            if ev.sample == 0:
+                self.set_path(np.asarray(ev.points, np.float64) + (0.0, 0.0, PATH_LIFT))
+        elif isinstance(ev, Finished) or ev is ENDED:
+            r.finished, r.preview = True, None
+            if isinstance(ev, Finished):
+                params = np.asarray(ev.result.sample(0), np.float32)
                 keep = self.frame_index
                 rounds = {"round_frames": self.motion.round_frames, "history": self.motion.history} if self.motion else {}
-                self.apply_motion(MotionTrack(np.asarray(ev.params, np.float32), np.asarray(joints, np.float32), ev.fps,
-                                              source=ev.motion_path, **rounds), follow_start=False)
+                self.apply_motion(MotionTrack(params, np.asarray(self.body.joints(params), np.float32), float(ev.result.fps),
+                                              **rounds), follow_start=False)
                 self.seek(keep)
-            self.info("synthesis finished" + (f": wrote {ev.motion_path}" if ev.motion_path else ""))
+            self.info("synthesis finished")
         self._emit(Change.ROLLOUT)
 
     def step_rollout(self, until: str = "step") -> list[RolloutEvent]:

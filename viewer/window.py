@@ -20,11 +20,12 @@ from PySide6.QtWidgets import QDockWidget, QFileDialog, QLabel, QMainWindow, QMe
 
 from ssomotion.errors import SSOMotionError
 from ssomotion.render.camera import FollowCamera, apply_camera
+from ssomotion.synthesis.events import DenoiseStepEvent
 from viewer.compare import Comparison, GhostBody, prepare_second, synthesize_second
 from viewer.layout import LayoutStore, apply_default_layout
 from viewer.recorder import VideoRecorder
 from viewer.renderables import ALL_CHANGES, SceneView
-from viewer.session import Change, ClickTracker, DenoisingStep, Session, prepare_motion, prepare_scene
+from viewer.session import Change, ClickTracker, Session, prepare_motion, prepare_scene
 from viewer.widgets import ControlsPanel, MapsPanel, PenetrationPanel, TimelinePanel
 from viewer.worker import Worker
 
@@ -557,7 +558,7 @@ class MainWindow(QMainWindow):
 
         def job(progress, cancelled):
             def report(ev) -> None:
-                if isinstance(ev, DenoisingStep):
+                if isinstance(ev, DenoiseStepEvent):
                     progress((ev.step + 1) / max(ev.num_steps, 1),
                              f"to the end: round {ev.round + 1}, step {ev.step + 1}/{ev.num_steps}")
 

@@ -4,8 +4,10 @@ and the evaluation share.
 ``Synthesizer(checkpoint)`` loads a model once; ``.prepare(scene_source)`` builds a
 :class:`SceneContext` (scene, SSO, SDF, navigation) once per scene; ``.rollout(ctx, text,
 start)`` plans the instruction and returns the :class:`~ssomotion.synthesis.rollout.Rollout`
-(an event iterator); :func:`run_rollout` runs it to the end with a progress bar per
-round; :func:`save_motion` writes the result.
+(an event iterator); ``.events(ctx, text, start)`` is the same as one lazy stream of
+:mod:`~ssomotion.synthesis.events`, the plan's paths first (what the viewer consumes);
+:func:`run_rollout` runs a rollout to the end with a progress bar per round;
+:func:`save_motion` writes the result.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -22,6 +24,7 @@ from ssomotion.occupancy import BodyFrame, SceneOccupancy
 from ssomotion.paths import asset_path
 from ssomotion.scene import Scene
 from ssomotion.semantics.vocab import GLOBAL, Vocabulary
+from ssomotion.synthesis.events import Event
 from ssomotion.synthesis.rollout import Rollout, RolloutConfig, RolloutResult
 
 log = logging.getLogger(__name__)
@@ -103,6 +106,17 @@ class Synthesizer:
         ro = Rollout(self.model, self.diffusion, self.body, ctx.occ, plan, start_params, config,
                      sdf=ctx.sdf if config.guidance else None, floor_z=ctx.floor_z)
         return ro, plan
+
+    def events(self, ctx: SceneContext, instruction: str, start: Sequence[float] | None = None,
+               config: RolloutConfig = RolloutConfig()) -> Iterator[Event]:
+        """Plan ``instruction`` from ``start`` and roll it out, as one stream of events: the
+        plan's walk paths (:meth:`Rollout.paths <ssomotion.synthesis.rollout.Rollout.paths>`,
+        :class:`~ssomotion.synthesis.events.PathPlanned`), then the rollout's own. Lazy: the
+        planning happens on the first ``next()`` (and its errors are raised there); closing
+        the stream closes the rollout."""
+        rollout, _ = self.rollout(ctx, instruction, start, config)
+        yield from rollout.paths()
+        yield from rollout
 
 
 def check_label_table(table: Mapping[str, Any], where: str | Path, vocab: Vocabulary = GLOBAL) -> None:

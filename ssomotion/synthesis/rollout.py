@@ -23,9 +23,10 @@ room's episodes in one batch, whose rounds cost less per sample than small ones.
 clean-ups after the rounds (foot lock, refinement) are batched over the samples too,
 each with the result it gets alone.
 
-:class:`Rollout` is an iterator of events (:class:`RoundStarted`, :class:`DenoiseStepEvent`,
-:class:`RoundDone`, :class:`TaskSwitched`, :class:`Finished`) so the viewer can show
-everything live and cancel between steps by simply no longer iterating.
+:class:`Rollout` is an iterator of events (:mod:`ssomotion.synthesis.events`:
+:class:`RoundStarted`, :class:`DenoiseStepEvent`, :class:`RoundDone`, :class:`TaskSwitched`,
+:class:`Finished`; :meth:`Rollout.paths` gives the plan's :class:`PathPlanned`) so the viewer
+can show everything live and cancel between steps by simply no longer iterating.
 """
 
 from __future__ import annotations
@@ -47,7 +48,10 @@ from ssomotion.conventions import (
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, FPS, HINT_DIM, GuidanceConfig, SamplerConfig
 from ssomotion.model.diffusion import GaussianDiffusion
-from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, TriPlaneMaps, triplane_fast
+from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, triplane_fast
+from ssomotion.synthesis.events import (  # noqa: F401 (the events, re-exported: rollout.RoundStarted etc.)
+    DenoiseStepEvent, Event, Finished, PathPlanned, RolloutResult, RoundDone, RoundStarted, TaskSwitched,
+)
 from ssomotion.synthesis.footlock import FootLockConfig, lock_feet_all
 from ssomotion.synthesis.offsets import inertialise, land, turn_to
 from ssomotion.synthesis.plan import PlannedTask
@@ -171,110 +175,6 @@ class RolloutConfig:
         return np.linspace(0.0, 1.0, self.history + 2)[1:-1]
 
 
-# --------------------------------------------------------------------------- events
-@dataclass(frozen=True)
-class RoundStarted:
-    """A round begins for the running ``samples``; task, action, anchor and maps are those of
-    the first of them (sample 0 while it runs)."""
-
-    round: int
-    task_index: int
-    action: str
-    frame: BodyFrame  # anchor of samples[0]
-    maps: TriPlaneMaps  # samples[0]'s maps at the anchor
-    samples: tuple[int, ...] = (0,)
-
-
-@dataclass(frozen=True, eq=False)
-class DenoiseStepEvent:
-    """One denoising step. ``x_t`` / ``x0`` are ``(R, S, 69)`` in the world frame, converted
-    from the model's canonical frame only when read (most consumers never look); row j is
-    sample ``samples[j]`` (the R samples still running)."""
-
-    round: int
-    step: int
-    num_steps: int
-    t: int
-    x_t_canonical: torch.Tensor
-    x0_canonical: torch.Tensor
-    guidance_loss: np.ndarray | None
-    to_world: object = field(repr=False, default=None)
-    samples: tuple[int, ...] = (0,)
-
-    @property
-    def x_t(self) -> np.ndarray:
-        return self.to_world(self.x_t_canonical)
-
-    @property
-    def x0(self) -> np.ndarray:
-        return self.to_world(self.x0_canonical)
-
-
-@dataclass(frozen=True)
-class RoundDone:
-    round: int
-    task_index: int  # of the round's first running sample (sample 0 while it runs)
-    params: np.ndarray  # (B, T, 69) motion so far, world; shorter samples padded with their last frame
-
-
-@dataclass(frozen=True)
-class TaskSwitched:
-    """Sample ``sample`` is done with task ``task_index``."""
-
-    task_index: int
-    next_index: int | None
-    reason: str  # "reached" or "timeout"
-    sample: int = 0
-
-
-@dataclass(frozen=True)
-class RolloutResult:
-    """The rolled-out motion of B samples; T is the longest sample's length.
-
-    Attributes:
-        params: ``(B, T, 69) float32`` world motion of each sample, a shorter one padded by
-            repeating its last frame (:meth:`sample` gives it unpadded).
-        lengths: ``(B,) int`` frames of each sample's own motion.
-        sample_actions: per sample, ``(T,)`` action name per frame (padded likewise).
-        sample_tasks: ``(B, T) int`` task index per frame (padded likewise).
-        sample_timeouts: per sample, the indices of the tasks that hit their round cap.
-        rounds: rounds run (those of the longest sample).
-        actions, tasks, timeouts: sample 0's (properties).
-    """
-
-    params: np.ndarray
-    lengths: np.ndarray
-    sample_actions: tuple[tuple[str, ...], ...]
-    sample_tasks: np.ndarray
-    sample_timeouts: tuple[tuple[int, ...], ...]
-    rounds: int
-    fps: int = FPS
-
-    @property
-    def actions(self) -> tuple[str, ...]:
-        return self.sample_actions[0]
-
-    @property
-    def tasks(self) -> np.ndarray:
-        return self.sample_tasks[0]
-
-    @property
-    def timeouts(self) -> tuple[int, ...]:
-        return self.sample_timeouts[0]
-
-    def sample(self, i: int) -> np.ndarray:
-        """``(lengths[i], 69)`` sample i's own motion."""
-        return self.params[i, : int(self.lengths[i])]
-
-
-@dataclass(frozen=True)
-class Finished:
-    result: RolloutResult
-
-
-Event = RoundStarted | DenoiseStepEvent | RoundDone | TaskSwitched | Finished
-
-
 # --------------------------------------------------------------------------- rollout
 @dataclass(frozen=True)
 class Track:
@@ -354,6 +254,16 @@ class Rollout:
     def __iter__(self) -> Iterator[Event]:
         return self.events()
 
+    def paths(self) -> Iterator[PathPlanned]:
+        """The planned walks' paths: one :class:`PathPlanned` per task with a path, per sample,
+        on the floor (``floor_z``). Not part of :meth:`events` (the plan is known before the
+        rollout starts); :meth:`~ssomotion.synthesis.api.Synthesizer.events` yields them first."""
+        for k, spec in enumerate(self._tracks):
+            for i, task in enumerate(spec.plan):
+                if task.path is not None:
+                    pts = np.asarray(task.path.waypoints, np.float64).reshape(-1, 2)
+                    yield PathPlanned(np.column_stack([pts, np.full(len(pts), float(self.floor_z))]), i, k)
+
     def run(self) -> RolloutResult:
         """Run to the end without looking at the events."""
         for ev in self.events():
@@ -384,7 +294,8 @@ class Rollout:
                 tr.actions += [task.action] * new_frames
                 tr.tasks += [tr.task] * new_frames
                 tr.rounds += 1
-            yield RoundDone(rnd, running[0].task, _padded([tr.motion for tr in tracks]).astype(np.float32))
+            yield RoundDone(rnd, running[0].task, _padded([tr.motion for tr in tracks]).astype(np.float32),
+                            cfg.round_frames, cfg.history)
             rnd += 1
             for tr in running:
                 yield from self._advance(tr)
@@ -430,7 +341,9 @@ class Rollout:
             if not reached:
                 tr.timeouts.append(tr.task)
             nxt = tr.task + 1 if tr.task + 1 < len(tr.plan) else None
-            yield TaskSwitched(tr.task, nxt, "reached" if reached else "timeout", tr.index)
+            after = tr.plan[nxt] if nxt is not None else None
+            yield TaskSwitched(tr.task, nxt, "reached" if reached else "timeout", tr.index,
+                               after.action if after is not None else "", after.task.text if after is not None else "")
             tr.task, tr.rounds = tr.task + 1, 0
 
     def _cap(self, task: PlannedTask) -> int:
@@ -470,7 +383,8 @@ class Rollout:
         rounds_left = [self._cap(task) - tr.rounds for task, tr in zip(tasks, running)]
         batch = self._batch(tasks, to_can, hist_c, hist_j, maps, rounds_left, [tr.motion[-1] for tr in running])
         samples = tuple(tr.index for tr in running)
-        started = RoundStarted(rnd, running[0].task, tasks[0].action, anchors[0], maps[0], samples)
+        offset = len(running[0].motion) if rnd > 0 else 0  # round 0 rewrites the H start frames
+        started = RoundStarted(rnd, running[0].task, tasks[0].action, anchors[0], maps[0], samples, offset)
         holder: list[np.ndarray] = []
         known = batch["_known_mask"][:, -1].numpy().copy()  # (R,) the target pose given as the last frame
         return holder, started, self._steps(rnd, batch, to_can, [tr.gen for tr in running], samples, holder), known
