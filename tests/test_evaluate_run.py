@@ -13,21 +13,14 @@ import torch
 
 from ssomotion.cli import main
 from ssomotion.evaluation import baselines
-from ssomotion.evaluation.episodes import LocomotionEpisode, SceneSpec
+from ssomotion.evaluation.episodes import LocomotionEpisode
+from ssomotion.evaluation.jobs import locomotion_job, prepare_scene_object
 from ssomotion.evaluation.metrics import DEFAULT_METRICS
+from ssomotion.evaluation.records import SampleLog, aggregate_logs
 from ssomotion.evaluation.reference import TASK_METRICS
-from ssomotion.evaluation.runner import (
-    ABLATIONS,
-    FULL_MODEL,
-    EvalConfig,
-    Sample,
-    SampleLog,
-    Scored,
-    aggregate_logs,
-    locomotion_job,
-    prepare_scene_object,
-    sample_seed,
-)
+from ssomotion.evaluation.scenes import SceneSpec
+from ssomotion.evaluation.scoring import Sample, Scored
+from ssomotion.evaluation.systems import ABLATIONS, FULL_MODEL, EvalConfig, sample_seed
 from ssomotion.model.checkpoint import Checkpoint, save_checkpoint, table_info
 from ssomotion.model.config import PRESETS, DiffusionConfig, ModelConfig, replace
 from ssomotion.model.denoiser import SSOMotionModel
@@ -171,7 +164,8 @@ def test_a_systems_samples_are_one_batched_call_that_matches_single_sample_calls
     """``synthesize(config)`` rolls all K samples of ``config`` out in one batched call;
     sample k is what the one-seed call gives for seed k (each sample its own length) -- for a
     rollout job and for a prediction round."""
-    from ssomotion.evaluation.runner import PredictionJob, Room, seeded
+    from ssomotion.evaluation.jobs import PredictionJob, Room
+    from ssomotion.evaluation.systems import seeded
     from ssomotion.model.guidance import body_points
     from ssomotion.train.synthetic import random_batch
 
@@ -305,7 +299,7 @@ def test_evaluate_all_works_without_a_corpus(tmp_path, monkeypatch, capsys):
     from ssomotion.data.corpus import MANIFEST
     from ssomotion.data.dataset import MotionCorpus
     from ssomotion.evaluation.builtin_corpus import BUILD, builtin_corpus_dir, ensure_builtin_corpus
-    from ssomotion.evaluation.runner import with_corpus
+    from ssomotion.evaluation.benchmarks import with_corpus
 
     monkeypatch.setenv("SSOMOTION_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "out"

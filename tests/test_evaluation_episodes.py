@@ -16,22 +16,18 @@ from ssomotion.evaluation.episodes import (
     LIE_OBJECTS,
     SIT_OBJECTS,
     EpisodeSet,
-    FootprintWalkable,
     InteractionConfig,
     LocomotionConfig,
-    SceneSpec,
-    WalkableRaster,
     benchmark_episodes,
-    build_scenes,
-    find_seats,
     interaction_episodes,
     load_benchmark,
     locomotion_episodes,
-    polygon_signed_distance,
     prediction_episodes_from_indices,
     save_benchmark,
     scene_episodes,
 )
+from ssomotion.evaluation.scenes import SceneSpec, build_scenes, find_seats
+from ssomotion.evaluation.walkability import FootprintWalkable, WalkableRaster, polygon_signed_distance
 
 
 @pytest.fixture(scope="module")

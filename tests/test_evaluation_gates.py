@@ -184,7 +184,7 @@ def test_sit_figures_of_a_seated_body(body, demo):
 
 def test_paper_metrics_are_the_same_with_the_figures_beside_them(body, demo):
     from ssomotion.evaluation.metrics import DEFAULT_METRICS
-    from ssomotion.evaluation.runner import Sample, score_interaction
+    from ssomotion.evaluation.scoring import Sample, score_interaction
     from functools import partial
 
     scene, m = demo

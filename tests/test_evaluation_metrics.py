@@ -290,7 +290,7 @@ def test_real_body_sunk_into_a_box(body):
 
 def test_locomotion_penetration_on_the_navigation_tight_map(body):
     nav = pytest.importorskip("ssomotion.synthesis.navigation")
-    from ssomotion.evaluation.episodes import FootprintWalkable
+    from ssomotion.evaluation.walkability import FootprintWalkable
     from ssomotion.occupancy import voxelize
     from ssomotion.scene.rooms import demo_room
 

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from ssomotion.errors import ValueRangeError
-from ssomotion.evaluation.episodes import single_object_room
+from ssomotion.evaluation.scenes import single_object_room
 from ssomotion.evaluation.object_sdf import ObjectSDF, ObjectSDFCache, object_mesh
 
 

@@ -17,7 +17,7 @@ import pytest
 
 from ssomotion.cli import main
 from ssomotion.evaluation.reference import TASK_METRICS
-from ssomotion.evaluation.runner import ABLATIONS, FULL_MODEL
+from ssomotion.evaluation.systems import ABLATIONS, FULL_MODEL
 
 SMOKE = ["--episodes", "2", "--samples", "1", "--steps", "1", "--extra-rounds", "0", "--quiet"]
 SYSTEMS = [FULL_MODEL.name] + [s.name for s in ABLATIONS]

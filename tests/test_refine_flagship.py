@@ -12,7 +12,7 @@ import pytest
 from ssomotion.cli import main
 from ssomotion.evaluation import whole_motion as wm
 from ssomotion.evaluation.gates import GATES
-from ssomotion.evaluation.runner import posed
+from ssomotion.evaluation.scoring import posed
 from ssomotion.penetration import PenetrationMeasure
 from ssomotion.synthesis.api import DEFAULT_CHECKPOINT, Synthesizer
 

@@ -124,8 +124,11 @@ def run(args: argparse.Namespace) -> int:
 
 def run_benchmark(args: argparse.Namespace) -> int:
     from ssomotion.errors import ValueRangeError
-    from ssomotion.evaluation.runner import (EvalConfig, ModelInfo, assemble, benchmark_sets, check_out, episode_items,
-                                             open_test_corpus, run_records, tasks_of, with_corpus)
+    from ssomotion.evaluation.benchmarks import benchmark_sets, open_test_corpus, tasks_of, with_corpus
+    from ssomotion.evaluation.jobs import episode_items
+    from ssomotion.evaluation.records import assemble, check_out
+    from ssomotion.evaluation.runner import run_records
+    from ssomotion.evaluation.systems import EvalConfig, ModelInfo
 
     gates = args.benchmark == GATES
     tasks = ("locomotion", "sit", "lie") if gates else tasks_of(args.benchmark)
@@ -162,12 +165,12 @@ def run_benchmark(args: argparse.Namespace) -> int:
     print(f"model: {synth.describe()}")
     if gates:
         from ssomotion.evaluation.gates import gate_episodes
-        from ssomotion.evaluation.runner import first_episodes
+        from ssomotion.evaluation.benchmarks import first_episodes
 
         sets = {t: first_episodes(s, args.episodes)
                 for t, s in gate_episodes(args.rooms, args.prox_rooms, args.out / "gate_rooms").items()}
     elif args.scene is not None:
-        from ssomotion.evaluation.runner import scene_sets
+        from ssomotion.evaluation.benchmarks import scene_sets
 
         sets = scene_sets(args.scene, tasks, args.scene_format, args.pairs, args.seed, args.episodes)
     else:
@@ -198,7 +201,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
 def _write_gates(result, out: Path, args: argparse.Namespace) -> int:
     """Score every sample of the full model against the gates; write gates.json / gates.md."""
     from ssomotion.evaluation.gates import GATE_SINGLE, check_gates, gates_markdown
-    from ssomotion.evaluation.runner import FULL_MODEL
+    from ssomotion.evaluation.systems import FULL_MODEL
     from ssomotion.io import save_json, save_text
 
     samples = {task: logs[FULL_MODEL.name].metrics for task, logs in result.logs.items() if FULL_MODEL.name in logs}
@@ -220,7 +223,7 @@ def _write_gates(result, out: Path, args: argparse.Namespace) -> int:
 
 def run_merge(args: argparse.Namespace) -> int:
     from ssomotion.errors import SSOMotionError
-    from ssomotion.evaluation.runner import check_out
+    from ssomotion.evaluation.records import check_out
     from ssomotion.evaluation.shards import merge_shards
 
     given = [flag for dest, flag in RUN_ONLY if getattr(args, dest) != args._defaults[dest]]
@@ -238,7 +241,7 @@ def run_merge(args: argparse.Namespace) -> int:
 
 def _write(result, out: Path) -> None:
     from ssomotion.evaluation.reference import TASK_METRICS
-    from ssomotion.evaluation.runner import write_outputs
+    from ssomotion.evaluation.records import write_outputs
 
     files = write_outputs(result, out)
     for task in result.episode_sets:

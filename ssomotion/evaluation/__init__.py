@@ -4,9 +4,18 @@ paper's reference numbers, the benchmark runs and the report writers.
 * :mod:`~ssomotion.evaluation.metrics` — pure metric functions and the ``mean`` / ``best``
   aggregations;
 * :mod:`~ssomotion.evaluation.object_sdf` — the interaction object's own signed distance;
-* :mod:`~ssomotion.evaluation.episodes` — seeded, versioned episode lists (JSON);
+* :mod:`~ssomotion.evaluation.scenes` — the episodes' scene recipes and what the samplers
+  read from a scene (floor, anchors, seats found in an SSO);
+* :mod:`~ssomotion.evaluation.walkability` — walkable floor for drawing episodes;
+* :mod:`~ssomotion.evaluation.episodes` — seeded, versioned episode lists (JSON) and their
+  samplers;
 * :mod:`~ssomotion.evaluation.reference` — the paper's tables, quoted;
-* :mod:`~ssomotion.evaluation.runner` — benchmark runs (episode records, aggregation);
+* :mod:`~ssomotion.evaluation.runner` — benchmark runs (the entry point), with
+  :mod:`~ssomotion.evaluation.systems` (systems, settings, seeds),
+  :mod:`~ssomotion.evaluation.benchmarks` (the episode sets of a run),
+  :mod:`~ssomotion.evaluation.jobs` (one episode's job), :mod:`~ssomotion.evaluation.scoring`
+  (a sample's metrics) and :mod:`~ssomotion.evaluation.records` (episode records,
+  aggregation, the outputs);
 * :mod:`~ssomotion.evaluation.parallel` — episodes in worker processes (``--workers``);
 * :mod:`~ssomotion.evaluation.shards` — ``--shard I/N`` runs and ``evaluate merge``;
 * :mod:`~ssomotion.evaluation.report` — ``results.json`` / ``results.md`` / plots (imports
@@ -22,7 +31,7 @@ from ssomotion.lazy import lazy_exports
 
 _EXPORTS = {
     "BENCHMARK_VERSION": "episodes", "EpisodeSet": "episodes", "InteractionEpisode": "episodes",
-    "LocomotionEpisode": "episodes", "PredictionEpisode": "episodes", "SceneSpec": "episodes",
+    "LocomotionEpisode": "episodes", "PredictionEpisode": "episodes", "SceneSpec": "scenes",
     "benchmark_episodes": "episodes", "interaction_episodes": "episodes", "load_benchmark": "episodes",
     "locomotion_episodes": "episodes", "prediction_episodes": "episodes", "save_benchmark": "episodes",
     "scene_episodes": "episodes",

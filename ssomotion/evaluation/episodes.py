@@ -1,4 +1,5 @@
-"""Benchmark episodes: seeded, deterministic, versioned, saved as JSON.
+"""Benchmark episodes: seeded, deterministic, versioned, saved as JSON; the episode types,
+their lists (:class:`EpisodeSet`) and the samplers that draw them.
 
 Four tasks, each a frozen dataclass per episode:
 
@@ -17,9 +18,11 @@ Four tasks, each a frozen dataclass per episode:
   and the first frame(s), predict the next 30 frames.
 * any user scene (:func:`scene_episodes`): goals on its walkable map, seats from its SSO.
 
-Scenes are referenced by a :class:`SceneSpec` (a recipe), never stored. An
-:class:`EpisodeSet` carries :data:`BENCHMARK_VERSION` and a SHA-256 digest of its
-canonical JSON; loading checks it, so an edited list is caught.
+Scenes are referenced by a :class:`~ssomotion.evaluation.scenes.SceneSpec` (a recipe,
+:mod:`ssomotion.evaluation.scenes`), never stored; the walkable floor the samplers draw on
+comes from :mod:`ssomotion.evaluation.walkability`. An :class:`EpisodeSet` carries
+:data:`BENCHMARK_VERSION` and a SHA-256 digest of its canonical JSON; loading checks it, so
+an edited list is caught.
 
 Headings follow the rest of ssomotion: radians, the yaw of the body's forward (+y) axis
 about +z, 0 = facing world +y, counter-clockwise positive.
@@ -35,17 +38,17 @@ from pathlib import Path
 from typing import Any, Callable, ClassVar, Iterable, Mapping, Sequence
 
 import numpy as np
-from scipy import ndimage
 
 from ssomotion.body.heading import heading_towards, wrap_angle
 from ssomotion.errors import InputFileError, SSOMotionError, ValueRangeError
 from ssomotion.evaluation.metrics import as_walkable
+from ssomotion.evaluation.scenes import LIE_LABELS, Anchor, SceneSpec, _floor_bounds, find_seats, object_anchors
+from ssomotion.evaluation.walkability import FootprintWalkable, WalkableFn, WalkableRaster
 from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES
 from ssomotion.scene.scene import Scene
-from ssomotion.semantics.groups import SEAT_CLASSES
-from ssomotion.semantics.vocab import GLOBAL
 from ssomotion.synthesis.surfaces import surface_kind
+
 
 #: Bump whenever a generator, its defaults or the scenes it builds change.
 BENCHMARK_VERSION = "ssomotion-bench-1"
@@ -64,211 +67,6 @@ SIT_OBJECTS: tuple[tuple[str, int], ...] = (
 )  # fmt: skip
 #: (category, build seed) of the 10 lie objects: beds and sofas (the pieces with a lie surface).
 LIE_OBJECTS: tuple[tuple[str, int], ...] = tuple(("bed", s) for s in range(1, 6)) + tuple(("sofa", s) for s in range(1, 6))
-
-#: Global label names counted as seats / beds when seats are looked for in an SSO.
-SEAT_LABELS: tuple[str, ...] = SEAT_CLASSES
-LIE_LABELS: tuple[str, ...] = ("sofa", "bed")
-
-
-# =========================================================================== scenes
-@dataclass(frozen=True)
-class SceneSpec:
-    """A recipe for an episode's scene.
-
-    Attributes:
-        kind: ``cluttered_room`` (``seed``), ``single_object`` (``category``, ``seed``,
-            ``yaw``, ``margin``), ``demo_room``, or ``file`` (``path``, ``format``).
-        seed: room seed / furniture build seed.
-        category: furniture category of a single-object room.
-        yaw: the object's yaw in a single-object room, radians.
-        margin: free floor around the object's footprint in a single-object room, metres.
-        path, format: a scene file and its loader format (``auto`` detects it).
-    """
-
-    kind: str
-    seed: int | None = None
-    category: str | None = None
-    yaw: float = 0.0
-    margin: float = 3.0
-    path: str | None = None
-    format: str = "auto"
-
-    KINDS: ClassVar[tuple[str, ...]] = ("cluttered_room", "single_object", "demo_room", "file")
-
-    def __post_init__(self) -> None:
-        if self.kind not in self.KINDS:
-            raise ValueRangeError(f"scene spec kind must be one of {self.KINDS}, got {self.kind!r}")
-        need = {"cluttered_room": ("seed",), "single_object": ("seed", "category"), "file": ("path",)}.get(self.kind, ())
-        missing = [k for k in need if getattr(self, k) is None]
-        if missing:
-            raise ValueRangeError(f"scene spec {self.kind!r} needs {missing}")
-
-    @property
-    def name(self) -> str:
-        """The name of the scene it builds."""
-        if self.kind == "cluttered_room":
-            return f"cluttered_{self.seed}"
-        if self.kind == "single_object":
-            return f"{self.category}_{self.seed}"
-        if self.kind == "demo_room":
-            return "demo_room"
-        return Path(str(self.path)).stem
-
-    def build(self) -> Scene:
-        """Build (or load) the scene."""
-        from ssomotion.scene import rooms
-
-        if self.kind == "cluttered_room":
-            return rooms.cluttered_room(int(self.seed))
-        if self.kind == "demo_room":
-            return rooms.demo_room()
-        if self.kind == "single_object":
-            return single_object_room(str(self.category), int(self.seed), self.yaw, self.margin)
-        from ssomotion.scene.loaders import load_scene
-
-        return load_scene(str(self.path), self.format)
-
-    def to_json(self) -> dict[str, Any]:
-        return {k: v for k, v in asdict(self).items() if v is not None}
-
-    @classmethod
-    def from_json(cls, d: Mapping[str, Any]) -> "SceneSpec":
-        return cls(**{f.name: d[f.name] for f in fields(cls) if f.name in d})
-
-
-def single_object_room(category: str, seed: int, yaw: float = 0.0, margin: float = 3.0) -> Scene:
-    """One piece of ``category`` (built from ``default_rng(seed)``) at the origin with ``yaw``,
-    alone in a room whose walls stand ``margin`` metres beyond its footprint."""
-    from ssomotion.scene.furniture import build_furniture, place
-    from ssomotion.scene.rooms import DEMO_WALL_HEIGHT, furnished_room
-
-    piece = place(build_furniture(category, np.random.default_rng(seed)), 0.0, 0.0, yaw, instance=1)
-    half = np.abs(piece.footprint).max(0) + margin
-    meta = {"generator": "single_object", "category": category, "seed": int(seed), "yaw": float(yaw)}
-    return furnished_room(f"{category}_{seed}", [piece], -half, half, DEMO_WALL_HEIGHT,
-                          source=f"procedural:single_object({category!r}, seed={seed}, yaw={yaw:.6f})", meta=meta)
-
-
-def build_scenes(episodes: Iterable[Any]) -> dict[SceneSpec, Scene]:
-    """Each distinct scene of ``episodes`` built once: ``{spec: Scene}``."""
-    out: dict[SceneSpec, Scene] = {}
-    for e in episodes:
-        spec = getattr(e, "scene", None)
-        if isinstance(spec, SceneSpec) and spec not in out:
-            out[spec] = spec.build()
-    return out
-
-
-# =========================================================================== walkable floor
-WalkableFn = Callable[[np.ndarray], np.ndarray]
-
-
-@dataclass(frozen=True, eq=False)
-class FootprintWalkable:
-    """Walkable floor of a procedural room from its exact geometry (``Scene.meta``): inside
-    the floor rectangle at least ``radius`` from the walls, and farther than ``radius`` from
-    every furniture footprint. Used to draw the procedural benchmark's episodes, so they do
-    not change with the navigation code. ``__call__(xy (N, 2)) -> (N,) bool``."""
-
-    floor: np.ndarray  # (2, 2) [lo, hi]
-    footprints: tuple[np.ndarray, ...]  # each (k, 2), convex
-    radius: float
-
-    @classmethod
-    def of(cls, scene: Scene, radius: float) -> "FootprintWalkable":
-        if "floor" not in scene.meta or "footprints" not in scene.meta:
-            raise ValueRangeError(f"scene {scene.name!r} is not a procedural room (no floor / footprints in its meta)")
-        fps = tuple(np.asarray(f["footprint"], float) for f in scene.meta["footprints"])
-        return cls(np.asarray(scene.meta["floor"], float), fps, float(radius))
-
-    def __call__(self, xy: np.ndarray) -> np.ndarray:
-        p = np.asarray(xy, float).reshape(-1, 2)
-        lo, hi = self.floor
-        ok = np.all((p >= lo + self.radius) & (p <= hi - self.radius), axis=1)
-        for poly in self.footprints:
-            ok &= polygon_signed_distance(p, poly) > self.radius
-        return ok
-
-
-def polygon_signed_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """``(N,)`` signed distance (metres, negative inside) from ``points (N, 2)`` to the convex
-    polygon ``poly (k, 2)`` (either winding)."""
-    p = np.asarray(points, float)
-    a = np.asarray(poly, float)
-    b = np.roll(a, -1, axis=0)
-    ab = b - a  # (k, 2)
-    t = np.clip(np.einsum("nkd,kd->nk", p[:, None] - a, ab) / np.einsum("kd,kd->k", ab, ab), 0.0, 1.0)
-    closest = a + t[..., None] * ab  # (n, k, 2)
-    dist = np.linalg.norm(p[:, None] - closest, axis=-1).min(axis=1)
-    cross = ab[:, 0] * (p[:, None, 1] - a[:, 1]) - ab[:, 1] * (p[:, None, 0] - a[:, 0])  # (n, k)
-    inside = np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)
-    return np.where(inside, -dist, dist)
-
-
-@dataclass(frozen=True, eq=False)
-class WalkableRaster:
-    """A walkable predicate rasterised on a grid, with its connected regions.
-
-    Attributes:
-        mask: ``(nx, ny) bool``, cell (i, j) centred at ``origin + (i, j) * cell``.
-        regions: ``(nx, ny) int32`` connected-region id (0 = not walkable; 4-connectivity).
-        origin: ``(2,)`` centre of cell (0, 0), metres.
-        cell: cell size, metres.
-    """
-
-    mask: np.ndarray
-    regions: np.ndarray
-    origin: np.ndarray
-    cell: float
-
-    @classmethod
-    def of(cls, is_walkable: WalkableFn, lo: Sequence[float], hi: Sequence[float], cell: float = 0.05) -> "WalkableRaster":
-        """Rasterise ``is_walkable`` (a predicate or an object with ``is_walkable``) over the
-        box ``[lo, hi]`` (``(2,)`` each, metres)."""
-        is_walkable = as_walkable(is_walkable)
-        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-        n = np.maximum(np.ceil((hi - lo) / cell).astype(int), 1)
-        origin = lo + cell / 2
-        ii, jj = np.meshgrid(np.arange(n[0]), np.arange(n[1]), indexing="ij")
-        xy = origin + np.stack([ii, jj], -1).reshape(-1, 2) * cell
-        mask = np.asarray(is_walkable(xy), bool).reshape(n[0], n[1])
-        regions, _ = ndimage.label(mask)
-        return cls(mask, regions.astype(np.int32), origin, float(cell))
-
-    @property
-    def extent(self) -> tuple[float, float, float, float]:
-        """``(xmin, xmax, ymin, ymax)`` of the cells' outer edges (for ``imshow``)."""
-        lo = self.origin - self.cell / 2
-        hi = lo + np.array(self.mask.shape) * self.cell
-        return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
-
-    def region_of(self, xy: np.ndarray) -> np.ndarray:
-        """``(N,) int32`` region id of points ``(N, 2)`` (0 outside the grid or not walkable)."""
-        ij = np.round((np.asarray(xy, float).reshape(-1, 2) - self.origin) / self.cell).astype(int)
-        ok = np.all((ij >= 0) & (ij < np.array(self.mask.shape)), axis=1)
-        out = np.zeros(len(ij), np.int32)
-        out[ok] = self.regions[ij[ok, 0], ij[ok, 1]]
-        return out
-
-    def largest_region(self) -> int:
-        counts = np.bincount(self.regions.ravel())
-        counts[0] = 0
-        return int(counts.argmax()) if counts.sum() else 0
-
-
-def _sample_where(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray, ok: Callable[[np.ndarray], np.ndarray],
-                  batch: int = 256, tries: int = 20) -> np.ndarray | None:
-    """One point drawn uniformly from ``{p in [lo, hi] : ok(p)}`` by rejection, or None."""
-    for _ in range(tries):
-        p = rng.uniform(lo, hi, size=(batch, 2))
-        good = np.flatnonzero(ok(p))
-        if len(good):
-            return p[good[0]]
-    return None
-
-
-def _xy(p: Sequence[float]) -> tuple[float, float]:
-    return (round(float(p[0]), 6), round(float(p[1]), 6))
 
 
 # =========================================================================== episodes
@@ -531,23 +329,19 @@ DEFAULT_LOCOMOTION = LocomotionConfig()
 DEFAULT_INTERACTION = InteractionConfig()
 
 
-@dataclass(frozen=True)
-class Anchor:
-    """Something to walk around or to sit on: a box and, for seats, a target surface.
+def _sample_where(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray, ok: Callable[[np.ndarray], np.ndarray],
+                  batch: int = 256, tries: int = 20) -> np.ndarray | None:
+    """One point drawn uniformly from ``{p in [lo, hi] : ok(p)}`` by rejection, or None."""
+    for _ in range(tries):
+        p = rng.uniform(lo, hi, size=(batch, 2))
+        good = np.flatnonzero(ok(p))
+        if len(good):
+            return p[good[0]]
+    return None
 
-    Attributes:
-        instance: instance id (-1 when unknown).
-        category: category / label name.
-        bbox: ``(2, 3)`` bounds, metres.
-        target: ``(x, y, z)`` seat / lie surface centre at its height, or None.
-        facing: ``(fx, fy)`` or None.
-    """
 
-    instance: int
-    category: str
-    bbox: np.ndarray
-    target: tuple[float, float, float] | None = None
-    facing: tuple[float, float] | None = None
+def _xy(p: Sequence[float]) -> tuple[float, float]:
+    return (round(float(p[0]), 6), round(float(p[1]), 6))
 
 
 def _bbox_xy(anchor: Anchor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -624,28 +418,6 @@ def sample_interaction_start(target: Sequence[float], is_walkable: WalkableFn, r
     return None
 
 
-def object_anchors(scene: Scene, kind: str | None = None) -> list[Anchor]:
-    """Anchors of a scene's annotated objects; with ``kind`` (``seat`` / ``lie``) only objects
-    with such a surface, the target being the surface nearest the object's centre."""
-    out = []
-    for o in scene.objects:
-        bbox = np.asarray(o.bbox, float)
-        if kind is None:
-            out.append(Anchor(o.instance, o.category, bbox))
-            continue
-        surfaces = [s for s in o.surfaces if s.get("kind") == kind]
-        if not surfaces:
-            continue
-        c = bbox[:, :2].mean(0)
-        centres = [np.asarray(s["polygon"], float).mean(0) for s in surfaces]
-        k = int(np.argmin([np.linalg.norm(p - c) for p in centres]))
-        s, p = surfaces[k], centres[k]
-        vec = s.get("front" if kind == "seat" else "head")
-        out.append(Anchor(o.instance, o.category, bbox, (round(float(p[0]), 6), round(float(p[1]), 6), round(float(s["height"]), 6)),
-                          None if vec is None else (round(float(vec[0]), 6), round(float(vec[1]), 6))))
-    return out
-
-
 def episode_surface(scene: Scene, episode: "InteractionEpisode") -> np.ndarray | None:
     """``(K, 2)`` polygon of the surface an interaction episode names (the object's seat /
     lying surface whose centre is its ``target``), or None when the scene has no annotated
@@ -661,19 +433,12 @@ def episode_surface(scene: Scene, episode: "InteractionEpisode") -> np.ndarray |
     return min(polys, key=lambda p: float(np.linalg.norm(p.mean(0) - t)))
 
 
-def _floor_bounds(scene: Scene) -> np.ndarray:
-    """``(2, 2)`` [lo, hi] xy of the floor (procedural meta, else the scene's bounds)."""
-    if "floor" in scene.meta:
-        return np.asarray(scene.meta["floor"], float)
-    return np.asarray(scene.bounds, float)[:, :2]
-
-
 def locomotion_episodes(room_seeds: Sequence[int] = LOCOMOTION_ROOM_SEEDS, seed: int = 0,
                         config: LocomotionConfig = DEFAULT_LOCOMOTION) -> EpisodeSet:
     """The locomotion benchmark: ``config.pairs_per_room`` pairs in each cluttered room.
 
     Fully determined by ``room_seeds``, ``seed`` and ``config``; walkability is the rooms'
-    exact geometry (:class:`FootprintWalkable` at ``config.agent_radius``).
+    exact geometry (:class:`~ssomotion.evaluation.walkability.FootprintWalkable` at ``config.agent_radius``).
     """
     episodes: list[LocomotionEpisode] = []
     for room_seed in room_seeds:
@@ -754,79 +519,6 @@ def prediction_episodes_from_indices(corpus_dir: str | Path, indices: Iterable[i
 
 
 # --------------------------------------------------------------------------- any scene
-@dataclass(frozen=True)
-class SeatCandidate:
-    """A seat / bed found in an SSO.
-
-    Attributes:
-        label: global label name.
-        target: ``(x, y, z)``: centre of the seat-height columns at the seat height, metres.
-        bbox: ``(2, 3)`` bounds of the cluster, metres.
-        num_voxels: cluster size.
-    """
-
-    label: str
-    target: tuple[float, float, float]
-    bbox: np.ndarray
-    num_voxels: int
-
-
-def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEAT_LABELS, min_voxels: int = 40,
-               seat_band: tuple[float, float] = (0.25, 0.80), tolerance: float = 0.045,
-               min_share: float = 0.2) -> list[SeatCandidate]:
-    """Seats and beds in a :class:`~ssomotion.occupancy.sso.SceneOccupancy`.
-
-    Voxels of the ``labels`` classes are grouped into 26-connected clusters of one class
-    (``min_voxels`` or more). Per cluster, the top of each (x, y) column is taken; the seat
-    is the lowest plateau within ``seat_band`` above the floor: the lowest column-top height
-    h such that at least ``min_share`` of the in-band columns lie within ``tolerance`` of it
-    (arms, backs and pillows are higher, frames and rails narrower). The target is the
-    centre of those columns at their mean top height.
-
-    Args:
-        occ: the scene occupancy.
-        floor: floor height (default: the median top of ``floor`` voxels, else the grid bottom).
-    """
-    lab, _ = occ.dense()
-    vs = occ.voxel_size
-    z_top = occ.min_bound[2] + (np.arange(lab.shape[2]) + 1) * vs  # top of each voxel layer
-    if floor is None:
-        fl = np.argwhere(lab == GLOBAL.id_of("floor"))
-        floor = float(np.median(z_top[fl[:, 2]])) if len(fl) else float(occ.min_bound[2])
-    out = []
-    for name in labels:
-        if name not in GLOBAL.names:
-            continue
-        comp, n = ndimage.label(lab == GLOBAL.id_of(name), structure=np.ones((3, 3, 3), bool))
-        for c in range(1, n + 1):
-            ijk = np.argwhere(comp == c)
-            if len(ijk) < min_voxels:
-                continue
-            cols, inv = np.unique(ijk[:, :2], axis=0, return_inverse=True)  # (C, 2) columns
-            k_top = np.full(len(cols), -1)
-            np.maximum.at(k_top, inv.reshape(-1), ijk[:, 2])
-            ij, top = cols, z_top[k_top] - floor
-            band = (top >= seat_band[0]) & (top <= seat_band[1])
-            if not band.any():
-                continue
-            sel = None
-            for h in np.unique(top[band]):  # ascending
-                near = band & (np.abs(top - h) <= tolerance)
-                if near.sum() >= min_share * band.sum():
-                    sel = near
-                    break
-            if sel is None:
-                continue
-            h = float(top[sel].mean())
-            xy = occ.min_bound[:2] + (ij[sel] + 0.5) * vs
-            lo = occ.min_bound + ijk.min(0) * vs
-            hi = occ.min_bound + (ijk.max(0) + 1) * vs
-            c_xy = xy.mean(0)
-            out.append(SeatCandidate(name, (round(float(c_xy[0]), 6), round(float(c_xy[1]), 6), round(h + floor, 6)),
-                                     np.stack([lo, hi]), int(len(ijk))))
-    return out
-
-
 def scene_episodes(scene: Scene, spec: SceneSpec, is_walkable: WalkableFn, occupancy: Any = None, pairs: int = 10,
                    seed: int = 0, locomotion: LocomotionConfig = DEFAULT_LOCOMOTION,
                    interaction: InteractionConfig = DEFAULT_INTERACTION) -> dict[str, EpisodeSet]:
@@ -837,7 +529,7 @@ def scene_episodes(scene: Scene, spec: SceneSpec, is_walkable: WalkableFn, occup
         spec: its recipe, recorded in the episodes (``SceneSpec("file", path=...)``).
         is_walkable: its walkable map at the start clearance, ``(N, 2) -> (N,) bool`` (e.g.
             the navigation ``WalkableMap`` with the loose agent radius).
-        occupancy: its SSO; seats are looked for there (:func:`find_seats`) when the scene
+        occupancy: its SSO; seats are looked for there (:func:`~ssomotion.evaluation.scenes.find_seats`) when the scene
             has no annotated seat surfaces.
         pairs: locomotion episodes to draw.
         seed: seeds every draw.

@@ -39,14 +39,11 @@ from ssomotion.evaluation.episodes import (
     DEFAULT_INTERACTION,
     DEFAULT_LOCOMOTION,
     EpisodeSet,
-    FootprintWalkable,
     InteractionEpisode,
-    SceneSpec,
-    WalkableRaster,
-    _floor_bounds,
-    object_anchors,
     sample_locomotion_pairs,
 )
+from ssomotion.evaluation.scenes import SceneSpec, _floor_bounds, object_anchors
+from ssomotion.evaluation.walkability import FootprintWalkable, WalkableRaster
 
 #: Procedural room seeds of the gate rooms (disjoint from the corpus' and the benchmark's).
 GATE_ROOM_SEEDS: tuple[int, ...] = tuple(80_000 + k for k in range(40))
@@ -155,7 +152,6 @@ def approach_start(target: Sequence[float], front: Sequence[float] | None, secto
 def _room_specs(rooms: int, prox_rooms: int, room_dir: Path | None) -> list[tuple[SceneSpec, Any]]:
     """``[(spec, ground-truth scene)]``: the scene the episodes are drawn on (for PROX-file
     rooms the procedural room that was written, whose annotations the file lacks)."""
-    from ssomotion.evaluation.episodes import single_object_room
     from ssomotion.scene.loaders import save_prox
     from ssomotion.scene.rooms import cluttered_room
 

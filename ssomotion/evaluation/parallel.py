@@ -23,7 +23,7 @@ with ``workers > 1`` needs the ``if __name__ == "__main__":`` guard (the ``ssomo
 command has it).
 
 Each episode's record depends only on the run's settings and the episode's place in its set
-(:func:`~ssomotion.evaluation.runner.sample_seed`), never on which worker ran it or when:
+(:func:`~ssomotion.evaluation.systems.sample_seed`), never on which worker ran it or when:
 :func:`run_parallel` returns the same records as a serial run, in the items' order.
 """
 

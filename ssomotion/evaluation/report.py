@@ -32,17 +32,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ssomotion.errors import ValueRangeError
-from ssomotion.evaluation.episodes import (
-    BENCHMARK_VERSION,
-    TASKS,
-    EpisodeSet,
-    FootprintWalkable,
-    LocomotionEpisode,
-    SceneSpec,
-    WalkableRaster,
-)
+from ssomotion.evaluation.episodes import BENCHMARK_VERSION, TASKS, EpisodeSet, LocomotionEpisode
 from ssomotion.evaluation.metrics import AGGREGATIONS
 from ssomotion.evaluation.reference import METRICS, PAPER_BENCHMARKS, PAPER_NOTE, PAPER_SYSTEM, TASK_METRICS, paper_rows, paper_value
+from ssomotion.evaluation.scenes import SceneSpec
+from ssomotion.evaluation.walkability import FootprintWalkable, WalkableRaster
 from ssomotion.io import atomic_path, save_json, save_text
 from ssomotion.scene.scene import Scene
 

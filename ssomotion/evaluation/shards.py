@@ -5,7 +5,7 @@ first episode, :func:`~ssomotion.evaluation.parallel.scenes_in_order`; an episod
 scene is one of its own) belongs to shard ``k % N`` with all its episodes, because a scene's
 episodes are rolled out in one batch (:meth:`~ssomotion.evaluation.runner.Evaluation.run_group`)
 and a batch of other rows would round differently. The seeds are an unsharded run's
-(:func:`~ssomotion.evaluation.runner.sample_seed` depends on the episode's index in its
+(:func:`~ssomotion.evaluation.systems.sample_seed` depends on the episode's index in its
 set, not on the shard). It writes ``shard.json`` (format
 :data:`SHARD_FORMAT`) into its output folder::
 
@@ -28,8 +28,8 @@ Every sample's metrics are kept, so ``merge`` recomputes every aggregate (the me
 samples and the best of k) exactly as one unsharded run does: :func:`merge_shards` checks
 that the shards belong together (the same benchmark and version, episode lists, checkpoint
 hash, body, samples, steps, seed, ablations and the other settings; shard ids ``0 .. N-1``
-each exactly once), then :func:`~ssomotion.evaluation.runner.assemble` builds the same
-``results.json`` from their records, and :func:`~ssomotion.evaluation.runner.write_outputs`
+each exactly once), then :func:`~ssomotion.evaluation.records.assemble` builds the same
+``results.json`` from their records, and :func:`~ssomotion.evaluation.records.write_outputs`
 the same ``results.md``, ``samples.json`` and plots. JSON floats round-trip exactly.
 """
 
@@ -46,17 +46,10 @@ import numpy as np
 from ssomotion.errors import InputFileError, SSOMotionError, ValueRangeError
 from ssomotion.evaluation.episodes import EpisodeSet
 from ssomotion.evaluation.metrics import MetricConfig
-from ssomotion.evaluation.runner import (
-    FULL_MODEL,
-    EpisodeRecord,
-    EvalConfig,
-    EvalRun,
-    ModelInfo,
-    Scored,
-    assemble,
-    check_out,
-    episode_items,
-)
+from ssomotion.evaluation.jobs import episode_items
+from ssomotion.evaluation.records import EpisodeRecord, EvalRun, assemble, check_out
+from ssomotion.evaluation.scoring import Scored
+from ssomotion.evaluation.systems import FULL_MODEL, EvalConfig, ModelInfo
 from ssomotion.io import save_json
 from ssomotion.synthesis.rollout import RolloutConfig
 
