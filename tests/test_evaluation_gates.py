@@ -221,3 +221,30 @@ def test_evaluate_gates_command_writes_the_gate_table(tmp_path, capsys, tiny_ckp
             assert got[(task, metric)]["value"] is not None and got[(task, metric)]["n"] == 1
     assert (out / "gates.md").read_text() in text and (out / "results.json").is_file()
     assert list((out / "gate_rooms" / "prox" / "scenes_semantics").glob("*_withlabels.ply"))
+
+
+def test_foot_slide_counts_gliding_flat_feet_not_steps(demo):
+    """A planted foot that glides 0.3 m scores 0.3; the same distance covered by a step
+    (lift, move, land) scores nothing; the sit figures carry it from the arrival on."""
+    from ssomotion.data.checks import foot_slide
+
+    t = np.linspace(0.0, 1.0, 31)
+    j = np.zeros((31, 22, 3))
+    j[:, [7, 8], 2], j[:, [10, 11], 2] = 0.08, 0.02  # ankles and toe bases at rest height
+    j[:, [8, 11], 0] = 0.2  # the right foot stands beside
+    glide = j.copy()
+    glide[:, [7, 10], 1] = 0.3 * t[:, None]
+    assert foot_slide(glide) == pytest.approx(0.3)
+    step = glide.copy()
+    step[1:-1, [7, 10], 2] += 0.05  # lifted between the first and the last frame
+    assert foot_slide(step) == 0.0
+    assert foot_slide(j) == 0.0
+    acts = ("walk",) * 10 + ("sit",) * 21
+    moving = glide.copy()
+    moving[:10, [7, 10], 1] = 0.0
+    moving[10:, [7, 10], 1] = np.linspace(0.0, 0.2, 21)[:, None]  # glides 0.2 m in the sit frames only
+    verts = np.zeros((31, 4, 3)) + [0.0, 0.0, 0.5]
+    f = wm.interaction_figures("sit", moving, verts, wm.SampleInfo(actions=acts), measure=demo[1], fps=30, surface=None)
+    assert f["foot_slide"] == pytest.approx(0.2)
+    (gate,) = [g for g in GATES if g.metric == "foot_slide"]
+    assert gate.task == "sit" and not gate.ok(np.array([0.3]))[0] and gate.ok(np.array([0.01]))[0]

@@ -19,7 +19,10 @@ sits and lie-downs (``scripts/pelvis_bounds.py``: synthetic clips max 11.8 m/s^2
 11.4; the DeepMimic clips, runs and cartwheels, reach 34.8). The lean bound, 20 degrees back
 from the vertical in any walk or sit frame, is well above the training data's (walks 1.5,
 sits 5.9: people sit down leaning forward) and leaves room for a reclined backrest; a body
-that falls back onto the seat like a plank fails it.
+that falls back onto the seat like a plank fails it. The foot-slide bound, 0.15 m of a flat
+foot gliding over the floor while sitting down, is far above the synthetic sits' (under
+0.01 m, stepping back to the seat included); the shipped model's sits glide 0.25-0.6 m
+(the feet skate in under the knees as the pelvis lands), which a person watching sees.
 """
 
 from __future__ import annotations
@@ -118,6 +121,7 @@ GATES: tuple[Gate, ...] = (
     Gate("sit", "over_surface", ">=", 1.0, "final pelvis over the seat polygon"),
     Gate("sit", "pelvis_height", "in", 0.05, "final pelvis above the seat surface (m)", high=0.25),
     Gate("sit", "task_time", "<=", 4.0, "sit time from arrival at the approach pose (s)", kind="mean"),
+    Gate("sit", "foot_slide", "<=", 0.15, "a flat foot gliding over the floor while sitting down (m)"),
     *_every_frame("sit", 0.10),
     Gate("lie", "over_surface", ">=", 1.0, "final pelvis over the bed"),
     Gate("lie", "final_depth", "<=", 0.05, "final frame's depth into furniture (m)"),

@@ -14,6 +14,9 @@ figures score the whole body in every frame (ours, for the gates of
   and the seat's front; ``over_surface`` 1.0 when the final pelvis is over the seat polygon;
   ``pelvis_height`` of the final pelvis above the seat surface; ``task_time``, the motion's
   seconds from arrival at the approach pose (the first frame of the sit) to its end;
+  ``foot_slide``, the most a flat foot glides over the floor from that arrival on, metres
+  (:func:`ssomotion.data.checks.foot_slide`: a person steps back to a seat; the feet do not
+  skate there);
 * lie (with a bed polygon): ``over_surface``, ``task_time`` and ``final_depth``, the final
   frame's deepest vertex into the furniture.
 
@@ -31,7 +34,7 @@ import torch
 
 from ssomotion.body import posture
 from ssomotion.body.skeleton import PELVIS
-from ssomotion.data.checks import lean_back, pelvis_acceleration, pelvis_speed
+from ssomotion.data.checks import foot_slide, lean_back, pelvis_acceleration, pelvis_speed
 from ssomotion.evaluation.metrics import distance_to_polygon
 from ssomotion.penetration import PenetrationMeasure, PenetrationProfile, vertex_penetration
 
@@ -114,7 +117,10 @@ def interaction_figures(action: str, joints: np.ndarray, vertices: np.ndarray, i
     """The figures of a sit / lie sample (module docstring); ``surface`` None gives only the
     every-task figures and ``task_time``."""
     out, prof = _every_frame(joints, vertices, info, measure, fps)
-    out["task_time"] = (len(joints) - arrival_frame(info.actions, action)) / fps
+    arrival = arrival_frame(info.actions, action)
+    out["task_time"] = (len(joints) - arrival) / fps
+    if action == "sit":
+        out["foot_slide"] = foot_slide(np.asarray(joints)[arrival:])
     if surface is None:
         return out
     pelvis = np.asarray(joints)[-1, PELVIS]
