@@ -173,7 +173,11 @@ def test_a_systems_samples_are_one_batched_call_that_matches_single_sample_calls
     ctx = prepare_scene_object(spec.build(), synth.body)
     job = locomotion_job(synth, ctx, LocomotionEpisode("hand/00", spec, (-2.0, -2.0), 0.3, (-2.0, -0.5)), DEFAULT_METRICS)
     seeds = [sample_seed(0, 0, k) for k in range(3)]
-    base = RolloutConfig(steps=2, extra_rounds=1, guidance=False, walk_tolerance=0.8)
+    # the foot lock is off: the model's batched and single-sample GEMMs differ by ~1e-6 on
+    # some CPUs and the lock's 80-step Adam fit turns that into up to 3e-3 rad of a leg
+    # angle (measured on this project's 2-core machines, 2026-12-24); its own batch-equals-alone
+    # property on equal inputs is tested in test_synthesis_footlock
+    base = RolloutConfig(steps=2, extra_rounds=1, guidance=False, walk_tolerance=0.8, foot_lock=False)
     config = FULL_MODEL.rollout_config(base, seeds)
     assert config.num_samples == 3 and config.sample_seeds == tuple(seeds) and config.seed == seeds[0]
     together = [s.params for s in job.synthesize(config)]
