@@ -30,4 +30,8 @@ pip install -q --upgrade pip setuptools wheel
 echo "setup: installing torch and the project into .venv (log: $log)"
 pip install -q "torch==2.14.1" "torchvision==0.29.1"
 pip install -q -e ".[test,viewer]"
+# The editable install leaves our sources uncompiled; where PYTHONDONTWRITEBYTECODE is set
+# (as on these machines) every command would compile them again at start-up (0.06-0.13 s
+# of `synthesize`'s imports, measured). Python still recompiles any file edited since.
+.venv/bin/python -m compileall -q ssomotion viewer >>"$log" 2>&1
 echo "setup: done (.venv ready)"
