@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from ssomotion.body import skeleton as sk
-from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y, axis_angle_to_matrix, matrix_to_axis_angle
+from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y, axis_angle_to_matrix, matrix_to_axis_angle, rotation_about_z
 from ssomotion.errors import ValueRangeError
 
 POSE_NAMES = ("rest", "stand", "sit", "walk", "lie")
@@ -36,9 +36,7 @@ def _compose(*rots: torch.Tensor) -> np.ndarray:
 def upright_orient(yaw: float = 0.0) -> np.ndarray:
     """Global orient (3,) of a body standing in the Z-up world, facing +y turned by ``yaw``
     radians about +z (counter-clockwise seen from above)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    rz = torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
-    return _compose(rz, Y_UP_TO_Z_UP_FACING_Y.to(torch.float64))
+    return _compose(rotation_about_z(float(yaw), torch.float64), Y_UP_TO_Z_UP_FACING_Y.to(torch.float64))
 
 
 def body_pose(name: str) -> np.ndarray:

@@ -91,7 +91,7 @@ class Room:
         return np.floor((np.asarray(xy) - self.occ.min_bound[:2]) / self.occ.voxel_size).astype(np.int64)
 
     def xy_of(self, cell: np.ndarray) -> np.ndarray:
-        return self.occ.min_bound[:2] + (np.asarray(cell) + 0.5) * self.occ.voxel_size
+        return self.occ.cell_xy(cell)
 
 
 def room_path(rooms_dir: Path, seed: int) -> Path:
@@ -114,7 +114,7 @@ def load_room(seed: int, rooms_dir: Path | None = None) -> Room:
 
 
 def _free_floor(occ: SceneOccupancy, obstacles: np.ndarray) -> np.ndarray:
-    z = occ.min_bound[2] + (np.arange(obstacles.shape[2]) + 0.5) * occ.voxel_size
+    z = occ.layer_z(np.arange(obstacles.shape[2]))
     band = (z > OBSTACLE_BAND[0]) & (z < OBSTACLE_BAND[1])
     blocked = obstacles[:, :, band].any(axis=2)
     r = int(math.ceil(BODY_RADIUS / occ.voxel_size))

@@ -233,7 +233,7 @@ def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEA
             if sel is None:
                 continue
             h = float(top[sel].mean())
-            xy = occ.min_bound[:2] + (ij[sel] + 0.5) * vs
+            xy = occ.cell_xy(ij[sel])
             lo = occ.min_bound + ijk.min(0) * vs
             hi = occ.min_bound + (ijk.max(0) + 1) * vs
             c_xy = xy.mean(0)

@@ -137,6 +137,14 @@ class SceneOccupancy:
         """``(N, 3) float64`` world centres of the occupied voxels, metres."""
         return self.min_bound + (self.index + 0.5) * self.voxel_size
 
+    def layer_z(self, k):
+        """World z (metres) of the centres of voxel layers ``k`` (an index or an array)."""
+        return self.min_bound[2] + (np.asarray(k) + 0.5) * self.voxel_size
+
+    def cell_xy(self, cells: np.ndarray) -> np.ndarray:
+        """``(..., 2)`` world x, y (metres) of the centres of voxel columns ``cells (..., 2)``."""
+        return self.min_bound[:2] + (np.asarray(cells) + 0.5) * self.voxel_size
+
     def dense(self) -> tuple[np.ndarray, np.ndarray]:
         """Dense ``(gx, gy, gz) int32`` label grid and ``(gx, gy, gz, 3) uint8`` colour grid."""
         gx, gy, gz = (int(v) for v in self.grid_size)

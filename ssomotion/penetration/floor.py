@@ -124,7 +124,7 @@ def find_floor(occ: SceneOccupancy, scene: Scene | None = None) -> Floor:
     if scene is None and floor_voxels.any():
         kz = occ.index[floor_voxels, 2].astype(np.int64)
         # the dominant floor layer (the top one of a slab), at its centre
-        z = occ.min_bound[2] + (kz + 0.5) * occ.voxel_size
+        z = occ.layer_z(kz)
         h = dominant_level(z, np.ones(len(z)), occ.voxel_size, window=0)
         return Floor(h, "floor voxels")
     layer = _walkable_layer(occ)

@@ -53,7 +53,7 @@ def floor_height(occ: SceneOccupancy, config: NavigationConfig = DEFAULT_NAVIGAT
     (np.maximum if floor.any() else np.minimum).at(pick, col, idx[:, 2].astype(np.int64))
     layers = pick[np.unique(col)]
     k = int(np.bincount(layers).argmax())
-    return float(occ.min_bound[2] + (k + 0.5) * occ.voxel_size)
+    return float(occ.layer_z(k))
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,7 +160,7 @@ class WalkableMap:
         fz = floor_height(occ, config) if floor_z is None else float(floor_z)
         vs = occ.voxel_size
         gx, gy = int(occ.grid_size[0]), int(occ.grid_size[1])
-        z = occ.min_bound[2] + (occ.index[:, 2] + 0.5) * vs - fz
+        z = occ.layer_z(occ.index[:, 2]) - fz
         ij = occ.index[:, :2].astype(np.int64)
         support = np.zeros((gx, gy), bool)
         near_floor = np.abs(z) <= config.support_band

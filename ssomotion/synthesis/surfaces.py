@@ -92,7 +92,7 @@ def object_voxels(occ: SceneOccupancy, obj: SceneObject) -> np.ndarray:
 def _band_counts(occ: SceneOccupancy, floor_z: float) -> np.ndarray:
     """``(gx, gy) int`` occupied voxels per column in the navigation obstacle band."""
     lo, hi = DEFAULT_NAVIGATION.obstacle_band
-    z = occ.min_bound[2] + (occ.index[:, 2] + 0.5) * occ.voxel_size - floor_z
+    z = occ.layer_z(occ.index[:, 2]) - floor_z
     sel = (z > lo) & (z < hi)
     counts = np.zeros((int(occ.grid_size[0]), int(occ.grid_size[1])), np.int64)
     np.add.at(counts, (occ.index[sel, 0], occ.index[sel, 1]), 1)
@@ -154,7 +154,7 @@ def surface_from_occupancy(occ: SceneOccupancy, obj: SceneObject, kind: str, flo
     v_sorted = vox[order]
     first = np.concatenate([[True], np.any(np.diff(v_sorted[:, :2], axis=0) != 0, axis=1)])
     top = v_sorted[first]  # the object's highest voxel of each column
-    z = occ.min_bound[2] + (top[:, 2] + 0.5) * vs
+    z = occ.layer_z(top[:, 2])
     lo, hi = config.seat_band if kind == "seat" else config.lie_band
     top = top[(z - floor_z >= lo) & (z - floor_z <= hi)]
     if len(top) == 0:
@@ -164,11 +164,11 @@ def surface_from_occupancy(occ: SceneOccupancy, obj: SceneObject, kind: str, flo
     if layer is None:
         return None
     cells = np.unique(layer[:, :2], axis=0)
-    height = float(np.median(occ.min_bound[2] + (layer[:, 2] + 0.5) * vs))
-    xy = occ.min_bound[:2] + (cells + 0.5) * vs
+    height = float(np.median(occ.layer_z(layer[:, 2])))
+    xy = occ.cell_xy(cells)
     corners, centre, axes, half = rectangle(xy, pad=vs / 2)
-    vz = occ.min_bound[2] + (vox[:, 2] + 0.5) * vs
-    tall = occ.min_bound[:2] + (vox[vz > height + config.tall_above, :2] + 0.5) * vs
+    vz = occ.layer_z(vox[:, 2])
+    tall = occ.cell_xy(vox[vz > height + config.tall_above, :2])
     lean = tall.mean(0) - centre if len(tall) >= 5 else np.zeros(2)
     counts = _band_counts(occ, floor_z)
     out: Surface = {"kind": "lie" if kind == "lie" else "seat", "height": height, "polygon": corners.tolist(), "source": "occupancy"}
