@@ -2,7 +2,8 @@
 
 ``MotionCorpus(dir, split, paired_ratio=7)`` mixes scene-paired windows (x ``paired_ratio``)
 with motion-only windows (x1), as the official control-branch loader does. Each item is a
-dict (the contract the model is built against)::
+dict (the DataLoader collates them; :meth:`ssomotion.model.inputs.ModelInput.from_batch`
+turns a collated batch into the model's input)::
 
     motion      (30, 69) float32   canonical at the anchor (first) frame
     joints      (30, 22, 3) float32

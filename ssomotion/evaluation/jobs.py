@@ -41,7 +41,8 @@ from ssomotion.evaluation.scoring import (
 )
 from ssomotion.evaluation.whole_motion import SampleInfo
 from ssomotion.model.config import NUM_FRAMES, GuidanceConfig, SamplerConfig
-from ssomotion.occupancy import MODEL_PLANES
+from ssomotion.model.inputs import ModelInput, round_input
+from ssomotion.model.scene_encoder import scene_map_keys
 from ssomotion.scene.scene import Scene
 from ssomotion.synthesis.api import SceneContext, Synthesizer, scene_context
 from ssomotion.synthesis.instructions import ObjectRef, Task
@@ -282,36 +283,32 @@ class PredictionJob:
         j, v = posed(self.synth.body, self.item["motion"][: self.horizon])
         self.truth = (j, v)
 
-    def batch(self, semantics: bool, rows: int = 1) -> dict[str, torch.Tensor]:
+    def inputs(self, semantics: bool, rows: int = 1) -> ModelInput:
         """The model inputs of the round, ``rows`` times (one row per sample): the window's
-        action, direction hint and maps; the history frames as joint hints."""
+        action, direction hint and maps; the history frames as joint hints and as known
+        (in-painted) frames."""
         h, s = self.history, NUM_FRAMES
+        motion = self.item["motion"]
         hint = np.zeros((1, s, 22, 3), np.float32)
         hint_mask = np.zeros((1, s, 22), bool)
         hint[0, :h] = self.item["joints"][:h]
         hint_mask[0, :h] = True
-        batch = {
-            "action": torch.tensor([int(self.item["action"])]),
-            "joint_hint": torch.as_tensor(hint), "joint_hint_mask": torch.as_tensor(hint_mask),
-            "dir_hint": torch.as_tensor(np.asarray(self.item["dir_hint"], np.float32)[None]),
-            "scene_valid": torch.ones(1),
-        }
-        for p in MODEL_PLANES:
-            batch[f"{p}_depth"] = torch.as_tensor(self.item[f"{p}_depth"][None])
-            batch[f"{p}_rgb"] = torch.as_tensor(self.item[f"{p}_rgb"][None])
-            label = torch.as_tensor(self.item[f"{p}_label"][None])
-            batch[f"{p}_label"] = label if semantics else torch.zeros_like(label)
-        return {k: _rows(v, rows) for k, v in batch.items()}
+        known = np.zeros((1, s, motion.shape[-1]), np.float32)
+        known[0, :h] = motion[:h]
+        known_mask = np.zeros((1, s), bool)
+        known_mask[0, :h] = True
+        maps = {k: self.item[k][None] for k in scene_map_keys()}
+        one = round_input([int(self.item["action"])], hint, hint_mask, np.asarray(self.item["dir_hint"], np.float32)[None],
+                          maps, known, known_mask, semantics=semantics)
+        return one.rows(rows)
 
-    def guidance(self, batch: Mapping[str, torch.Tensor]):
+    def guidance(self, inputs: ModelInput):
         from ssomotion.model.guidance import GuidanceTargets, SceneGuidance
 
-        b = len(batch["action"])
+        b = inputs.batch_size
         r, t = (_rows(torch.as_tensor(np.asarray(a, np.float32))[None], b) for a in self.to_world)
-        hint, mask = batch["joint_hint"], batch["joint_hint_mask"]
-        targets = GuidanceTargets(action=batch["action"], hint=hint, hint_mask=mask, xy_hint=torch.zeros_like(hint),
-                                  xy_hint_mask=torch.zeros_like(mask), sdf=self.room.sdf, to_world=(r, t),
-                                  floor_z=torch.full((b,), float(self.room.floor_z)))
+        targets = GuidanceTargets.from_input(inputs, sdf=self.room.sdf, to_world=(r, t),
+                                             floor_z=torch.full((b,), float(self.room.floor_z)))
         return SceneGuidance(GuidanceConfig(), self.points, targets)
 
     def synthesize(self, config: RolloutConfig) -> list[Sample]:
@@ -319,17 +316,10 @@ class PredictionJob:
         one batch: row k's noise comes from its own generator, seeded by ``config.seeds[k]``."""
         seeds = config.seeds
         k = len(seeds)
-        batch = self.batch(config.semantics, k)
-        known = torch.zeros(k, NUM_FRAMES, self.item["motion"].shape[-1])
-        known[:, : self.history] = torch.as_tensor(self.item["motion"][: self.history])
-        known_mask = torch.zeros(k, NUM_FRAMES, dtype=torch.bool)
-        known_mask[:, : self.history] = True
-        model = self.synth.model
-        with torch.no_grad():
-            cond = model.encode_conditions(batch)
-        guidance = self.guidance(batch) if config.guidance else None
-        steps = self.synth.diffusion.denoise(model, cond, SamplerConfig(steps=config.steps), known=known, known_mask=known_mask,
-                                             guidance=guidance, generator=[torch.Generator().manual_seed(int(s)) for s in seeds],
+        inputs = self.inputs(config.semantics, k)
+        guidance = self.guidance(inputs) if config.guidance else None
+        steps = self.synth.diffusion.denoise(self.synth.model, inputs, SamplerConfig(steps=config.steps), guidance=guidance,
+                                             generator=[torch.Generator().manual_seed(int(s)) for s in seeds],
                                              use_control=config.use_control)
         last = None
         for last in steps:

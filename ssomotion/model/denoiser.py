@@ -13,7 +13,8 @@ passes a zero-initialised ``Linear(L, L)`` and is added to the output of the sam
 layer. At initialisation the branch therefore changes nothing.
 
 Shapes: ``x_t (B, T, 69)``, ``t (B,) int64`` (original timesteps 0..999), action ``(B,)
-int64`` (see :data:`~ssomotion.model.config.ACTIONS`).
+int64`` (see :data:`~ssomotion.model.config.ACTIONS`). The inputs it is conditioned on come
+as a :class:`~ssomotion.model.inputs.ModelInput`.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from torch import Tensor, nn
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import HINT_DIM, NUM_JOINTS, DenoiserConfig, ModelConfig
 from ssomotion.model.hints import CorrelationTokens, GoalSceneCorrelation, JointHintBlock
+from ssomotion.model.inputs import ModelInput
 from ssomotion.model.scene_encoder import scene_map_keys, zero_module
 
 
@@ -66,18 +68,23 @@ class Conditions:
         return self._memo[key]
 
 
-def joint_hint_inputs(batch: Mapping[str, Tensor], batch_size: int, frames: int, device, dtype=torch.float32) -> tuple[Tensor, Tensor]:
-    """The flat joint hint ``(B, T, 66)`` and its frame mask ``(B, T) bool`` from a batch.
+def joint_hint_inputs(inputs: "ModelInput | Mapping[str, Tensor]", batch_size: int, frames: int, device,
+                      dtype=torch.float32) -> tuple[Tensor, Tensor]:
+    """The flat joint hint ``(B, T, 66)`` and its frame mask ``(B, T) bool`` of a
+    :class:`~ssomotion.model.inputs.ModelInput` (or a batch dict, read by
+    :meth:`ModelInput.from_batch`).
 
     Reads ``joint_hint`` ``(B, T, 22, 3)`` (or ``(B, T, 66)``) and ``joint_hint_mask``
     ``(B, T, 22) bool``; without a mask a joint counts as given when its xyz is non-zero
     (the official rule); without a hint, nothing is given.
     """
-    hint = batch.get("joint_hint")
+    if not isinstance(inputs, ModelInput):
+        inputs = ModelInput.from_batch(inputs)
+    hint = inputs.joint_hint
     if hint is None:
         return torch.zeros(batch_size, frames, HINT_DIM, device=device, dtype=dtype), torch.zeros(batch_size, frames, dtype=torch.bool, device=device)
     hint = hint.to(device=device, dtype=dtype).reshape(batch_size, frames, NUM_JOINTS, 3)
-    mask = batch.get("joint_hint_mask")
+    mask = inputs.joint_hint_mask
     mask = (hint.abs().sum(-1) != 0) if mask is None else mask.to(device=device, dtype=torch.bool).reshape(batch_size, frames, NUM_JOINTS)
     return (hint * mask[..., None]).reshape(batch_size, frames, HINT_DIM), mask.any(-1)
 
@@ -197,27 +204,28 @@ class SSOMotionModel(nn.Module):
     def device(self) -> torch.device:
         return self.base.output.weight.device
 
-    def encode_conditions(self, batch: Mapping[str, Tensor]) -> Conditions:
-        """Conditions from a batch dict: ``action (B,)``; optional ``joint_hint (B, T, 22, 3)``
-        + ``joint_hint_mask (B, T, 22)``; for the control branch ``dir_hint (B, 66)``,
-        ``scene_valid (B,)`` and the 15 ``{plane}_{depth|rgb|label}`` maps (missing maps or
-        ``scene_valid`` count as no scene)."""
+    def encode_conditions(self, inputs: ModelInput | Mapping[str, Tensor]) -> Conditions:
+        """Conditions from a :class:`~ssomotion.model.inputs.ModelInput` (or a batch dict in
+        the collated corpus layout, read by :meth:`ModelInput.from_batch`): its action, joint
+        hint and, for the control branch, direction hint and scene maps (without maps or
+        ``scene_valid``: no scene). Its known frames are the diffusion's, not read here."""
+        if not isinstance(inputs, ModelInput):
+            inputs = ModelInput.from_batch(inputs)
         dev = self.device
-        action = batch["action"].to(dev).long().reshape(-1)
+        action = inputs.action.to(dev).long().reshape(-1)
         b, frames = action.shape[0], self.num_frames
-        hint, hint_frames = joint_hint_inputs(batch, b, frames, dev)
+        hint, hint_frames = joint_hint_inputs(inputs, b, frames, dev)
         corr = None
         if self.control is not None:
-            direction = batch.get("dir_hint")
+            direction = inputs.dir_hint
             direction = torch.zeros(b, HINT_DIM, device=dev) if direction is None else direction.to(dev).float().reshape(b, HINT_DIM)
-            keys = scene_map_keys()
-            has_maps = all(k in batch for k in keys) and "scene_valid" in batch
-            valid = batch["scene_valid"].to(dev).float().reshape(b) if has_maps else torch.zeros(b, device=dev)
-            maps = {k: batch[k].to(dev) for k in keys} if has_maps else None
+            has_maps = inputs.has_scene
+            valid = inputs.scene_valid.to(dev).float().reshape(b) if has_maps else torch.zeros(b, device=dev)
+            maps = {k: inputs.maps[k].to(dev) for k in scene_map_keys()} if has_maps else None
             corr = self.control.correlation.tokens(direction, valid, maps)
         return Conditions(action=action, joint_hint=hint, joint_frames=hint_frames, correlation=corr)
 
-    def forward(self, x_t: Tensor, t: Tensor, cond: Conditions | Mapping[str, Tensor], use_control: bool = True) -> Tensor:
+    def forward(self, x_t: Tensor, t: Tensor, cond: Conditions | ModelInput | Mapping[str, Tensor], use_control: bool = True) -> Tensor:
         if not isinstance(cond, Conditions):
             cond = self.encode_conditions(cond)
         control = self.control(x_t, t, cond) if (use_control and self.control is not None) else None

@@ -30,6 +30,7 @@ from torch import Tensor
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import FOOT_JOINTS, FPS, NUM_JOINTS, TRANSL, DiffusionConfig, SamplerConfig
 from ssomotion.model.denoiser import Conditions, SSOMotionModel
+from ssomotion.model.inputs import ModelInput
 
 if TYPE_CHECKING:
     from ssomotion.model.guidance import SceneGuidance
@@ -183,7 +184,7 @@ class GaussianDiffusion:
         self,
         model: SSOMotionModel,
         x0: Tensor,
-        cond: Conditions,
+        cond: Conditions | ModelInput,
         t: Tensor,
         joints_fn: JointsFn,
         frame_mask: Tensor | None = None,
@@ -196,7 +197,9 @@ class GaussianDiffusion:
         ``loss``.
 
         x0: ``(B, T, 69)`` clean motion; t: ``(B,)`` timesteps; joints_fn: differentiable
-        ``(N, 69) -> (N, 22, 3)`` forward kinematics; frame_mask: ``(B, T)`` valid frames.
+        ``(N, 69) -> (N, 22, 3)`` forward kinematics; frame_mask: ``(B, T)`` valid frames;
+        cond: the inputs (encoded in the model's forward, so a DDP wrapper sees every
+        parameter's gradient) or their conditions.
         """
         b, frames, _ = x0.shape
         mask = torch.ones(b, frames, dtype=torch.bool, device=x0.device) if frame_mask is None else frame_mask.bool()
@@ -232,7 +235,7 @@ class GaussianDiffusion:
     def denoise(
         self,
         model: SSOMotionModel,
-        cond: Conditions,
+        cond: Conditions | ModelInput,
         sampler: SamplerConfig = SamplerConfig(),
         noise: Tensor | None = None,
         known: Tensor | None = None,
@@ -245,7 +248,9 @@ class GaussianDiffusion:
 
         Args:
             model: the denoiser (put in eval mode by the caller).
-            cond: from ``model.encode_conditions(batch)``.
+            cond: a :class:`~ssomotion.model.inputs.ModelInput` (encoded here; its
+                ``known`` / ``known_mask`` in-paint unless ``known`` is given), or its
+                conditions, ``model.encode_conditions(inputs)``.
             sampler: steps (respacing), method, in-painting threshold.
             noise: ``(B, T, 69)`` the starting x_T (default: standard normal).
             known: ``(B, T, 69)`` known motion (history, targets) and ``known_mask`` ``(B, T)``
@@ -258,6 +263,10 @@ class GaussianDiffusion:
                 which other rows share the batch (a row gets the same noise as when sampled
                 alone with the same generator).
         """
+        if isinstance(cond, ModelInput):
+            if known is None:
+                known, known_mask = cond.known, cond.known_mask
+            cond = model.encode_conditions(cond)
         b = cond.action.shape[0]
         shape = (b, model.num_frames, model.motion_dim)
         dev = model.device

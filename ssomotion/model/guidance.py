@@ -42,6 +42,7 @@ from torch import Tensor
 
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, FOOT_JOINTS, MOTION_DIM, NUM_JOINTS, GuidanceConfig, TermWeights
+from ssomotion.model.inputs import ModelInput
 from ssomotion.model.sdf import SceneSDF
 from ssomotion.threads import torch_threads
 
@@ -206,6 +207,18 @@ class GuidanceTargets:
     sdf: SceneSDF | None = None
     to_world: tuple[Tensor, Tensor] | None = None
     floor_z: Tensor | None = None
+
+    @classmethod
+    def from_input(cls, inputs: ModelInput, sdf: SceneSDF | None = None, to_world: tuple[Tensor, Tensor] | None = None,
+                   floor_z: Tensor | None = None) -> "GuidanceTargets":
+        """The targets of a batch of :class:`~ssomotion.model.inputs.ModelInput`: its action
+        and joint hints (no horizontal-only hints: ``xy_hint`` zero), in the scene ``sdf``
+        reached by ``to_world``, over the floor ``floor_z``."""
+        hint, mask = inputs.joint_hint, inputs.joint_hint_mask
+        return cls(action=inputs.action, hint=hint, hint_mask=mask,
+                   xy_hint=None if hint is None else torch.zeros_like(hint),
+                   xy_hint_mask=None if mask is None else torch.zeros_like(mask),
+                   sdf=sdf, to_world=to_world, floor_z=floor_z)
 
     def world(self, points: Tensor) -> Tensor:
         """Motion-frame points ``(B, ..., 3)`` to the world frame."""

@@ -48,6 +48,7 @@ from ssomotion.conventions import (
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import ACTIONS, FPS, HINT_DIM, GuidanceConfig, SamplerConfig
 from ssomotion.model.diffusion import GaussianDiffusion
+from ssomotion.model.inputs import ModelInput, round_input
 from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, triplane_fast
 from ssomotion.synthesis.events import (  # noqa: F401 (the events, re-exported: rollout.RoundStarted etc.)
     DenoiseStepEvent, Event, Finished, PathPlanned, RolloutResult, RoundDone, RoundStarted, TaskSwitched,
@@ -381,21 +382,21 @@ class Rollout:
         maps = [triplane_fast(self.occ, f) for f in anchors]
         tasks = [tr.plan[tr.task] for tr in running]
         rounds_left = [self._cap(task) - tr.rounds for task, tr in zip(tasks, running)]
-        batch = self._batch(tasks, to_can, hist_c, hist_j, maps, rounds_left, [tr.motion[-1] for tr in running])
+        inputs = self._inputs(tasks, to_can, hist_c, hist_j, maps, rounds_left, [tr.motion[-1] for tr in running])
         samples = tuple(tr.index for tr in running)
         offset = len(running[0].motion) if rnd > 0 else 0  # round 0 rewrites the H start frames
         started = RoundStarted(rnd, running[0].task, tasks[0].action, anchors[0], maps[0], samples, offset)
         holder: list[np.ndarray] = []
-        known = batch["_known_mask"][:, -1].numpy().copy()  # (R,) the target pose given as the last frame
-        return holder, started, self._steps(rnd, batch, to_can, [tr.gen for tr in running], samples, holder), known
+        known = inputs.known_mask[:, -1].numpy().copy()  # (R,) the target pose given as the last frame
+        return holder, started, self._steps(rnd, inputs, to_can, [tr.gen for tr in running], samples, holder), known
 
-    def _batch(self, tasks: Sequence[PlannedTask], to_can, hist_c, hist_j, maps, rounds_left: Sequence[int],
-               last: Sequence[np.ndarray]) -> dict:
+    def _inputs(self, tasks: Sequence[PlannedTask], to_can, hist_c, hist_j, maps, rounds_left: Sequence[int],
+                last: Sequence[np.ndarray]) -> ModelInput:
         """The model inputs of one round: row i is a sample on ``tasks[i]``, with its
         canonical frame ``to_can[i] = (R, t)``, history ``hist_c[i] (H, 69)`` and its joints
         ``hist_j[i] (H, 22, 3)`` (canonical), its maps, the rounds it has left on its task and
-        its last world frame ``last[i] (69,)``. Also ``_known (R, S, 69)`` / ``_known_mask
-        (R, S)`` for the in-painting."""
+        its last world frame ``last[i] (69,)``; the known frames (``known (R, S, 69)`` /
+        ``known_mask (R, S)``) are the history and, near a sit / lie target, its pose."""
         cfg = self.config
         s, h = cfg.round_frames, cfg.history
         b = len(tasks)
@@ -427,21 +428,13 @@ class Rollout:
             elif task.action == "walk":
                 hint[i, s - 1, 0] = carrot
                 hint_mask[i, s - 1, 0] = True
-        batch = {
-            "action": torch.tensor([ACTIONS.index(task.action) for task in tasks], dtype=torch.int64),
-            "joint_hint": torch.as_tensor(hint),
-            "joint_hint_mask": torch.as_tensor(hint_mask),
-            "dir_hint": torch.as_tensor(dir_hint),
-            "scene_valid": torch.ones(b),
-            "_known": torch.as_tensor(known),
-            "_known_mask": torch.as_tensor(known_mask),
-        }
+        planes = {}
         for p in MODEL_PLANES:
-            batch[f"{p}_depth"] = torch.as_tensor(np.stack([m[p].depth for m in maps]))
-            batch[f"{p}_rgb"] = torch.as_tensor(np.stack([m[p].rgb for m in maps]))
-            labels = np.stack([m[p].label for m in maps]).astype(np.int64)
-            batch[f"{p}_label"] = torch.as_tensor(labels if cfg.semantics else np.zeros_like(labels))
-        return batch
+            planes[f"{p}_depth"] = np.stack([m[p].depth for m in maps])
+            planes[f"{p}_rgb"] = np.stack([m[p].rgb for m in maps])
+            planes[f"{p}_label"] = np.stack([m[p].label for m in maps]).astype(np.int64)
+        return round_input([ACTIONS.index(task.action) for task in tasks], hint, hint_mask, dir_hint, planes,
+                           known, known_mask, semantics=cfg.semantics)
 
     def _goal_joints(self, task: PlannedTask, r: np.ndarray, t: np.ndarray, current: np.ndarray,
                      carrot: np.ndarray | None) -> np.ndarray:
@@ -473,16 +466,13 @@ class Rollout:
         w[2] = current[0, 2]
         return w
 
-    def _steps(self, rnd: int, batch: dict, to_can, generators: Sequence[torch.Generator], samples: tuple[int, ...],
+    def _steps(self, rnd: int, inputs: ModelInput, to_can, generators: Sequence[torch.Generator], samples: tuple[int, ...],
                holder: list) -> Iterator[DenoiseStepEvent]:
         cfg = self.config
-        known, known_mask = batch.pop("_known"), batch.pop("_known_mask")
-        with torch.no_grad():
-            cond = self.model.encode_conditions(batch)
-        guidance = self._guidance(batch, to_can) if cfg.guidance else None
+        guidance = self._guidance(inputs, to_can) if cfg.guidance else None
         sampler = SamplerConfig(steps=cfg.steps, inpaint_min_t=cfg.inpaint_min_t)
-        steps = self.diffusion.denoise(self.model, cond, sampler, known=known, known_mask=known_mask,
-                                       guidance=guidance, generator=generators, use_control=cfg.use_control)
+        steps = self.diffusion.denoise(self.model, inputs, sampler, guidance=guidance, generator=generators,
+                                       use_control=cfg.use_control)
         to_world = functools.partial(self._to_world, to_can=to_can)
         last = None
         while True:
@@ -495,18 +485,13 @@ class Rollout:
                                    None if st.guidance_loss is None else st.guidance_loss.numpy(), to_world, samples)
         holder.append(self._to_world(last.x_prev, to_can))
 
-    def _guidance(self, batch: dict, to_can):
+    def _guidance(self, inputs: ModelInput, to_can):
         from ssomotion.model.guidance import GuidanceTargets, SceneGuidance, body_points
 
-        b = batch["action"].shape[0]
+        b = inputs.batch_size
         rs = torch.tensor(np.stack([r.T for r, _ in to_can]), dtype=torch.float32)  # canonical -> world rotation
         ts = torch.tensor(np.stack([-(r.T @ t) for r, t in to_can]), dtype=torch.float32)
-        targets = GuidanceTargets(
-            action=batch["action"],
-            hint=batch["joint_hint"], hint_mask=batch["joint_hint_mask"],
-            xy_hint=torch.zeros_like(batch["joint_hint"]), xy_hint_mask=torch.zeros_like(batch["joint_hint_mask"]),
-            sdf=self.sdf, to_world=(rs, ts), floor_z=torch.full((b,), float(self.floor_z)),
-        )
+        targets = GuidanceTargets.from_input(inputs, sdf=self.sdf, to_world=(rs, ts), floor_z=torch.full((b,), float(self.floor_z)))
         cfg = self.guidance_config
         if self.config.guidance_via is not None and cfg.via != self.config.guidance_via:
             cfg = dataclasses.replace(cfg, via=self.config.guidance_via)

@@ -29,6 +29,7 @@ from ssomotion.model.checkpoint import Checkpoint, check_config, check_table, lo
 from ssomotion.model.config import DiffusionConfig, ModelConfig, replace
 from ssomotion.model.denoiser import SSOMotionModel
 from ssomotion.model.diffusion import GaussianDiffusion
+from ssomotion.model.inputs import ModelInput
 from ssomotion.semantics.table import LabelTable
 from ssomotion.train.masking import random_joint_hint
 
@@ -294,12 +295,15 @@ def _terminate_as_interrupt():
 
 
 def train_step(model: torch.nn.Module, diffusion: GaussianDiffusion, batch: dict, body, opt: torch.optim.Optimizer, cfg: TrainConfig) -> float:
-    """One optimisation step on ``batch``; returns the mean loss. ``model`` is the
+    """One optimisation step on ``batch`` (a collated corpus dict: ``motion``, ``joints``,
+    optional ``frame_mask``, and the model's inputs, read by
+    :meth:`~ssomotion.model.inputs.ModelInput.from_batch` with a random joint hint from
+    ``joints``); returns the mean loss. ``model`` is the
     :class:`SSOMotionModel` or its DDP wrapper (the conditions are encoded inside its
     forward, so DDP sees every parameter's gradient)."""
     motion = batch["motion"].float()
     hint, mask = random_joint_hint(batch["joints"].float())
-    cond = {**batch, "joint_hint": hint, "joint_hint_mask": mask}
+    cond = ModelInput.from_batch(batch).replace(joint_hint=hint, joint_hint_mask=mask)
     t = diffusion.sample_timesteps(motion.shape[0], device=motion.device)
     losses = diffusion.training_losses(model, motion, cond, t, body.joints, frame_mask=batch.get("frame_mask"))
     loss = losses["loss"].mean()

@@ -18,6 +18,7 @@ from ssomotion.conventions import DEFAULT_STEPS
 from ssomotion.model.config import ACTIONS, DiffusionConfig, GuidanceConfig, ModelConfig, SamplerConfig
 from ssomotion.model.denoiser import SSOMotionModel
 from ssomotion.model.diffusion import GaussianDiffusion
+from ssomotion.model.inputs import ModelInput
 from ssomotion.train.loop import TrainConfig, train_step
 from ssomotion.train.synthetic import random_batch
 
@@ -63,7 +64,7 @@ def time_sampling(preset: str = "small", steps: int = DEFAULT_STEPS, batch_size:
     """Median seconds of a whole ``steps``-step reverse process (scene encoding included;
     with ``guided``, DIP guidance for the sit action against a box SDF)."""
     model = _model(preset, True, device).eval()
-    batch = {k: v.to(device) for k, v in random_batch(batch_size).items()}
+    inputs = ModelInput.from_batch(random_batch(batch_size)).to(device)
     diffusion = GaussianDiffusion(DiffusionConfig())
     guidance = None
     if guided:
@@ -80,7 +81,7 @@ def time_sampling(preset: str = "small", steps: int = DEFAULT_STEPS, batch_size:
 
     def run() -> None:
         with torch.no_grad():
-            cond = model.encode_conditions(batch)
+            cond = model.encode_conditions(inputs)
         diffusion.sample(model, cond, SamplerConfig(steps=steps, method=method), guidance=guidance)
 
     return _median(run, repeats)
