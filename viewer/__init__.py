@@ -9,8 +9,14 @@ Layers, bottom up (each imports only the ones above it in this list):
   events it gets back are the library's, :mod:`ssomotion.synthesis.events`);
   :mod:`viewer.backend` - that backend: it starts a :mod:`ssomotion.synthesis` rollout for a
   request and hands its events on as they are.
+* :mod:`viewer.changes` - the change notifications and status line; :mod:`viewer.clicks` -
+  click vs drag, click results.
+* :mod:`viewer.playback`, :mod:`viewer.layers`, :mod:`viewer.analysis`,
+  :mod:`viewer.rollout_driver` - the parts of a session: playback, display options,
+  penetration analysis of the motion, rollouts (applying the library's events).
 * :mod:`viewer.session` - :class:`~viewer.session.Session`: all state and commands, change
-  notifications. Tested without Qt.
+  notifications; the composition of the parts above, forwarding their commands. Tested
+  without Qt.
 * :mod:`viewer.renderables` - pyvista actors drawn from a session; works on any
   ``pyvista.Plotter`` (the Qt interactor or an off-screen plotter), so headless rendering
   goes through the same code.

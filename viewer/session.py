@@ -6,6 +6,23 @@ Commands change that state and notify observers (``session.subscribe(fn)``; ``fn
 gets one :class:`Change` per thing that changed). The Qt window and the headless renderer
 are such observers; the tests drive a session directly.
 
+The session is made of parts, each in its own module, which it holds as attributes and
+whose commands and state it forwards (``session.seek(i)`` is ``session.playback.seek(i)``):
+
+* ``session.playback`` - :class:`~viewer.playback.Playback`: the frame shown (or the start
+  pose), playing / paused, fps, looping, stepping by frames and rounds.
+* ``session.display`` - :class:`~viewer.layers.DisplayOptions`: layer switches, scene
+  colours, wall mode, map modes.
+* ``session.analysis`` - :class:`~viewer.analysis.PenetrationAnalysis`: the scene's
+  penetration measure and the penetration profile of the motion, its worst frame.
+* ``session.rollout_driver`` - :class:`~viewer.rollout_driver.RolloutDriver`: starting a
+  rollout and applying its events.
+
+This module keeps the scene (loading and applying it), the start pose, goal, task, path and
+clicks (:mod:`viewer.clicks` holds the click value types), the motion and the posed body
+and maps shown now. :class:`Change`, :class:`Status` and :class:`Cancelled` live in
+:mod:`viewer.changes` (shared by the parts) and are importable from here.
+
 Errors a user can cause (:class:`~ssomotion.errors.SSOMotionError`: a bad file, a bad
 value) never escape a command: the command returns False, ``session.status`` holds the
 message at level ``error`` and the previous state is kept.
@@ -19,9 +36,10 @@ Rollouts (synthesis) plug in through :class:`~viewer.protocol.RolloutBackend`: a
 :class:`~viewer.protocol.RolloutRequest` and returning an iterator of the library's rollout
 events (:mod:`ssomotion.synthesis.events`: :class:`PathPlanned`, :class:`RoundStarted`,
 :class:`DenoiseStepEvent`, :class:`RoundDone`, :class:`TaskSwitched`, :class:`Finished`), which the
-session applies as they are, following sample 0. :func:`find_rollout_backend` returns the
-synthesis backend (:mod:`viewer.backend`) for a checkpoint (default: the shipped one);
-without a checkpoint the session can only play motion files.
+session applies as they are, following sample 0 (:mod:`viewer.rollout_driver`).
+:func:`find_rollout_backend` returns the synthesis backend (:mod:`viewer.backend`) for a
+checkpoint (default: the shipped one); without a checkpoint the session can only play motion
+files.
 """
 
 from __future__ import annotations
@@ -29,204 +47,46 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
-from types import MappingProxyType
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any, Callable
 
 import numpy as np
 
-from ssomotion.conventions import FPS
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame
 from ssomotion.occupancy.sso import SceneOccupancy
-from ssomotion.occupancy.triplane import PLANES, TriPlaneMaps, compute_triplanes
-from ssomotion.penetration import CHANNELS, PenetrationMeasure, PenetrationProfile, motion_penetration
-from ssomotion.render.cutaway import WALL_MODES
+from ssomotion.occupancy.triplane import TriPlaneMaps, compute_triplanes
+from ssomotion.penetration import PenetrationMeasure
 from ssomotion.scene.scene import Scene, SceneObject
 from ssomotion.semantics.groups import LIE_CLASSES, SEAT_CLASSES
-from ssomotion.synthesis.events import DenoiseStepEvent, Finished, PathPlanned, RoundDone, RoundStarted, TaskSwitched
+from viewer.analysis import PenetrationAnalysis
 from viewer.body import BodyPoser, load_body_poser
+from viewer.changes import Cancelled, Change, Observer, Status
+from viewer.clicks import TASK_ACTIONS, Click, ClickResult, ClickTracker, TaskOption
 from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, heading_toward, playback_preview, wrap_degrees
-from viewer.maps import MAP_MODES
+from viewer.layers import LAYER_DEFAULTS, SCENE_COLORS, DisplayOptions
 from viewer.motion import MotionTrack, load_motion
 from viewer.penetration import BodyDepths, build_measure, standing_floor
 from viewer.picking import FLOOR, OBJECT, Hit, MeshPicker, OccupancyPicker, Picker, floor_height
-from viewer.protocol import RolloutBackend, RolloutEvent, RolloutRequest, StartPose, Task  # noqa: F401 (re-exported)
+from viewer.playback import Playback
+from viewer.protocol import RolloutBackend, RolloutEvent, RolloutRequest, StartPose, Task
+from viewer.rollout_driver import ENDED, NEEDS_CHECKPOINT, PATH_LIFT, RolloutDriver, RolloutState, find_rollout_backend
+
+__all__ = [
+    # this module's own
+    "BodyState", "PreparedScene", "ProgressFn", "SENSOR_POINT_STRIDE", "STANDING_PELVIS_HEIGHT", "Session",
+    "prepare_motion", "prepare_scene", "start_floor", "suggested_start",
+    # the parts' names, importable from here as before the split
+    "Cancelled", "Change", "Click", "ClickResult", "ClickTracker", "ENDED", "LAYER_DEFAULTS", "MotionTrack",
+    "NEEDS_CHECKPOINT", "Observer", "PATH_LIFT", "RolloutBackend", "RolloutEvent", "RolloutRequest", "RolloutState", "SCENE_COLORS",
+    "StartPose", "Status", "TASK_ACTIONS", "Task", "TaskOption", "find_rollout_backend",
+]
 
 log = logging.getLogger(__name__)
 
-
-# =========================================================================== notifications
-class Change(str, Enum):
-    """What changed; observers get one per change (several per command are possible)."""
-
-    SCENE = "scene"  # a scene was loaded (everything else may have changed with it)
-    START = "start"  # start pose
-    GOAL = "goal"  # walk goal
-    TASK = "task"  # pending task (sit / lie / walk to an object)
-    INSTRUCTION = "instruction"
-    MOTION = "motion"  # motion loaded / grown / cleared
-    FRAME = "frame"  # the body shown (frame index or start pose) -> body, sensor box, maps
-    PLAYBACK = "playback"  # playing / paused, fps, loop
-    LAYERS = "layers"  # layer switches
-    DISPLAY = "display"  # scene colours, wall mode, map modes
-    PATH = "path"  # planned path
-    ROLLOUT = "rollout"  # rollout progress (round, denoising preview)
-    COMPARE = "compare"  # the second motion of an A/B comparison (viewer.compare)
-    STATUS = "status"  # status line
-
-
-Observer = Callable[[Change], None]
-
-
-@dataclass(frozen=True)
-class Status:
-    """The status line: ``level`` is ``info`` or ``error``."""
-
-    text: str = ""
-    level: str = "info"
-
-    def __str__(self) -> str:
-        return self.text
-
-    @property
-    def is_error(self) -> bool:
-        return self.level == "error"
-
-
-# =========================================================================== value types
-TASK_ACTIONS = ("sit", "lie", "walk")
 _SIT_NAMES = frozenset(SEAT_CLASSES)
 _LIE_NAMES = frozenset(LIE_CLASSES)
-
-
-@dataclass(frozen=True)
-class TaskOption:
-    action: str
-    text: str
-    enabled: bool
-
-
-@dataclass(frozen=True)
-class ClickResult:
-    """What a click did: ``goal`` (walk goal set), ``start`` (start moved), ``object``
-    (choose a task from ``options``), ``ignored`` (a wall...), ``miss`` (nothing hit)."""
-
-    kind: str
-    hit: Hit | None = None
-    options: tuple[TaskOption, ...] = ()
-    message: str = ""
-
-
-# =========================================================================== click vs drag
-@dataclass(frozen=True)
-class Click:
-    x: float
-    y: float
-    button: str
-    shift: bool
-
-
-class ClickTracker:
-    """Tells a click (press and release without moving) from a drag (camera rotation).
-
-    ``press``, ``move`` and ``release`` take widget pixel positions. A press followed by a
-    release counts as a click when the pointer never went farther than ``tolerance_px``
-    from the press position in between; anything else is a drag and sets no goal.
-    """
-
-    def __init__(self, tolerance_px: float = 4.0):
-        self.tolerance_px = float(tolerance_px)
-        self._press: tuple[float, float, str, bool] | None = None
-        self._max_dist = 0.0
-
-    @property
-    def pressed(self) -> bool:
-        return self._press is not None
-
-    @property
-    def dragging(self) -> bool:
-        return self._press is not None and self._max_dist > self.tolerance_px
-
-    @property
-    def press_position(self) -> tuple[float, float] | None:
-        return None if self._press is None else self._press[:2]
-
-    def press(self, x: float, y: float, button: str = "left", shift: bool = False) -> None:
-        self._press = (float(x), float(y), button, bool(shift))
-        self._max_dist = 0.0
-
-    def move(self, x: float, y: float) -> bool:
-        """Track the pointer; returns whether the gesture is (now) a drag."""
-        if self._press is not None:
-            self._max_dist = max(self._max_dist, math.hypot(x - self._press[0], y - self._press[1]))
-        return self.dragging
-
-    def release(self, x: float, y: float) -> Click | None:
-        """End the gesture; a :class:`Click` at the release position, or None for a drag
-        (or a release without a press)."""
-        if self._press is None:
-            return None
-        self.move(x, y)
-        px, py, button, shift = self._press
-        is_click = not self.dragging
-        self._press, self._max_dist = None, 0.0
-        return Click(float(x), float(y), button, shift) if is_click else None
-
-    def cancel(self) -> None:
-        self._press, self._max_dist = None, 0.0
-
-
-NEEDS_CHECKPOINT = "needs a checkpoint (synthesis module)"
-
-#: A planned path is drawn this far above the floor the rollout plans on, metres.
-PATH_LIFT = 0.02
-
-#: What :meth:`Session.pull_rollout` returns last when a backend's events end without a
-#: ``Finished`` (applying it ends the rollout, keeping the motion so far).
-ENDED = "ended"
-
-
-def find_rollout_backend(checkpoint: str | Path | None) -> tuple[RolloutBackend | None, str]:
-    """``(backend, "")`` for ``checkpoint`` (default: the shipped one, when it exists), or
-    ``(None, reason)`` while synthesis or the checkpoint is missing."""
-    try:
-        from ssomotion.synthesis.api import DEFAULT_CHECKPOINT
-        from viewer.backend import SynthesisBackend
-    except Exception as e:  # a broken synthesis install must not break the viewer
-        return None, f"{NEEDS_CHECKPOINT}: synthesis does not import ({type(e).__name__}: {e})"
-    path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
-    if not path.is_file():
-        return None, f"{NEEDS_CHECKPOINT}: {path} not found"
-    return SynthesisBackend(path), ""
-
-
-@dataclass
-class RolloutState:
-    """Progress of the running rollout."""
-
-    events: Iterator[RolloutEvent]
-    round: int = -1
-    frame_offset: int = 0
-    step: int = 0
-    num_steps: int = 0
-    #: the denoising step shown (None between rounds); its x0 is converted when first read
-    preview: DenoiseStepEvent | None = None
-    round_maps: TriPlaneMaps | None = None
-    task_index: int = 0
-    finished: bool = False
-    #: frames of sample 0's motion taken from the rounds so far (a round adds the ones past it)
-    frames: int = 0
-
-    @property
-    def preview_x0(self) -> np.ndarray | None:
-        """``(S, 69)`` the shown step's predicted clean motion of sample 0, world."""
-        ev = self.preview
-        if ev is None or 0 not in ev.samples:
-            return None
-        return np.asarray(ev.x0[ev.samples.index(0)], np.float32).reshape(-1, 69)
 
 
 # =========================================================================== scene loading
@@ -256,9 +116,6 @@ class PreparedScene:
     measure: PenetrationMeasure | None = None
     playback_mesh: DisplayMesh | None = None
 
-
-class Cancelled(Exception):
-    """Raised by a prepare step when its ``cancelled()`` callback says so."""
 
 
 ProgressFn = Callable[[float, str], None]
@@ -401,21 +258,17 @@ class BodyState:
         return self.depths.depth
 
 
+
+
+def _forward(part: str, cls: type, name: str) -> property:
+    """``session.<name>``, read-only: attribute ``name`` of the part ``session.<part>`` (an
+    instance of ``cls``; a method comes back bound to the part), with its docstring."""
+    attr = cls.__dict__.get(name)
+    doc = getattr(attr, "__doc__", None) if callable(attr) or isinstance(attr, property) else None
+    return property(lambda self: getattr(getattr(self, part), name), doc=doc or f"``session.{part}.{name}``")
+
+
 # =========================================================================== the session
-LAYER_DEFAULTS: Mapping[str, bool] = MappingProxyType({
-    "scene": True,  # scene mesh
-    "voxels": False,  # SSO voxels
-    "sensor_box": True,  # the 4 x 4 x 3.2 m sensor grid box
-    "sensor_points": False,  # every 10th sensor, occupied ones coloured
-    "body": True,
-    "skeleton": True,
-    "penetration": True,  # body vertices inside the scene in red
-    "markers": True,  # start, goal, task target
-    "path": True,  # planned path
-    "trajectory": True,  # the motion's pelvis track
-    "legend": True,  # label legend (semantic colours)
-})  # fmt: skip
-SCENE_COLORS = ("rgb", "semantic")
 #: Pelvis above the soles of a standing body when no body model is loaded yet, metres.
 STANDING_PELVIS_HEIGHT = 0.93
 #: Sensor stride of the sparse sensor-point layer.
@@ -440,7 +293,6 @@ class Session:
         self._observers: list[Observer] = []
         # scene
         self.prepared: PreparedScene | None = None
-        self._measure: PenetrationMeasure | None = None
         # interaction state
         self.start = StartPose(0.0, 0.0, 0.0, 0.0)
         self.goal: tuple[float, float, float] | None = None
@@ -448,31 +300,18 @@ class Session:
         self.pending_pick: Hit | None = None
         self.instruction = ""
         self.planned_path: np.ndarray | None = None
-        # motion and playback
+        # motion (its playback, the display options and the penetration analysis are parts)
         self.motion: MotionTrack | None = None
-        self.frame_index = 0
-        self.showing = "start"  # "start" or "motion"
-        self.playing = False
-        self.playback_fps = 30.0
-        self.loop = True
-        self._clock = 0.0
-        # display
-        self._layers = dict(LAYER_DEFAULTS)
-        self.scene_colors = "rgb"
-        self.walls = "cutaway"
-        self.map_modes: dict[str, str] = {p: "rgb" for p in PLANES}
+        self.playback = Playback(self)
+        self.display = DisplayOptions(self)
+        self.analysis = PenetrationAnalysis(self)
         self.status = Status("ready")
         # caches
         self._body_cache: tuple[Any, BodyState] | None = None
         self._maps_cache: tuple[Any, TriPlaneMaps] | None = None
-        self._profile_cache: tuple[Any, PenetrationProfile] | None = None
         self.maps_computed = 0
         # rollouts
-        if rollout_backend is not None:
-            self.rollout_backend, self.rollout_unavailable = rollout_backend, ""
-        else:
-            self.rollout_backend, self.rollout_unavailable = find_rollout_backend(self.checkpoint)
-        self.rollout: RolloutState | None = None
+        self.rollout_driver = RolloutDriver(self, rollout_backend)
 
     # ------------------------------------------------------------------ observers
     def subscribe(self, fn: Observer) -> Callable[[], None]:
@@ -551,16 +390,16 @@ class Session:
         """Make ``prepared`` the current scene; the start moves to its suggested pose and
         goal, task, path and rollout are cleared (they belonged to the old scene)."""
         self.prepared = prepared
-        self._measure = prepared.measure
+        self.analysis.measure = prepared.measure
         self.start = prepared.start
         self.goal, self.task, self.pending_pick, self.planned_path = None, None, None, None
-        self.rollout = None
-        self.showing = "motion" if self.motion is not None else "start"
+        self.rollout_driver.rollout = None
+        self.playback.showing = "motion" if self.motion is not None else "start"
         self._body_cache = self._maps_cache = None
         what = f"{prepared.mesh.decimated_from:,}-face scene drawn as a {len(prepared.mesh.faces):,}-face preview" \
             if prepared.mesh is not None and prepared.mesh.decimated_from else \
             (f"{len(prepared.scene.faces):,} faces" if prepared.scene is not None else "SSO only, no mesh")
-        self.info(self._noted(f"loaded {prepared.name} ({what}; {len(prepared.occupancy):,} voxels)"))
+        self.info(self.analysis.noted(f"loaded {prepared.name} ({what}; {len(prepared.occupancy):,} voxels)"))
         self._emit(Change.SCENE, Change.START, Change.GOAL, Change.TASK, Change.PATH, Change.ROLLOUT, Change.FRAME)
 
     def object_of(self, instance: int) -> SceneObject | None:
@@ -578,7 +417,7 @@ class Session:
         """Where a body standing at ``(x, y)`` puts its soles (:func:`start_floor`), metres."""
         if self.prepared is None:
             return 0.0
-        return start_floor(self.prepared.picker, self.prepared.occupancy, self._measure, x, y)
+        return start_floor(self.prepared.picker, self.prepared.occupancy, self.analysis.measure, x, y)
 
     # ------------------------------------------------------------------ start, goal, tasks
     def set_start(self, x: float | None = None, y: float | None = None, heading_deg: float | None = None) -> bool:
@@ -593,8 +432,8 @@ class Session:
             return False
         floor_z = s.floor_z if (x, y) == (s.x, s.y) else self.floor_z_at(float(x), float(y))
         self.start = StartPose(float(x), float(y), wrap_degrees(float(h)), float(floor_z))
-        self.showing = "start"
-        self.playing = False
+        self.playback.showing = "start"
+        self.playback.playing = False
         self._emit(Change.START, Change.FRAME)
         return True
 
@@ -714,11 +553,7 @@ class Session:
         self.info(f"{self.target_name(hit)} is not a walk or task target")
         return ClickResult("ignored", hit, message=self.status.text)
 
-    # ------------------------------------------------------------------ motion and playback
-    @property
-    def num_frames(self) -> int:
-        return len(self.motion) if self.motion is not None else 0
-
+    # ------------------------------------------------------------------ motion
     def load_motion(self, path: str | Path) -> bool:
         """Load a motion ``.npz`` (computing joints when absent); on error keep the current one."""
         try:
@@ -737,13 +572,9 @@ class Session:
             self.start = self.start_of(motion)
             self._emit(Change.START)
         self.motion = motion
-        self.frame_index = 0
-        self.playing = False
-        self._clock = 0.0
-        self.showing = "motion" if motion is not None else "start"
+        self.playback.rewind(motion)
         if motion is not None:
-            self.playback_fps = motion.fps
-            self.info(self._noted(f"motion {motion.name}: {len(motion)} frames at {motion.fps:g} fps"))
+            self.info(self.analysis.noted(f"motion {motion.name}: {len(motion)} frames at {motion.fps:g} fps"))
         self._body_cache = None
         self._emit(Change.MOTION, Change.PLAYBACK, Change.FRAME)
 
@@ -754,155 +585,6 @@ class Session:
         frame = _frame_of(np.asarray(joints, np.float64), motion.params[0])
         x, y = float(frame.pelvis[0]), float(frame.pelvis[1])
         return StartPose(x, y, wrap_degrees(math.degrees(frame.heading)), self.floor_z_at(x, y))
-
-    def seek(self, index: int) -> bool:
-        """Show motion frame ``index`` (clamped to the motion)."""
-        if self.motion is None:
-            return False
-        i = int(min(max(int(index), 0), len(self.motion) - 1))
-        if i == self.frame_index and self.showing == "motion":
-            return False
-        self.frame_index, self.showing = i, "motion"
-        self._emit(Change.FRAME)
-        return True
-
-    def step(self, n: int = 1) -> bool:
-        """Step ``n`` frames (negative: back); wraps when looping."""
-        if self.motion is None:
-            return False
-        self.pause()
-        i = self.frame_index + int(n) if self.showing == "motion" else (0 if n >= 0 else len(self.motion) - 1)
-        if self.loop:
-            i %= len(self.motion)
-        return self.seek(i)
-
-    def next_round_frame(self) -> int | None:
-        """First frame of the next synthesis round of the loaded motion (wrapping), or None.
-
-        Rounds start every ``round_frames - history`` frames (the motion file's
-        ``round_frames`` and ``history``, default 30 and 5: frames 0, 25, 50, ...), at the
-        frame the round's body frame and maps are anchored at."""
-        if self.motion is None:
-            return None
-        m = self.motion
-        nxt = m.round_start(m.round_of(self.frame_index) + 1) if self.showing == "motion" else 0
-        return nxt if nxt < len(m) else (0 if self.loop else len(m) - 1)
-
-    def step_round(self) -> bool:
-        """Jump to the start of the next round of the loaded motion."""
-        i = self.next_round_frame()
-        if i is None:
-            return False
-        self.pause()
-        return self.seek(i)
-
-    def play(self) -> bool:
-        if self.motion is None:
-            self.info("load a motion (--motion FILE.npz) to play")
-            return False
-        at_end = self.frame_index >= len(self.motion) - 1 and not self.loop
-        if self.showing != "motion" or at_end:
-            self.frame_index = 0 if at_end else self.frame_index
-            self.showing = "motion"
-            self._emit(Change.FRAME)
-        self.playing, self._clock = True, 0.0
-        self._emit(Change.PLAYBACK)
-        return True
-
-    def pause(self) -> None:
-        if self.playing:
-            self.playing = False
-            self._emit(Change.PLAYBACK)
-
-    def toggle_play(self) -> bool:
-        if self.playing:
-            self.pause()
-            return False
-        return self.play()
-
-    def set_fps(self, fps: float) -> bool:
-        if not (math.isfinite(fps) and 0.5 <= fps <= 240):
-            self.error(f"playback fps must be in [0.5, 240], got {fps}")
-            return False
-        self.playback_fps = float(fps)
-        self._emit(Change.PLAYBACK)
-        return True
-
-    def set_loop(self, loop: bool) -> None:
-        self.loop = bool(loop)
-        self._emit(Change.PLAYBACK)
-
-    def advance(self, seconds: float) -> bool:
-        """Advance playback by ``seconds`` of wall time; returns whether the frame changed."""
-        if not self.playing or self.motion is None:
-            return False
-        self._clock += max(0.0, float(seconds))
-        n = int(self._clock * self.playback_fps)
-        if n == 0:
-            return False
-        self._clock -= n / self.playback_fps
-        i, last = self.frame_index + n, len(self.motion) - 1
-        if i > last:
-            if self.loop:
-                i %= len(self.motion)
-            else:
-                i = last
-                self.playing = False
-                self._emit(Change.PLAYBACK)
-        return self.seek(i)
-
-    def reset(self) -> None:
-        """Pause and go back to the first frame (or the start pose without a motion)."""
-        self.playing, self._clock = False, 0.0
-        self.frame_index = 0
-        self.showing = "motion" if self.motion is not None else "start"
-        if self.rollout is not None:
-            self.rollout.preview = None
-        self.info("reset")
-        self._emit(Change.PLAYBACK, Change.FRAME, Change.ROLLOUT)
-
-    # ------------------------------------------------------------------ display options
-    @property
-    def layers(self) -> Mapping[str, bool]:
-        return MappingProxyType(self._layers)
-
-    def set_layer(self, name: str, visible: bool) -> bool:
-        if name not in self._layers:
-            self.error(f"no layer {name!r}; layers: {', '.join(self._layers)}")
-            return False
-        if self._layers[name] != bool(visible):
-            self._layers[name] = bool(visible)
-            self._emit(Change.LAYERS)
-        return True
-
-    def toggle_layer(self, name: str) -> bool:
-        return self.set_layer(name, not self._layers.get(name, False))
-
-    def set_scene_colors(self, mode: str) -> bool:
-        if mode not in SCENE_COLORS:
-            self.error(f"scene colours must be one of {', '.join(SCENE_COLORS)}, got {mode!r}")
-            return False
-        self.scene_colors = mode
-        self._emit(Change.DISPLAY)
-        return True
-
-    def set_walls(self, mode: str) -> bool:
-        if mode not in WALL_MODES:
-            self.error(f"walls must be one of {', '.join(WALL_MODES)}, got {mode!r}")
-            return False
-        self.walls = mode
-        self._emit(Change.DISPLAY)
-        return True
-
-    def set_map_mode(self, plane: str, mode: str) -> bool:
-        """Show ``plane`` (or ``all``) as ``rgb``, ``depth`` or ``semantic``."""
-        if mode not in MAP_MODES or (plane != "all" and plane not in PLANES):
-            self.error(f"map mode: plane must be one of {', '.join(PLANES)} or all and mode one of {', '.join(MAP_MODES)}")
-            return False
-        for p in PLANES if plane == "all" else (plane,):
-            self.map_modes[p] = mode
-        self._emit(Change.DISPLAY)
-        return True
 
     # ------------------------------------------------------------------ derived views
     def _body_key(self) -> tuple:
@@ -929,7 +611,8 @@ class Session:
         if self.showing == "motion" and self.motion is not None and self.motion.joints is not None:
             joints = self.motion.joints[self.frame_index]
         frame = _frame_of(joints, params)
-        depths = BodyDepths.of(self._measure, verts) if self._measure is not None else BodyDepths.none(len(verts))
+        measure = self.analysis.measure
+        depths = BodyDepths.of(measure, verts) if measure is not None else BodyDepths.none(len(verts))
         state = BodyState(params, verts, self.body.faces, joints, frame, depths, self.body.is_standin)
         self._body_cache = (key, state)
         return state
@@ -963,202 +646,54 @@ class Session:
             return None
         return self.motion.joints[:, 0].astype(np.float64)
 
-    @property
-    def penetration_kind(self) -> str:
-        """How the measure finds depth into furniture (``"mesh distance"``, ``"SSO voxels"``), or ``"none"``."""
-        return self._measure.kind if self._measure is not None else "none"
-
-    @property
-    def penetration_note(self) -> str:
-        """The measure's remark (``"no floor found; floor penetration off"``), or ""."""
-        return self._measure.note if self._measure is not None else ""
-
-    def _noted(self, text: str) -> str:
-        """``text`` with the measure's note appended (``"...; no floor found; floor penetration off"``)."""
-        return f"{text}; {self.penetration_note}" if self.penetration_note else text
-
-    def _profile_key(self, motion: MotionTrack | None = None) -> tuple | None:
-        """What a penetration profile depends on (the objects themselves: compared by ``is``)."""
-        motion = motion if motion is not None else self.motion
-        if motion is None or self._measure is None:
-            return None
-        return (motion, self._measure, self.body)
-
-    def _profile_cached(self, key: tuple) -> PenetrationProfile | None:
-        c = self._profile_cache
-        if c is not None and len(c[0]) == len(key) and all(a is b for a, b in zip(c[0], key)):
-            return c[1]
-        return None
-
-    def compute_penetration_profile(self, motion: MotionTrack | None = None,
-                                    cancelled: Callable[[], bool] | None = None) -> PenetrationProfile | None:
-        """Penetration of every frame of ``motion`` (default: the loaded one) in the current
-        scene, the furniture and the floor apart, without storing it (worker-safe; raises
-        :class:`Cancelled`)."""
-        motion = motion if motion is not None else self.motion
-        if motion is None or self._measure is None:
-            return None
-        profile = motion_penetration(motion.params, self.body, self._measure, cancelled=cancelled)
-        if profile is None:
-            raise Cancelled()
-        return profile
-
-    def set_penetration_profile(self, motion: MotionTrack, profile: PenetrationProfile | None) -> None:
-        """Store a profile computed for ``motion`` (e.g. on a worker thread)."""
-        key = self._profile_key(motion)
-        if profile is not None and key is not None and len(profile) == len(motion):
-            self._profile_cache = (key, profile)
-
-    @property
-    def penetration(self) -> PenetrationProfile | None:
-        """Penetration of every frame of the loaded motion in this scene
-        (:class:`ssomotion.penetration.PenetrationProfile`: ``objects`` and ``floor``
-        channels; computed on first use and cached; None without a motion)."""
-        key = self._profile_key()
-        if key is None:
-            return None
-        profile = self._profile_cached(key)
-        if profile is None:
-            profile = self.compute_penetration_profile()
-            self._profile_cache = (key, profile)
-        return profile
-
-    def seek_worst_penetration(self, channel: str | None = None) -> bool:
-        """Show the frame of the loaded motion that penetrates the scene deepest: in
-        ``channel`` (``"objects"``: furniture and walls, ``"floor"``) or in either (None)."""
-        if channel is not None and channel not in CHANNELS:
-            self.error(f"penetration channel must be one of {', '.join(CHANNELS)}, got {channel!r}")
-            return False
-        p = self.penetration
-        if p is None:
-            self.info("load a motion first")
-            return False
-        if channel == "floor" and p.note:
-            self.info(p.note)
-            return False
-        chan = p if channel is None else p.channel(channel)
-        if chan.worst < 0:
-            self.info("no " + ("" if channel is None else f"{chan.title} ") + "penetration in the motion")
-            return False
-        self.pause()
-        self.seek(chan.worst)
-        # "worst penetration: furniture: frame 6, ...; floor: frame 6 clean" / "worst floor: frame 12, ..."
-        self.info(f"worst penetration: {p.describe(p.worst)}" if channel is None else f"worst {chan.describe()}")
-        return True
-
-    # ------------------------------------------------------------------ rollouts
-    @property
-    def can_synthesize(self) -> bool:
-        return self.rollout_backend is not None and self.prepared is not None
-
-    def rollout_request(self, seed: int = 0) -> RolloutRequest:
-        p = self.prepared
-        assert p is not None
-        return RolloutRequest(p.scene, p.occupancy, p.source, self.start, self.goal, self.task, self.instruction,
-                              self.checkpoint, seed)
-
-    def start_rollout(self, seed: int = 0) -> bool:
-        """Begin a rollout with the current start, goal, task and instruction."""
-        if self.rollout_backend is None:
-            self.error(self.rollout_unavailable or NEEDS_CHECKPOINT)
-            return False
-        if self.prepared is None:
-            self.error("load a scene first")
-            return False
-        try:
-            events = iter(self.rollout_backend(self.rollout_request(seed)))
-        except SSOMotionError as e:
-            self.error(f"synthesis: {e}")
-            return False
-        self.rollout = RolloutState(events)
-        self.apply_motion(None)
-        self.info("synthesis started")
-        self._emit(Change.ROLLOUT)
-        return True
-
-    def pull_rollout(self, until: str = "step", cancelled: Callable[[], bool] | None = None,
-                     on_event: Callable[[RolloutEvent], None] | None = None) -> list[RolloutEvent]:
-        """Run the rollout up to the next ``step`` (denoising step), ``round`` (round done)
-        or ``all`` (finished) and return the events on the way, without applying them
-        (worker-safe: it only advances the backend's iterator). ``on_event(ev)`` sees each
-        event as it comes (progress); when ``cancelled()`` turns true the events so far are
-        returned (the iterator stays where it is, so applying them keeps the state whole).
-        Events ending without a ``Finished`` end with :data:`ENDED`."""
-        if self.rollout is None or self.rollout.finished:
-            return []
-        stop = {"step": (DenoiseStepEvent, RoundDone, Finished), "round": (RoundDone, Finished), "all": (Finished,)}[until]
-        out: list[RolloutEvent] = []
-        for ev in self.rollout.events:
-            out.append(ev)
-            if on_event is not None:
-                on_event(ev)
-            if isinstance(ev, stop) or (cancelled is not None and cancelled()):
-                break
-        else:
-            out.append(ENDED)
-        if out and isinstance(out[-1], DenoiseStepEvent):
-            out[-1].x0  # the step to show: its world x0 converted here (the worker), not when drawn
-        return out
-
-    def apply_rollout_event(self, ev: RolloutEvent) -> None:
-        """Update the session from one rollout event."""
-        r = self.rollout
-        if r is None:
-            return
-        if isinstance(ev, RoundStarted):
-            r.round, r.frame_offset, r.round_maps, r.task_index = ev.round, ev.frame_offset, ev.maps, ev.task_index
-            r.step, r.preview = 0, None
-            self.info(f"round {ev.round} started at frame {ev.frame_offset}")
-        elif isinstance(ev, DenoiseStepEvent):
-            r.step, r.num_steps, r.preview = ev.step, ev.num_steps, ev
-            self.info(f"round {ev.round}: denoising step {ev.step + 1}/{ev.num_steps}")
-        elif isinstance(ev, RoundDone):
-            so_far = np.asarray(ev.params[0], np.float32).reshape(-1, 69)  # sample 0's motion so far
-            params, r.frames = so_far[r.frames:], len(so_far)
-            joints = np.asarray(self.body.joints(params), np.float32)
-            if self.motion is None:
-                motion = MotionTrack(params, joints, float(FPS), round_frames=ev.round_frames, history=ev.history)
-            else:
-                motion = self.motion.appended(params, joints)
-            self.motion, self.showing, self.playing = motion, "motion", False
-            self.frame_index = len(motion) - 1
-            r.preview = None
-            self.info(f"round {ev.round} done: {len(motion)} frames")
-            self._emit(Change.MOTION, Change.FRAME)
-        elif isinstance(ev, TaskSwitched):
-            if ev.sample == 0 and ev.next_index is not None:
-                r.task_index = ev.next_index
-                self.info(f"task {ev.next_index}: {ev.next_action} {ev.next_target}".rstrip())
-        elif isinstance(ev, PathPlanned):
-            if ev.sample == 0:
-                self.set_path(np.asarray(ev.points, np.float64) + (0.0, 0.0, PATH_LIFT))
-        elif isinstance(ev, Finished) or ev is ENDED:
-            r.finished, r.preview = True, None
-            if isinstance(ev, Finished):
-                params = np.asarray(ev.result.sample(0), np.float32)
-                keep = self.frame_index
-                rounds = {"round_frames": self.motion.round_frames, "history": self.motion.history} if self.motion else {}
-                self.apply_motion(MotionTrack(params, np.asarray(self.body.joints(params), np.float32), float(ev.result.fps),
-                                              **rounds), follow_start=False)
-                self.seek(keep)
-            self.info("synthesis finished")
-        self._emit(Change.ROLLOUT)
-
-    def step_rollout(self, until: str = "step") -> list[RolloutEvent]:
-        """Pull and apply (one-thread convenience)."""
-        events = self.pull_rollout(until)
-        for ev in events:
-            self.apply_rollout_event(ev)
-        return events
-
-    def cancel_rollout(self) -> None:
-        if self.rollout is not None:
-            close = getattr(self.rollout.events, "close", None)
-            if close is not None:
-                close()
-            self.rollout = None
-            self.info("synthesis cancelled")
-            self._emit(Change.ROLLOUT)
+    # ------------------------------------------------------------------ the parts' commands and state
+    # (read-only here: state is set on the part, e.g. ``session.playback.showing = "start"``)
+    # playback (viewer.playback)
+    frame_index = _forward("playback", Playback, "frame_index")
+    showing = _forward("playback", Playback, "showing")  # "start" or "motion"
+    playing = _forward("playback", Playback, "playing")
+    playback_fps = _forward("playback", Playback, "playback_fps")
+    loop = _forward("playback", Playback, "loop")
+    num_frames = _forward("playback", Playback, "num_frames")
+    seek = _forward("playback", Playback, "seek")
+    step = _forward("playback", Playback, "step")
+    next_round_frame = _forward("playback", Playback, "next_round_frame")
+    step_round = _forward("playback", Playback, "step_round")
+    play = _forward("playback", Playback, "play")
+    pause = _forward("playback", Playback, "pause")
+    toggle_play = _forward("playback", Playback, "toggle_play")
+    set_fps = _forward("playback", Playback, "set_fps")
+    set_loop = _forward("playback", Playback, "set_loop")
+    advance = _forward("playback", Playback, "advance")
+    reset = _forward("playback", Playback, "reset")
+    # display options (viewer.layers)
+    layers = _forward("display", DisplayOptions, "layers")
+    scene_colors = _forward("display", DisplayOptions, "scene_colors")
+    walls = _forward("display", DisplayOptions, "walls")
+    map_modes = _forward("display", DisplayOptions, "map_modes")
+    set_layer = _forward("display", DisplayOptions, "set_layer")
+    toggle_layer = _forward("display", DisplayOptions, "toggle_layer")
+    set_scene_colors = _forward("display", DisplayOptions, "set_scene_colors")
+    set_walls = _forward("display", DisplayOptions, "set_walls")
+    set_map_mode = _forward("display", DisplayOptions, "set_map_mode")
+    # penetration analysis (viewer.analysis)
+    penetration_kind = _forward("analysis", PenetrationAnalysis, "penetration_kind")
+    penetration_note = _forward("analysis", PenetrationAnalysis, "penetration_note")
+    penetration = _forward("analysis", PenetrationAnalysis, "penetration")
+    compute_penetration_profile = _forward("analysis", PenetrationAnalysis, "compute_penetration_profile")
+    set_penetration_profile = _forward("analysis", PenetrationAnalysis, "set_penetration_profile")
+    seek_worst_penetration = _forward("analysis", PenetrationAnalysis, "seek_worst_penetration")
+    # rollouts (viewer.rollout_driver)
+    rollout_backend = _forward("rollout_driver", RolloutDriver, "rollout_backend")
+    rollout_unavailable = _forward("rollout_driver", RolloutDriver, "rollout_unavailable")
+    rollout = _forward("rollout_driver", RolloutDriver, "rollout")
+    can_synthesize = _forward("rollout_driver", RolloutDriver, "can_synthesize")
+    rollout_request = _forward("rollout_driver", RolloutDriver, "rollout_request")
+    start_rollout = _forward("rollout_driver", RolloutDriver, "start_rollout")
+    pull_rollout = _forward("rollout_driver", RolloutDriver, "pull_rollout")
+    apply_rollout_event = _forward("rollout_driver", RolloutDriver, "apply_rollout_event")
+    step_rollout = _forward("rollout_driver", RolloutDriver, "step_rollout")
+    cancel_rollout = _forward("rollout_driver", RolloutDriver, "cancel_rollout")
 
 
 def _frame_of(joints: np.ndarray, params: np.ndarray) -> BodyFrame:
