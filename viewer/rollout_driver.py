@@ -73,7 +73,6 @@ class RolloutState:
         return np.asarray(ev.x0[ev.samples.index(0)], np.float32).reshape(-1, 69)
 
 
-
 class RolloutDriver:
     """The rollouts of a :class:`~viewer.session.Session` (``session``: its owner, whose
     scene, start, goal, task and instruction a rollout starts from and whose motion, frame

@@ -117,7 +117,6 @@ class PreparedScene:
     playback_mesh: DisplayMesh | None = None
 
 
-
 ProgressFn = Callable[[float, str], None]
 
 
@@ -256,8 +255,6 @@ class BodyState:
     def depth(self) -> np.ndarray:
         """``(V,) float32`` penetration depth, metres (0 outside)."""
         return self.depths.depth
-
-
 
 
 def _forward(part: str, cls: type, name: str) -> property:
