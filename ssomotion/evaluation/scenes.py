@@ -200,14 +200,19 @@ def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEA
 
     Args:
         occ: the scene occupancy.
-        floor: floor height (default: the median top of ``floor`` voxels, else the grid bottom).
+        floor: floor height (default: the top of the floor layer that
+            :func:`ssomotion.synthesis.navigation.floor_height` finds, the floor the
+            planner and the viewer stand the body on; it was the median top of the
+            ``floor`` voxels, the same in all 30 gate rooms and lower where a floor is more
+            than one voxel thick).
     """
     lab, _ = occ.dense()
     vs = occ.voxel_size
     z_top = occ.min_bound[2] + (np.arange(lab.shape[2]) + 1) * vs  # top of each voxel layer
-    if floor is None:
-        fl = np.argwhere(lab == GLOBAL.id_of("floor"))
-        floor = float(np.median(z_top[fl[:, 2]])) if len(fl) else float(occ.min_bound[2])
+    if floor is None:  # the top of the floor's voxel layer, as the seat tops are voxel tops
+        from ssomotion.synthesis.navigation import floor_height
+
+        floor = floor_height(occ) + 0.5 * vs
     out = []
     for name in labels:
         if name not in GLOBAL.names:
