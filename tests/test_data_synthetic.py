@@ -195,3 +195,22 @@ def test_checked_draws_again_until_a_clip_passes():
     assert info == "second" and len(faults) == 1 and "under the floor" in faults[0]
     m, info, faults = syn.checked(lambda: (bad, None), bm, tries=3)
     assert m is None and len(faults) == 3
+
+
+def test_corpus_clips_pass_the_clip_checks_and_some_sits_step_to_the_seat():
+    """``synthetic_clips``: every clip passes :func:`checks.clip_faults`; sits and stand-ups
+    carry their approach (when they have one) in the clip's meta."""
+    from ssomotion.data.clips import Issues
+    from ssomotion.data.corpus import synthetic_clips
+
+    bm = default_body_model()
+    issues = Issues()
+    clips = synthetic_clips(16, 3, bm, issues=issues)
+    assert len(clips) == 16 and list(issues) == []
+    seated = [c for c in clips if c.meta["kind"] in ("sit", "stand_up")]
+    assert len(seated) == 4 and any("approach" in c.meta for c in seated)
+    for c in clips:
+        m = c.motion
+        assert checks.clip_faults(m.joints(bm), m.vertices(bm), m.body_pose, m.actions) == [], c.id
+    stepped = next(c for c in seated if "approach" in c.meta)
+    assert set(stepped.meta["approach"]) == {"distance", "lateral", "turn_deg"}
