@@ -487,7 +487,8 @@ class SitApproach:
     @classmethod
     def sample(cls, rng: np.random.Generator) -> "SitApproach":
         """Half the sits start with the back to the seat (a rollout's approach pose, 0.75-1.05
-        m in front: the official 0.8-1.0 and a margin), a third side on, the rest facing it."""
+        m in front: the official 0.8-1.0 and a margin), three in ten side on (60-110 degrees
+        turned), one in five facing it (150-180); up to 0.2 m to either side."""
         kind = rng.choice(3, p=(0.5, 0.3, 0.2))
         sign = 1.0 if rng.random() < 0.5 else -1.0
         turn = (_u(rng, -25.0, 25.0), sign * _u(rng, 60.0, 110.0), sign * _u(rng, 150.0, 180.0))[kind] * DEG
