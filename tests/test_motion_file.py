@@ -14,7 +14,8 @@ from ssomotion.body.motion import Motion
 from ssomotion.body.motion_file import CORE_KEYS, FORMAT, FORMAT_V1, MotionFile, read_motion_file, write_motion_file
 from ssomotion.errors import InputFileError, ValueRangeError
 from ssomotion.synthesis.api import save_motion
-from ssomotion.synthesis.rollout import RolloutConfig, RolloutResult
+from ssomotion.synthesis.events import RolloutResult
+from ssomotion.synthesis.rollout import RolloutConfig
 from viewer.motion import load_motion
 
 T = 12

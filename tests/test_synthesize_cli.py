@@ -15,7 +15,8 @@ from ssomotion.errors import InputFileError
 from ssomotion.model.checkpoint import read_checkpoint, save_checkpoint
 from ssomotion.scene.rooms import demo_room
 from ssomotion.synthesis import api
-from ssomotion.synthesis.rollout import DenoiseStepEvent, RolloutConfig, RoundStarted
+from ssomotion.synthesis.events import DenoiseStepEvent, RoundStarted
+from ssomotion.synthesis.rollout import RolloutConfig
 
 FAST = ["--steps", "1", "--no-guidance"]
 

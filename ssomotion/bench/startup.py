@@ -31,7 +31,7 @@ _PROBE = """
 import json, sys
 from ssomotion.cli import build_parser
 from ssomotion.commands import synthesize
-from ssomotion.synthesis.rollout import RoundStarted
+from ssomotion.synthesis.events import RoundStarted
 
 args = build_parser().parse_args(["synthesize", "--instruction", sys.argv[1], "-o", sys.argv[2]])
 started = synthesize.start(args, echo=lambda line: None)

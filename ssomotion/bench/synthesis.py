@@ -14,7 +14,8 @@ from pathlib import Path
 
 from ssomotion.conventions import DEFAULT_STEPS
 from ssomotion.model.config import ACTIONS, GuidanceConfig
-from ssomotion.synthesis.rollout import RolloutConfig, RoundDone
+from ssomotion.synthesis.events import RoundDone
+from ssomotion.synthesis.rollout import RolloutConfig
 
 BENCH_INSTRUCTION = "walk to the sofa, then sit on it"
 

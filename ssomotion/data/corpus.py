@@ -195,27 +195,25 @@ def synthetic_clips(n: int, seed: int, body_model, progress: bool = False, issue
     for k in progress_bar(range(n), progress, desc="synthetic", unit="clip"):
         rng = np.random.default_rng(seqs[k])
         kind = kinds[k % len(kinds)]
-        meta: dict = {}
 
         def make():
-            meta.clear()
+            """One draw: the motion and its clip meta."""
             if kind == "walk":
-                return syn.walk(rng, geom), None
+                return syn.walk(rng, geom), {}
             if kind in ("sit", "stand_up"):
                 h = float(rng.uniform(0.35, 0.65))
                 approach = syn.SitApproach.sample(rng) if rng.random() < syn.APPROACH_SHARE else None
                 m, info = (syn.sit_down if kind == "sit" else syn.stand_up)(rng, geom, h, approach=approach)
-                meta.update(seat_height=h, contact=info.contact)
+                meta = {"seat_height": h, "contact": info.contact}
                 if approach is not None:
                     meta["approach"] = {"distance": approach.distance, "lateral": approach.lateral, "turn_deg": float(np.degrees(approach.turn))}
-                return m, info
+                return m, meta
             h = float(rng.uniform(0.40, 0.60))
             m, info = (syn.lie_down if kind == "lie" else syn.get_up)(rng, geom, h)
-            meta.update(surface_height=h, contact=info.contact)
-            return m, info
+            return m, {"surface_height": h, "contact": info.contact}
 
         clip_id = f"synthetic/{kind}_{k:05d}"
-        m, _, faults = syn.checked(make, body_model)
+        m, meta, faults = syn.checked(make, body_model)
         if issues is not None:
             for i, why in enumerate(faults):
                 issues.add(f"{clip_id}: draw {i + 1} failed the clip checks ({why}); " + ("drawn again" if m is not None else "left out"))

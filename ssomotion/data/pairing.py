@@ -392,12 +392,13 @@ def sit_episodes(room: Room, rng, geom: BodyGeometry, body_model, stand_up: bool
             drawn = syn.SitApproach.sample(rng) if rng.random() < syn.APPROACH_SHARE else None
             starts = [drawn] + ([syn.SitApproach(drawn.distance, 0.0, 0.0), None] if drawn is not None else [])
             placed = info = None
+            obstacles = obstacles_for(room, obj, h)
             for approach in dict.fromkeys(starts):
                 motion, info, _ = syn.checked(lambda: gen(rng, geom, h, approach=approach), body_model, tries=2)
                 if motion is None:
                     continue
                 placed = place(motion, target_xy, yaw, body_model)
-                if collision_free(room, placed, body_model, obstacles_for(room, obj, h)):
+                if collision_free(room, placed, body_model, obstacles):
                     break
                 placed = None
             if placed is None:

@@ -21,8 +21,9 @@ from the vertical in any walk or sit frame, is well above the training data's (w
 sits 5.9: people sit down leaning forward) and leaves room for a reclined backrest; a body
 that falls back onto the seat like a plank fails it. The foot-slide bound, 0.15 m of a flat
 foot gliding over the floor while sitting down, is far above the synthetic sits' (under
-0.01 m, stepping back to the seat included); the shipped model's sits glide 0.25-0.6 m
-(the feet skate in under the knees as the pelvis lands), which a person watching sees.
+0.01 m, stepping back to the seat included); the shipped model's sits glide 0.19-0.46 m
+(10th-90th percentile of the 2026-12-24 gate run, worst 1.0: the feet skate in under the
+knees as the pelvis lands), which a person watching sees.
 """
 
 from __future__ import annotations

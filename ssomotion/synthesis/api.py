@@ -24,8 +24,8 @@ from ssomotion.occupancy import BodyFrame, SceneOccupancy
 from ssomotion.paths import asset_path
 from ssomotion.scene import Scene
 from ssomotion.semantics.vocab import GLOBAL, Vocabulary
-from ssomotion.synthesis.events import Event
-from ssomotion.synthesis.rollout import Rollout, RolloutConfig, RolloutResult
+from ssomotion.synthesis.events import Event, RolloutResult
+from ssomotion.synthesis.rollout import Rollout, RolloutConfig
 
 log = logging.getLogger(__name__)
 
@@ -221,7 +221,7 @@ def run_rollout(rollout: Rollout, *, progress: bool = True) -> RolloutResult:
 
     from tqdm.auto import tqdm
 
-    from ssomotion.synthesis.rollout import DenoiseStepEvent, Finished, RoundDone, RoundStarted, TaskSwitched
+    from ssomotion.synthesis.events import DenoiseStepEvent, Finished, RoundDone, RoundStarted, TaskSwitched
 
     events = iter(rollout)
     bar = None

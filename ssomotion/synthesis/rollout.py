@@ -50,7 +50,7 @@ from ssomotion.model.config import ACTIONS, FPS, HINT_DIM, GuidanceConfig, Sampl
 from ssomotion.model.diffusion import GaussianDiffusion
 from ssomotion.model.inputs import ModelInput, round_input
 from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, triplane_fast
-from ssomotion.synthesis.events import (  # noqa: F401 (the events, re-exported: rollout.RoundStarted etc.)
+from ssomotion.synthesis.events import (
     DenoiseStepEvent, Event, Finished, PathPlanned, RolloutResult, RoundDone, RoundStarted, TaskSwitched,
 )
 from ssomotion.synthesis.footlock import FootLockConfig, lock_feet_all
