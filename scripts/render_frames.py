@@ -33,6 +33,8 @@ def main() -> None:
     from ssomotion.penetration import PenetrationMeasure, vertex_penetration
     from ssomotion.scene.loaders import load_scene
     from ssomotion.scene.rooms import demo_room
+    from matplotlib.colors import to_hex
+
     from ssomotion.render import offscreen
     from ssomotion.semantics.groups import CEILING_CLASSES
 
@@ -59,7 +61,7 @@ def main() -> None:
             m = offscreen.mesh(verts[t].copy(), faces)
             obj, flo = measure.depths(verts[t])
             m.point_data["pen"] = ((obj > 0.01) | (flo > 0.01)).astype(float)
-            pl.add_mesh(m, scalars="pen", cmap=[offscreen.SKIN, (1.0, 0.0, 0.0)], clim=(0, 1), show_scalar_bar=False)
+            pl.add_mesh(m, scalars="pen", cmap=[to_hex(offscreen.SKIN), "#ff0000"], clim=(0, 1), show_scalar_bar=False)
             pelvis = joints[t, 0]
             pl.camera.focal_point = (pelvis[0], pelvis[1], 0.7)
             pl.camera.position = (pelvis[0] + 2.6 * d[0], pelvis[1] + 2.6 * d[1], 1.4)
