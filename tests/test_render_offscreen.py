@@ -49,3 +49,29 @@ def test_the_synthetic_strip_shows_a_body_in_every_row(tmp_path):
     assert img.shape[0] == 5 * 420
     for r in range(5):
         assert _skin(img[r * 420 : (r + 1) * 420]).mean() > 0.01, f"row {r} shows no body"
+
+
+@pytest.mark.slow
+def test_the_contact_sheet_script_draws_a_motion(tmp_path):
+    """``scripts/render_frames.py`` (the dev tool the notes' renders come from) on a short
+    standing motion in the demo room: both sheets are written and show the body."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ssomotion.body.model import default_body_model
+    from ssomotion.body.motion import Motion
+    from ssomotion.body.motion_file import write_motion_file
+    from ssomotion.scene.rooms import DEMO_STAND_POSE
+    from ssomotion.synthesis.targets import standing_params
+
+    x, y, heading = DEMO_STAND_POSE
+    stand = standing_params(default_body_model(), (x, y), heading, 0.0)
+    motion = write_motion_file(tmp_path / "stand.npz", Motion(np.repeat(stand[None], 6, axis=0), actions=("walk",) * 6))
+    script = Path(__file__).resolve().parents[1] / "scripts" / "render_frames.py"
+    done = subprocess.run([sys.executable, str(script), str(motion), "-o", str(tmp_path / "sheet"), "--frames", "2"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    for view in ("side", "behind"):
+        img = imageio.imread(tmp_path / f"sheet_{view}.png")
+        assert img.shape[0] == 420 and _skin(img).mean() > 0.01, view
