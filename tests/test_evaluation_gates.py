@@ -223,6 +223,21 @@ def test_evaluate_gates_command_writes_the_gate_table(tmp_path, capsys, tiny_ckp
     assert list((out / "gate_rooms" / "prox" / "scenes_semantics").glob("*_withlabels.ply"))
 
 
+def test_flat_feet_are_read_from_the_lowest_heights():
+    """A foot is flat where its ankle and toe base are within 2 cm of their lowest: a heel
+    lifted 10 cm is not; one frame dipping 5 cm under the floor becomes the lowest and
+    hides the other frames (why the refinement reads a standing body's heights instead)."""
+    from ssomotion.data.checks import flat_feet
+
+    j = np.zeros((10, 22, 3))
+    j[:, [7, 8], 2], j[:, [10, 11], 2] = 0.08, 0.02
+    j[5:, 8, 2] += 0.1  # the right foot lifts its heel from frame 5 on
+    assert flat_feet(j).tolist() == [[True, True]] * 5 + [[True, False]] * 5
+    dipped = j.copy()
+    dipped[3, [7, 10], 2] -= 0.05
+    assert flat_feet(dipped)[:, 0].tolist() == [False] * 3 + [True] + [False] * 6
+
+
 def test_foot_slide_counts_gliding_flat_feet_not_steps(demo):
     """A planted foot that glides 0.3 m scores 0.3; the same distance covered by a step
     (lift, move, land) scores nothing; the sit figures carry it from the arrival on."""

@@ -208,6 +208,30 @@ def test_refinement_keeps_the_trunk_from_falling_back(body, stand):
     assert lean_back(_joints(body, lying)).max() > after.max() + 10.0
 
 
+@pytest.mark.slow
+def test_refinement_plants_a_flat_foot_that_glides_while_sitting(body, stand):
+    """The whole body slides 0.15 m sideways and back while it stands before sitting down:
+    its flat feet glide 0.3 m (the gate's ``foot_slide``). The planted-feet term keeps them
+    where they stand (0.01 m left); without it the smoothness terms take out part of the
+    hump and leave about five times as much (0.05 m)."""
+    from ssomotion.data.checks import foot_slide
+
+    target = pose_at(body, "sit", 0.0, (0.0, -0.3, 0.56)).astype(np.float64)  # seated feet about where it stands
+    params, actions, tasks = _sit_down(body, stand, target, sit_frames=50)
+    params[20:40] = stand  # stands 20 frames, then sits down over 30
+    w = np.linspace(0, 1, 30)[:, None]
+    params[40:] = (1 - w) * stand[None] + w * target[None]
+    params[20:40, 66] += 0.15 * np.sin(np.linspace(0.0, np.pi, 20))
+    plan = [_Task("walk"), _Task("sit", target.astype(np.float32))]
+    runs = interaction_runs(actions, tasks, plan)
+    before = foot_slide(_joints(body, params)[20:41])  # the standing frames (the blend's feet dip under the floor)
+    planted = InteractionRefiner(body, None, 0.0).refine(params, runs)
+    loose = InteractionRefiner(body, None, 0.0, RefineConfig(w_plant=0.0)).refine(params, runs)
+    after, without = foot_slide(_joints(body, planted)[20:41]), foot_slide(_joints(body, loose)[20:41])
+    assert before > 0.25 and after < before / 10 and without > 3 * after, (before, after, without)
+    np.testing.assert_array_equal(planted[:20], params[:20].astype(np.float32))  # the walk as given
+
+
 def test_refinement_turns_the_end_to_the_targets_facing(body, stand):
     """A sit that ends 15 degrees turned from its target at the target's place: the facing
     term turns the hips onto the target's facing (the joint offsets alone move each hip

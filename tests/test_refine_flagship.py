@@ -2,9 +2,8 @@
 14): no timeout, and every per-sample sit gate of ``ssomotion evaluate gates`` holds -- the
 body ends over the sofa's seat facing its front, and no frame has the pelvis jumping or
 speeding, the trunk falling back, the body in the furniture or under the floor (the gates'
-own figures and penetration measure). The one sit gate the shipped model fails here, the
-feet gliding while it sits down (``foot_slide``), is checked on its own as an expected
-failure."""
+own figures and penetration measure), and the feet do not glide over the floor while it
+sits down (``foot_slide``)."""
 
 from __future__ import annotations
 
@@ -32,12 +31,6 @@ def demo():
     return synth, PenetrationMeasure.of_scene(ctx.occ, ctx.scene), plan[-1].target.surface
 
 
-#: Sit gates the shipped checkpoint is known to fail on the flagship (issue 14): its feet
-#: glide 0.41-0.59 m over the floor while it sits down (seeds 0-2) -- it never saw a sit
-#: that steps back to the seat. Checked on their own below, as expected failures.
-KNOWN_FAILING = ("foot_slide",)
-
-
 @pytest.fixture(scope="module")
 def figures_of(demo, tmp_path_factory):
     """The gates' sit figures of the flagship through the CLI, per seed (each run once)."""
@@ -60,21 +53,14 @@ def figures_of(demo, tmp_path_factory):
     return run
 
 
-def _failed(figures: dict[str, float], metrics) -> dict[str, float]:
+def _failed(figures: dict[str, float]) -> dict[str, float]:
     return {g.metric: round(figures[g.metric], 3) for g in GATES
-            if g.task == "sit" and g.kind == "each" and g.metric in metrics and not g.ok(np.array([figures[g.metric]]))[0]}
+            if g.task == "sit" and g.kind == "each" and not g.ok(np.array([figures[g.metric]]))[0]}
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_flagship_sit_passes_the_whole_motion_gates(seed, figures_of, capsys):
     figures = figures_of(seed)
     assert "timed out" not in capsys.readouterr().err
-    others = {g.metric for g in GATES if g.task == "sit" and g.metric not in KNOWN_FAILING}
-    assert not (failed := _failed(figures, others)), failed
-
-
-@pytest.mark.xfail(strict=True, reason="issue 14: the shipped model's feet glide 0.41-0.59 m while it sits down "
-                                       "(it never learned to step back to a seat); passes once a checkpoint steps")
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_flagship_feet_do_not_glide_while_sitting(seed, figures_of):
-    assert not (failed := _failed(figures_of(seed), KNOWN_FAILING)), failed
+    assert "foot_slide" in figures
+    assert not (failed := _failed(figures)), failed

@@ -242,3 +242,15 @@ def test_an_object_part_picks_the_seat():
         assert np.linalg.norm(tp.pelvis[:2] - seat.mean(0)) < 0.2  # centred across the seat, set back toward the back-rest
     nearest = target_pose(scene, occ, SOFA, "sit", body, navigator=nav, sdf=sdf.query, near_xy=far_end)
     assert distance_to_polygon(nearest.pelvis[:2], seats[0]) == 0.0
+
+
+def test_approach_distances_try_the_range_then_farther_out():
+    """A sit's standing spot is searched from the drawn distance through its range (0.35-0.4
+    m: where the seated feet will be), then outward in 5 cm steps up to ``approach_max``."""
+    from ssomotion.synthesis.targets import _distances
+
+    d = _distances(DEFAULT_TARGET.approach, None, DEFAULT_TARGET.approach_max)
+    lo, hi = DEFAULT_TARGET.approach
+    assert d[0] == pytest.approx((lo + hi) / 2) and all(lo <= x <= hi for x in d[:5])
+    assert d[5:] == pytest.approx(np.arange(hi + 0.05, DEFAULT_TARGET.approach_max + 1e-9, 0.05).tolist())
+    assert _distances(DEFAULT_TARGET.leave, None) == _distances(DEFAULT_TARGET.leave, None, None)  # no farther spots

@@ -152,7 +152,7 @@ def test_a_boxed_in_seat_is_a_one_line_error_not_a_motion_through_the_wall(ckpt,
                "--checkpoint", str(ckpt), "-o", str(out / "m.npz")])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "\n" not in err, err
-    assert "cannot sit on chair #1: no standing spot 0.8-1 m in front of the seat" in err and "box it in" in err
+    assert "cannot sit on chair #1: no standing spot 0.35-1 m in front of the seat" in err and "box it in" in err
     assert _nothing_written(out)
 
 

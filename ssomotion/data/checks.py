@@ -158,22 +158,37 @@ def clip_faults(joints: np.ndarray, vertices: np.ndarray, body_pose: np.ndarray,
     return out
 
 
+#: Per side (left, right): the (ankle, toe-base) joints of a foot (SMPL-X 7 / 10, 8 / 11).
+FOOT_SIDES: tuple[tuple[int, int], ...] = ((FOOT_JOINTS[0], FOOT_JOINTS[2]), (FOOT_JOINTS[1], FOOT_JOINTS[3]))
+
+
+def flat_feet(joints: np.ndarray, flat: float = 0.02) -> np.ndarray:
+    """``(T, 2) bool``: per frame of ``joints (T, J, 3)`` and foot (left, right), whether the
+    foot stands flat: both its ankle and its toe-base joint are within ``flat`` (m) of their
+    lowest height over the frames."""
+    j = np.asarray(joints, dtype=np.float64)
+    out = np.zeros((len(j), 2), bool)
+    for side, (ankle, toe) in enumerate(FOOT_SIDES):
+        za, zt = j[:, ankle, 2], j[:, toe, 2]
+        out[:, side] = (za - za.min() < flat) & (zt - zt.min() < flat)
+    return out
+
+
 def foot_slide(joints: np.ndarray, flat: float = 0.02) -> float:
     """The most either foot slides over the floor while it stands flat, metres: per foot, the
     horizontal path of its toe-base joint (SMPL-X 10 / 11) summed over consecutive frames in
-    which both its ankle and its toe-base joint are within ``flat`` of their lowest height
-    in ``joints (T, J, 3)``; the larger of the two feet. A foot that steps (lifts, moves,
-    lands) or rolls over heel or toe adds nothing; a planted foot that glides adds its
-    glide. Synthetic sits, stepping back to the seat included: under 0.01 m."""
+    which it stands flat (:func:`flat_feet`) in ``joints (T, J, 3)``; the larger of the two
+    feet. A foot that steps (lifts, moves, lands) or rolls over heel or toe adds nothing; a
+    planted foot that glides adds its glide. Synthetic sits, stepping back to the seat
+    included: under 0.01 m."""
     j = np.asarray(joints, dtype=np.float64)
     if len(j) < 2:
         return 0.0
+    down = flat_feet(j, flat)
     out = 0.0
-    for ankle, toe in ((FOOT_JOINTS[0], FOOT_JOINTS[2]), (FOOT_JOINTS[1], FOOT_JOINTS[3])):
-        za, zt = j[:, ankle, 2], j[:, toe, 2]
-        down = (za - za.min() < flat) & (zt - zt.min() < flat)
+    for side, (_, toe) in enumerate(FOOT_SIDES):
         step = np.linalg.norm(np.diff(j[:, toe, :2], axis=0), axis=-1)
-        out = max(out, float((step * (down[1:] & down[:-1])).sum()))
+        out = max(out, float((step * (down[1:, side] & down[:-1, side])).sum()))
     return out
 
 

@@ -135,10 +135,19 @@ class TargetConfig:
 
     Attributes:
         approach: distance of the standing approach pose in front of the seated pelvis
-            before sitting, metres (official ``walk_sit``: 0.8 + U(0, 0.2)). Our training
-            sits start 0.4-0.5 m in front, so the sit round slides the body back; 0.6-0.75 m
-            was tried and put the legs 0.12-0.14 m into the demo sofa's front in the first sit
-            frame of every flagship seed (0.06 m from 0.8-1.0).
+            before sitting, metres (*ours*; official ``walk_sit``: 0.8 + U(0, 0.2)). A person
+            walks up to the seat and sits down about where the seated feet will be; the
+            seated ankles of our target poses are about 0.33 m in front of the pelvis. From
+            0.8-1.0 m the shipped model kept the feet where the walk left them while the
+            pelvis went back 0.85 m, then slid them in under the knees: a flat foot glided
+            0.41-0.67 m in the flagship sit (seeds 0-4; the gate's ``foot_slide`` allows
+            0.15). With the refinement's planted-feet term, flagship seeds 0-9 glide at most
+            0.057 m from 0.35-0.40 m (the feet then travel 0.05-0.30 m, stepping) and at
+            most 0.145 from 0.40-0.50. An earlier 0.6-0.75 m try, before the refinement and
+            the foot lock kept legs out of furniture, put the legs 0.12-0.14 m into the
+            demo sofa's front; now the worst flagship furniture depth is 0.061 m.
+        approach_max: farther spots are searched, straight in front first, up to this
+            distance (m) where none in ``approach`` fits a body.
         leave: the same after standing up (official ``sit_walk``: 0.6 + U(0, 0.2)).
         lie_approach: distance of the standing pose beside a bed from the lying pelvis
             (*ours*: the bed's half width + this is searched outward).
@@ -164,7 +173,8 @@ class TargetConfig:
         softmin: temperature of the soft minimum of contact heights, metres.
     """
 
-    approach: Range = (0.8, 1.0)
+    approach: Range = (0.35, 0.4)
+    approach_max: float = 1.0
     leave: Range = (0.6, 0.8)
     lie_approach: Range = (0.3, 0.5)
     sit_back: float = 0.12

@@ -449,6 +449,40 @@ class Navigator:
     def is_walkable(self, xy: np.ndarray, radius: str = "loose") -> np.ndarray:
         return self.map(radius).is_walkable(xy)
 
+    def can_reach(self, from_xy: Sequence[float], xy: Sequence[float], reach: float = 0.3) -> bool:
+        """Whether a body at ``from_xy`` can walk to the spot ``xy`` (world ``(2,)``) and stand
+        there: on some map (loose first), the floor reachable from ``from_xy`` comes within
+        ``reach`` m of ``xy`` and the straight way from there is walkable on the tightest
+        map (what :meth:`extend_to` adds to a path). A spot in a gap that furniture closes
+        off is not reachable, however narrow an agent would fit in it."""
+        xy = np.asarray(xy, float)[:2]
+        tight = self.map(list(self.config.radii)[-1])
+        for name in self.config.radii:
+            walk = self.map(name)
+            start, d = walk.nearest(from_xy)
+            if d > self.config.start_snap:
+                continue
+            comp = walk.components()
+            s_ij = walk.cell_of(start)
+            near, gap = walk.nearest(xy, comp == comp[s_ij[0], s_ij[1]])
+            if gap <= reach and tight.segment_walkable(near, xy):
+                return True
+        return False
+
+    def extend_to(self, path: Path, xy: Sequence[float]) -> Path:
+        """``path`` with the exact spot ``xy`` (world ``(2,)``) as its last waypoint, when its
+        goal snapped off it (a looser map's agent stands farther from furniture than a tight
+        spot beside a seat) and the straight way from its goal to ``xy`` is walkable on the
+        tightest map, which the extended path is then labelled with (every part of it is
+        walkable there); ``path`` itself otherwise."""
+        xy = np.asarray(xy, float)[:2]
+        if np.linalg.norm(path.goal - xy) < 1e-9:
+            return path
+        name = list(self.config.radii)[-1]
+        if not self.map(name).segment_walkable(path.goal, xy):
+            return path
+        return Path(np.concatenate([path.waypoints, xy[None]]), path.speed, name, path.goal_requested)
+
 
 #: m of free floor around a default start: a standing body's half width with its arms.
 START_CLEARANCE = 0.3

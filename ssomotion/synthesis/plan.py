@@ -241,6 +241,8 @@ class Planner:
             raise SSOMotionError(f"{task.text!r}: walk where?")
         speed = self.config.timing.speed("walk", self.rng)
         path = self.navigator.plan(state.xy, goal, speed)
+        if target is not None:  # the approach spot itself: a seat is sat on from where one stands
+            path = self.navigator.extend_to(path, goal)
         heading = target.approach_heading_deg if target is not None else path.final_heading_deg
         goal_params = self.standing(path.goal, heading) if target is not None else None
         out.append(PlannedTask("walk", task, inserted, state.xy.copy(), state.heading_deg, path.goal.copy(), heading,

@@ -35,6 +35,12 @@ forward kinematics (joints and a few hundred surface points from one 22-joint pa
   -88 while the target faces 180), and the joint offsets alone then whip the body round in
   the last frames (90 degrees in half a second) or leave it 10 degrees off: 10 degrees of
   hips move each hip 2 cm;
+- **planted feet** (sits only): a foot that stands flat in two consecutive frames (its
+  ankle and toe base within ``plant_flat`` of a standing body's heights, read from each
+  iteration's motion without a gradient) does not move between them:
+  the horizontal path of its ankle and toe-base joints, a smoothed absolute value, so the
+  term costs the distance a foot glides (the gate's ``foot_slide``) and not its square,
+  which a glide spread thinly over many frames would make cheap;
 - **prior**: squared displacement, so what is fine stays as synthesised.
 
 Every term is a mean over the window's frames. The result is kept only where it lowers the
@@ -54,6 +60,7 @@ from torch import Tensor
 
 from ssomotion.body.posture import facing, lean_back
 from ssomotion.conventions import FPS
+from ssomotion.data.checks import FOOT_SIDES
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.sdf import NearSurface
 from ssomotion.synthesis.footlock import runs
@@ -108,6 +115,16 @@ class RefineConfig:
             left a fall of up to 34 degrees in the frames where the body lands on the seat
             (12 of 30 gate sit samples in five rooms over the gate's 20); 5 and 2000 left at
             most 18, the furniture depth and the facing as they were.
+        w_plant, plant_flat, plant_eps: per m of a flat foot's glide (its ankle and toe-base
+            joints, ``sqrt(d^2 + eps^2) - eps`` per frame pair) in sits, a foot being flat
+            while both joints are within ``plant_flat`` of a standing body's heights
+            (:func:`standing_feet`; the gate reads them from their lowest, which in a
+            synthesised sit can be a frame under the floor). 300:
+            flagship seeds 0-9 glide at most 0.057 m (0.41-0.67 before, seeds 0-4, from the
+            old 0.8-1.0 m approach); 1000 and 3000 left more on seeds 0 and 9 (0.14-0.21),
+            Adam's steps being per number. The mask read once from the synthesised sit
+            instead of each iteration missed the feet the floor term brings down (seed 3:
+            0.20 m left).
         w_prior, w_residual: per unit^2 of the smooth displacement / the per-frame residual,
             summed over the 69 numbers.
         fps: frames per second of the motion.
@@ -131,6 +148,9 @@ class RefineConfig:
     w_turn: float = 3000.0
     max_lean_deg: float = 5.0
     w_lean: float = 2000.0
+    w_plant: float = 300.0
+    plant_flat: float = 0.02
+    plant_eps: float = 0.002
     w_prior: float = 0.01
     w_residual: float = 1.0
     fps: float = float(FPS)
@@ -195,6 +215,7 @@ class InteractionRefiner:
             legs = leg_point_ids(body, config.leg_points)
             ids = torch.cat([ids, legs[~torch.isin(legs, ids)]])
         self.skinner = point_skinner(body, ids)
+        self.rest_feet = standing_feet(body)
         if self.skinner is None:
             raise ValueRangeError("the interaction refinement needs a BodyModel (forward kinematics with skinned points)")
 
@@ -295,7 +316,26 @@ class InteractionRefiner:
             out["facing"] = (cfg.w_facing * (ahead - facing(lay.goal_joints)).pow(2).sum(-1), lay.per_target)
         if cfg.w_turn > 0:
             out["turn"] = (cfg.w_turn * (ahead - lay.path_facing).pow(2).sum(-1), lay.per_turn)
+        if cfg.w_plant > 0 and len(q) > 1:
+            feet = joints[:, list(FOOT_SIDES)]  # (N, 2 sides, (ankle, toe), 3)
+            with torch.no_grad():  # flat where both joints are near a standing body's heights (read anew each step)
+                flat = (feet[..., 2] < torch.as_tensor(self.rest_feet + self.floor_z + cfg.plant_flat, dtype=q.dtype)).all(-1)
+                planted = (flat[1:] & flat[:-1]).to(q.dtype) * lay.plant_pairs[:, None]  # (N-1, 2)
+            step = (feet[1:] - feet[:-1])[..., :2]
+            glide = (step.pow(2).sum(-1) + cfg.plant_eps ** 2).sqrt() - cfg.plant_eps  # (N-1, 2, 2)
+            out["plant"] = (cfg.w_plant * (glide.sum(-1) * planted).sum(-1), lay.per_pair)
         return out
+
+
+@functools.lru_cache(maxsize=8)
+def standing_feet(body) -> np.ndarray:
+    """``(2,)`` heights above the floor of the ankle and toe-base joints of ``body``
+    standing on it (m; the mannequin: 0.085, 0.026)."""
+    from ssomotion.body.poses import named_pose, place_on_floor
+
+    with torch.no_grad():
+        j = body.joints(torch.as_tensor(place_on_floor(body, named_pose("stand"))[None], dtype=torch.float32))[0].numpy()
+    return j[list(FOOT_SIDES[0]), 2].astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -317,7 +357,8 @@ class _Layout:
     (lean term), 0 in lie-downs; ``per_target (N,)`` 1/hold on the last ``hold`` free frames
     of a window with a target pose, whose joints are ``goal_joints (N, 22, 3)`` there;
     ``per_turn (N,)`` 1/(free frames) on the free frames of such a window, whose facing path
-    (see the module docstring) is ``path_facing (N, 2)``."""
+    (see the module docstring) is ``path_facing (N, 2)``; ``plant_pairs (N-1,)`` 1 for a
+    frame pair inside a sit's free frames (the planted-feet term), 0 elsewhere."""
 
     spans: tuple[tuple[int, int], ...]
     window: Tensor
@@ -330,6 +371,7 @@ class _Layout:
     goal_joints: Tensor
     per_turn: Tensor
     path_facing: Tensor
+    plant_pairs: Tensor
 
     @classmethod
     def of(cls, windows: Sequence[_Window], body) -> "_Layout":
@@ -345,10 +387,13 @@ class _Layout:
         goal = np.zeros((n, 22, 3), np.float32)
         turn = np.zeros(n)
         path = np.zeros((n, 2), np.float32)
+        plant = np.zeros(max(n - 1, 0), np.float32)
         for w, (a, b) in zip(windows, spans):
             free[a + w.lo:a + w.hi] = True
             if w.run.action != "lie":
                 upright[a:b] = 1.0 / (b - a)
+            if w.run.action == "sit":
+                plant[a + w.lo:a + w.hi - 1] = 1.0
             if w.run.goal is not None:
                 hold = min(w.run.hold, w.hi - w.lo)
                 with torch.no_grad():
@@ -366,7 +411,7 @@ class _Layout:
 
         f = functools.partial(torch.tensor, dtype=torch.float32)
         return cls(spans, torch.as_tensor(window), torch.as_tensor(free), f(per_frame), f(within(1)), f(within(2)),
-                   f(upright), f(target), torch.as_tensor(goal), f(turn), torch.as_tensor(path))
+                   f(upright), f(target), torch.as_tensor(goal), f(turn), torch.as_tensor(path), f(plant))
 
 
 def _turn_path(ends: np.ndarray, frames: int, hold: int) -> np.ndarray:

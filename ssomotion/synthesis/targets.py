@@ -12,9 +12,10 @@ step (a few Adam steps on translation, yaw and small pose offsets):
 * **refinement**: penetration ``mean ReLU(-sdf)`` over the body vertices, contact
   ``|softmin z - surface|`` of the vertices near the pelvis, for sitting also feet on the
   floor, plus L2 priors on the changes;
-* **approach**: a standing spot ``approach`` (0.8-1.0 m, official) in front of the seated
-  pelvis on walkable floor, facing the seat's front (back to the seat); beside the bed for
-  lying. :attr:`TargetPose.leave_xy` is where standing up ends (0.6-0.8 m, official).
+* **approach**: a standing spot ``approach`` (0.35-0.4 m; official 0.8-1.0, see
+  :class:`~ssomotion.synthesis.config.TargetConfig`) in front of the seated pelvis on
+  walkable floor, farther out up to ``approach_max`` where that does not fit, facing the
+  seat's front (back to the seat); beside the bed for lying. :attr:`TargetPose.leave_xy` is where standing up ends (0.6-0.8 m, official).
 
 Body parameters follow :mod:`ssomotion.body.model`: 69 numbers, SMPL-X parameters directly
 in the Z-up world; the pelvis is ``J0 + transl`` whatever the orientation.
@@ -264,41 +265,55 @@ def refine(body_model, params: np.ndarray, kind: str, sdf: SDFQuery, surface_z: 
 # --------------------------------------------------------------------------- approach
 def _spot(navigator: Navigator, origin: np.ndarray, direction: np.ndarray, distances: Sequence[float],
           turns: Sequence[float] = (0, 15, -15, 30, -30, 45, -45, 60, -60),
-          target_box: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+          target_box: np.ndarray | None = None, near_first: bool = False,
+          from_xy: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """First walkable ``origin + d * rotate(direction, turn)`` (loose map first, then
     tighter) from which the straight way to ``origin`` is clear, and its direction from
     ``origin``; None when there is none (the body has nowhere to stand there: a spot farther
-    off would be reached through what blocks these).
+    off would be reached through what blocks these). ``near_first``: the least turn, then
+    the first of ``distances``, that fits on any map (tried loose to tight) wins over a
+    roomier spot farther off (a sit's approach: one stands close to a seat, straight in
+    front of it where that fits); otherwise the loosest map that has a spot wins. With
+    ``from_xy``, a spot must also be reachable from there (:meth:`Navigator.can_reach`).
 
     Clear: every point of the segment is walkable on that map or inside ``target_box``
     (``(2, 2)`` xy box of the object sat / lain on, grown by the map's agent radius and a
     cell); None: not checked. A spot behind a cabinet that closes the seat in is not one."""
-    for radius in navigator.config.radii:
+    def fits(radius: str, turn: float, dist: float) -> tuple[np.ndarray, np.ndarray] | None:
         walk = navigator.map(radius)
-        grow = walk.radius + walk.cell if target_box is not None else 0.0
-        for turn in turns:
-            a = math.radians(turn)
-            d = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ direction
-            for dist in distances:
-                xy = origin + dist * d
-                if not walk.is_walkable(xy):
-                    continue
-                if target_box is not None:
-                    pts = walk.segment_points(xy, origin)
-                    inside = np.all((pts >= target_box[0] - grow) & (pts <= target_box[1] + grow), axis=1)
-                    if not np.all(inside | walk.is_walkable(pts)):
-                        continue
-                return xy, d
-    return None
+        a = math.radians(turn)
+        d = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]) @ direction
+        xy = origin + dist * d
+        if not walk.is_walkable(xy):
+            return None
+        if target_box is not None:
+            grow = walk.radius + walk.cell
+            pts = walk.segment_points(xy, origin)
+            inside = np.all((pts >= target_box[0] - grow) & (pts <= target_box[1] + grow), axis=1)
+            if not np.all(inside | walk.is_walkable(pts)):
+                return None
+        if from_xy is not None and not navigator.can_reach(from_xy, xy):
+            return None
+        return xy, d
+
+    radii = tuple(navigator.config.radii)
+    order = ((r, t, d) for t in turns for d in distances for r in radii) if near_first else \
+        ((r, t, d) for r in radii for t in turns for d in distances)
+    return next((found for found in (fits(*o) for o in order) if found is not None), None)
 
 
 class NoApproachError(SSOMotionError):
     """No standing spot fits where a target pose is approached from (see :func:`approach_spots`)."""
 
 
-def _distances(r: Range, rng: np.random.Generator | None) -> list[float]:
+def _distances(r: Range, rng: np.random.Generator | None, beyond: float | None = None) -> list[float]:
+    """A draw from ``r``, the rest of ``r`` and then, up to ``beyond`` (m), farther out:
+    the spot is as near as fits straight ahead before it turns."""
     first = pick(r, rng)
-    return [first] + [float(x) for x in np.linspace(r[0], r[1], 5) if abs(x - first) > 1e-9]
+    out = [first] + [float(x) for x in np.linspace(r[0], r[1], 5) if abs(x - first) > 1e-9]
+    if beyond is not None and beyond > r[1]:
+        out += [float(x) for x in np.arange(r[1] + 0.05, beyond + 1e-9, 0.05)]
+    return out
 
 
 def approach_spots(navigator: Navigator, kind: str, pelvis: np.ndarray, heading_deg: float, surface: Surface,
@@ -312,9 +327,10 @@ def approach_spots(navigator: Navigator, kind: str, pelvis: np.ndarray, heading_
     p = np.asarray(pelvis, float)[:2]
     if kind == "sit":
         front = direction_of(math.radians(heading_deg))
-        found = _spot(navigator, p, front, _distances(config.approach, rng), target_box=target_box)
+        found = _spot(navigator, p, front, _distances(config.approach, rng, config.approach_max), target_box=target_box,
+                      near_first=True, from_xy=near_xy)
         if found is None:
-            raise NoApproachError(f"no standing spot {config.approach[0]:g}-{config.approach[1]:g} m in front of the seat "
+            raise NoApproachError(f"no standing spot {config.approach[0]:g}-{config.approach_max:g} m in front of the seat "
                                   "(within 60 degrees of its front) has room for a body and a clear way to it")
         approach, d = found
         leave = _spot(navigator, p, front, _distances(config.leave, rng), target_box=target_box)
