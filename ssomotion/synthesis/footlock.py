@@ -41,6 +41,7 @@ import torch
 
 from ssomotion.body.posture import lean_back
 from ssomotion.body.skeleton import PELVIS, joint_index
+from ssomotion.data.checks import FOOT_SIDES
 from ssomotion.errors import ValueRangeError
 
 #: Leg joints whose rotations the fit changes (SMPL-X hips, knees, ankles).
@@ -49,8 +50,8 @@ LEG_JOINTS: tuple[int, ...] = tuple(joint_index(f"{side}_{j}") for j in ("hip", 
 SPINE_JOINTS: tuple[int, ...] = tuple(joint_index(j) for j in ("spine1", "spine2", "spine3"))
 #: Adam's eps for the spine rotations (rad): a gradient well under it moves them little.
 SPINE_ADAM_EPS = 1e-3
-#: Per side (left, right): the (ankle, foot) joints that are locked.
-FOOT_PAIRS: tuple[tuple[int, int], ...] = tuple((joint_index(f"{side}_ankle"), joint_index(f"{side}_foot")) for side in ("left", "right"))
+#: Per side (left, right): the (ankle, foot) joints that are locked (the feet the gates read).
+FOOT_PAIRS: tuple[tuple[int, int], ...] = FOOT_SIDES
 ANKLES: tuple[int, ...] = tuple(ankle for ankle, _ in FOOT_PAIRS)
 
 
