@@ -36,8 +36,9 @@ forward kinematics (joints and a few hundred surface points from one 22-joint pa
   the last frames (90 degrees in half a second) or leave it 10 degrees off: 10 degrees of
   hips move each hip 2 cm;
 - **planted feet** (sits only): a foot that stands flat in two consecutive frames (its
-  ankle and toe base within ``plant_flat`` of a standing body's heights, read from each
-  iteration's motion without a gradient) does not move between them:
+  ankle and toe base within ``plant_flat`` of their lowest over the run, as the gate reads
+  it, or of a standing body's heights; read from each iteration's motion, without a
+  gradient) does not move between them:
   the horizontal path of its ankle and toe-base joints, a smoothed absolute value, so the
   term costs the distance a foot glides (the gate's ``foot_slide``) and not its square,
   which a glide spread thinly over many frames would make cheap;
@@ -318,13 +319,27 @@ class InteractionRefiner:
             out["turn"] = (cfg.w_turn * (ahead - lay.path_facing).pow(2).sum(-1), lay.per_turn)
         if cfg.w_plant > 0 and len(q) > 1:
             feet = joints[:, list(FOOT_SIDES)]  # (N, 2 sides, (ankle, toe), 3)
-            with torch.no_grad():  # flat where both joints are near a standing body's heights (read anew each step)
-                flat = (feet[..., 2] < torch.as_tensor(self.rest_feet + self.floor_z + cfg.plant_flat, dtype=q.dtype)).all(-1)
-                planted = (flat[1:] & flat[:-1]).to(q.dtype) * lay.plant_pairs[:, None]  # (N-1, 2)
+            with torch.no_grad():
+                planted = self._planted(feet[..., 2], lay)
             step = (feet[1:] - feet[:-1])[..., :2]
             glide = (step.pow(2).sum(-1) + cfg.plant_eps ** 2).sqrt() - cfg.plant_eps  # (N-1, 2, 2)
             out["plant"] = (cfg.w_plant * (glide.sum(-1) * planted).sum(-1), lay.per_pair)
         return out
+
+
+    def _planted(self, z: Tensor, lay: "_Layout") -> Tensor:
+        """``(N-1, 2)`` 1 where a foot stands flat in both frames of a pair inside a sit's
+        free frames, from the ankle and toe-base heights ``z (N, 2, 2)``: within
+        ``plant_flat`` of their lowest over the run (the gate's reading) or of a standing
+        body's heights (a run whose feet dip under the floor has its lowest there)."""
+        cfg = self.config
+        run = lay.plant_frames > 0
+        idx = lay.window[:, None, None].expand_as(z)
+        lowest = torch.full((len(lay.spans), 2, 2), math.inf, dtype=z.dtype).scatter_reduce(
+            0, idx, torch.where(run[:, None, None], z, torch.full_like(z, math.inf)), "amin")[lay.window]
+        rest = torch.as_tensor(self.rest_feet + self.floor_z, dtype=z.dtype)
+        flat = ((z - lowest < cfg.plant_flat) | (z < rest + cfg.plant_flat)).all(-1) & run[:, None]
+        return (flat[1:] & flat[:-1]).to(z.dtype)
 
 
 @functools.lru_cache(maxsize=8)
@@ -357,8 +372,8 @@ class _Layout:
     (lean term), 0 in lie-downs; ``per_target (N,)`` 1/hold on the last ``hold`` free frames
     of a window with a target pose, whose joints are ``goal_joints (N, 22, 3)`` there;
     ``per_turn (N,)`` 1/(free frames) on the free frames of such a window, whose facing path
-    (see the module docstring) is ``path_facing (N, 2)``; ``plant_pairs (N-1,)`` 1 for a
-    frame pair inside a sit's free frames (the planted-feet term), 0 elsewhere."""
+    (see the module docstring) is ``path_facing (N, 2)``; ``plant_frames (N,)`` 1 on a
+    sit's free frames (the planted-feet term), 0 elsewhere."""
 
     spans: tuple[tuple[int, int], ...]
     window: Tensor
@@ -371,7 +386,7 @@ class _Layout:
     goal_joints: Tensor
     per_turn: Tensor
     path_facing: Tensor
-    plant_pairs: Tensor
+    plant_frames: Tensor
 
     @classmethod
     def of(cls, windows: Sequence[_Window], body) -> "_Layout":
@@ -387,13 +402,13 @@ class _Layout:
         goal = np.zeros((n, 22, 3), np.float32)
         turn = np.zeros(n)
         path = np.zeros((n, 2), np.float32)
-        plant = np.zeros(max(n - 1, 0), np.float32)
+        plant = np.zeros(n, np.float32)
         for w, (a, b) in zip(windows, spans):
             free[a + w.lo:a + w.hi] = True
             if w.run.action != "lie":
                 upright[a:b] = 1.0 / (b - a)
             if w.run.action == "sit":
-                plant[a + w.lo:a + w.hi - 1] = 1.0
+                plant[a + w.lo:a + w.hi] = 1.0
             if w.run.goal is not None:
                 hold = min(w.run.hold, w.hi - w.lo)
                 with torch.no_grad():
