@@ -156,6 +156,24 @@ def test_every_frame_figures_catch_one_bad_frame(body, demo):
     assert bad["speed_max"] > 10 and bad["acc_max"] > 300 and bad["timeout"] == 1.0
 
 
+def test_foot_speed_catches_a_foot_that_jumps_between_two_frames(body, demo):
+    """A slow walk whose left leg swings 60 degrees forward in one frame and back in the
+    next: the pelvis keeps its pace (speed 0.9 m/s) while a foot crosses the floor at well
+    over the 7 m/s bound; the clean walk's feet move with the pelvis."""
+    _, m = demo
+    x, y, _ = DEMO_STAND_POSE
+    frames = np.stack([_stand(body, x + 0.03 * k, y) for k in range(20)])
+    j, v = _posed(body, frames)
+    clean = wm.locomotion_figures(j, v, measure=m, fps=30)
+    assert clean["foot_speed_max"] == pytest.approx(0.9, abs=0.05)
+    frames[10, 3] -= np.radians(60.0)  # left hip (joint 1) flexed: the foot kicks forward
+    j, v = _posed(body, frames)
+    bad = wm.locomotion_figures(j, v, measure=m, fps=30)
+    assert bad["speed_max"] == pytest.approx(0.9, abs=0.01) and bad["foot_speed_max"] > 7.0
+    (gate,) = [g for g in GATES if g.task == "locomotion" and g.metric == "foot_speed_max"]
+    assert not gate.ok(np.array([bad["foot_speed_max"]]))[0] and gate.ok(np.array([clean["foot_speed_max"]]))[0]
+
+
 @pytest.mark.slow
 def test_sit_figures_of_a_seated_body(body, demo):
     scene, m = demo
@@ -217,7 +235,7 @@ def test_evaluate_gates_command_writes_the_gate_table(tmp_path, capsys, tiny_ckp
     assert {(r["task"], r["metric"]) for r in data["gates"]} == {(g.task, g.metric) for g in GATES}
     got = {(r["task"], r["metric"]): r for r in data["gates"]}
     for task in ("locomotion", "sit", "lie"):
-        for metric in ("depth_objects", "depth_floor", "speed_max", "acc_max", "timeout"):
+        for metric in ("depth_objects", "depth_floor", "speed_max", "acc_max", "foot_speed_max", "timeout"):
             assert got[(task, metric)]["value"] is not None and got[(task, metric)]["n"] == 1
     assert (out / "gates.md").read_text() in text and (out / "results.json").is_file()
     assert list((out / "gate_rooms" / "prox" / "scenes_semantics").glob("*_withlabels.ply"))

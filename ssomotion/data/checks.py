@@ -23,6 +23,10 @@ CONTACT_HEIGHT = 0.05
 SPEED_BOUND = 3.0
 ACC_BOUND = 15.0
 LEAN_BOUND = 20.0
+#: m/s no foot joint (ankles, toe bases) exceeds in any frame: a swinging foot, not a foot
+#: that jumps across the floor between two frames (40 synthetic walks peak at 5.4, median
+#: 4.5; sits, stand-ups and lie-downs at 2.5). The synthesis gates read it.
+FOOT_SPEED_BOUND = 7.0
 #: Actions whose frames keep the trunk upright (a stand-up may start lying).
 UPRIGHT_ACTIONS = ("walk", "sit")
 #: Deepest a training clip's vertex may go under the floor, metres.

@@ -21,9 +21,12 @@ from the vertical in any walk or sit frame, is well above the training data's (w
 sits 5.9: people sit down leaning forward) and leaves room for a reclined backrest; a body
 that falls back onto the seat like a plank fails it. The foot-slide bound, 0.15 m of a flat
 foot gliding over the floor while sitting down, is far above the synthetic sits' (under
-0.01 m, stepping back to the seat included); the shipped model's sits glide 0.19-0.46 m
-(10th-90th percentile of the 2026-12-24 gate run, worst 1.0: the feet skate in under the
-knees as the pelvis lands), which a person watching sees.
+0.01 m, stepping back to the seat included); the shipped model's sits glided 0.19-0.46 m
+(10th-90th percentile of the 2026-12-24 gate run at e51c3fd, worst 1.0: the feet skated in
+under the knees as the pelvis landed), which a person watching sees. The foot-speed bound,
+7 m/s for any ankle or toe-base joint in any frame, is above the synthetic walks' swing
+(peak 5.4) and catches a foot that jumps across the floor between two frames (a
+pelvis-only speed gate does not).
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ssomotion.body.heading import heading_towards
-from ssomotion.data.checks import ACC_BOUND, LEAN_BOUND, SPEED_BOUND
+from ssomotion.data.checks import ACC_BOUND, FOOT_SPEED_BOUND, LEAN_BOUND, SPEED_BOUND
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.evaluation.episodes import (
     DEFAULT_INTERACTION,
@@ -110,6 +113,7 @@ def _every_frame(task: str, depth: float) -> tuple[Gate, ...]:
         Gate(task, "depth_floor", "<=", 0.05, "worst vertex depth under the floor, any frame (m)"),
         Gate(task, "speed_max", "<=", SPEED_BOUND, "pelvis speed, any frame (m/s)"),
         Gate(task, "acc_max", "<=", ACC_BOUND, "pelvis acceleration, any frame (m/s^2)"),
+        Gate(task, "foot_speed_max", "<=", FOOT_SPEED_BOUND, "fastest foot joint, any frame (m/s)"),
         Gate(task, "timeout", "<=", 0.0, "no round-cap timeout", share=0.95),
     )
 

@@ -7,7 +7,9 @@ figures score the whole body in every frame (ours, for the gates of
 * every task: ``depth_objects`` / ``depth_floor``, the deepest vertex of the worst frame into
   the furniture and walls / under the floor (:mod:`ssomotion.penetration`);
   ``speed_max`` (m/s) and ``acc_max`` (m/s^2), the pelvis' fastest frame and its largest
-  acceleration (forward and second differences at the motion's fps); ``lean_back_max``, the
+  acceleration (forward and second differences at the motion's fps); ``foot_speed_max``
+  (m/s), the fastest foot joint of any frame (:func:`ssomotion.data.checks.foot_speed`: a
+  foot that jumps across the floor between two frames); ``lean_back_max``, the
   most the trunk leans back from the vertical in any frame, degrees (:func:`lean_back`);
   ``timeout`` 1.0 when a task of the sample hit its round cap;
 * sit (with a seat: polygon, height, front): ``facing_err`` between the final body facing
@@ -34,7 +36,7 @@ import torch
 
 from ssomotion.body import posture
 from ssomotion.body.skeleton import PELVIS
-from ssomotion.data.checks import foot_slide, lean_back, pelvis_acceleration, pelvis_speed
+from ssomotion.data.checks import foot_slide, foot_speed, lean_back, pelvis_acceleration, pelvis_speed
 from ssomotion.evaluation.metrics import distance_to_polygon
 from ssomotion.penetration import PenetrationMeasure, PenetrationProfile, vertex_penetration
 
@@ -101,6 +103,7 @@ def _every_frame(joints: np.ndarray, vertices: np.ndarray, info: SampleInfo, mea
         "depth_floor": prof.floor.max_depth,
         "speed_max": float(speed.max()) if len(speed) else 0.0,
         "acc_max": float(acc.max()) if len(acc) else 0.0,
+        "foot_speed_max": float(foot_speed(joints, fps).max()) if len(joints) > 1 else 0.0,
         "timeout": 1.0 if info.timed_out else 0.0,
     }
     return figures, prof
