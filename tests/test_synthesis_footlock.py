@@ -70,6 +70,25 @@ def test_targets_hold_each_run_and_interpolate_the_offset_between_runs():
     np.testing.assert_array_equal(foot_targets(feet, np.zeros(frames, int))[:, 1], feet[:, 1])
 
 
+def test_two_locks_of_one_foot_with_no_swing_between_spread_their_jump():
+    """The model slides the left foot 0.8 m while it stands, hands the stance to the right
+    foot for 4 frames and takes it back: with overlaps of 2 the left's two locks meet and
+    its target jumps 0.8 m in one frame (the flagship walk's foot did, at 26.6 m/s). With
+    ``max_step`` the jump is spread over enough frames to take at most that a frame."""
+    frames = 30
+    feet = np.zeros((frames, 2, 2, 3))
+    feet[:, 0, :, 1] = np.linspace(0.0, 0.8, frames)[:, None]  # the left foot drifts forward
+    stance = np.array([0] * 13 + [1] * 4 + [0] * 13)
+    jump = foot_targets(feet, stance, overlap=2)
+    step = lambda tg: np.linalg.norm(np.diff(tg[:, 0, 0, :2], axis=0), axis=-1)  # noqa: E731
+    assert step(jump).max() > 0.3
+    spread = foot_targets(feet, stance, overlap=2, max_step=5.0 / 30)
+    assert step(spread).max() <= 5.0 / 30 + 1e-9
+    np.testing.assert_allclose(spread[:5, 0], jump[:5, 0])  # the locks away from the jump stay
+    np.testing.assert_allclose(spread[-5:, 0], jump[-5:, 0])
+    np.testing.assert_array_equal(spread[:, 1], jump[:, 1])  # the right foot's targets as they were
+
+
 def _gliding_stand(body, speed: float = 0.3, frames: int = 20) -> np.ndarray:
     """A standing pose slid forward at ``speed`` m/s: both feet skate."""
     p = np.repeat(np.asarray(named_pose("stand", body), np.float32)[None], frames, 0)

@@ -41,6 +41,7 @@ import torch
 
 from ssomotion.body.posture import lean_back
 from ssomotion.body.skeleton import PELVIS, joint_index
+from ssomotion.conventions import FPS
 from ssomotion.data.checks import FOOT_SIDES
 from ssomotion.errors import ValueRangeError
 
@@ -99,6 +100,11 @@ class FootLockConfig:
             vertical before the hinge ``lean_weight * ReLU(lean - max_lean)^2`` (per rad^2)
             acts on the spine rotations (ours: training walks lean back at most 1.5 degrees,
             the gates allow 20). 0: the spine is not fitted.
+        max_foot_speed: m/s; a lock target moves at most this fast (synthetic walks swing
+            their feet at up to 5.4 m/s): where one foot's two locks meet with no swing
+            frames between them (the model's stance passed to the other foot for 4 frames,
+            the overlaps took them), the target jumped 0.98 m in one frame, and the flagship
+            walk's foot with it (26.6 m/s; the gates allow 7).
     """
 
     height: float = 0.08
@@ -119,6 +125,7 @@ class FootLockConfig:
     leg_points: int = 192
     max_lean_deg: float = 10.0
     lean_weight: float = 100.0
+    max_foot_speed: float = 5.0
 
     def __post_init__(self) -> None:
         if (self.max_offset is not None and self.max_offset <= 0) or (self.reach is not None and self.reach <= 0):
@@ -167,7 +174,8 @@ def stance_feet(foot_z: np.ndarray, floor_z: float = 0.0, config: FootLockConfig
 
 
 def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: np.ndarray | None = None,
-                 max_offset: float | None = None, pelvis: np.ndarray | None = None, reach: float | None = None) -> np.ndarray:
+                 max_offset: float | None = None, pelvis: np.ndarray | None = None, reach: float | None = None,
+                 max_step: float | None = None) -> np.ndarray:
     """``(T, 2, 2, 3)`` targets of the (ankle, foot) joints of both sides.
 
     feet: ``(T, 2, 2, 3)`` their synthesised positions (side, joint); stance: ``(T,)`` from
@@ -180,7 +188,11 @@ def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: n
     positions (offset zero), and the offsets next to them are interpolated towards zero.
     Offsets longer than ``max_offset`` (m, per joint) are shortened to it; then, with
     ``pelvis (T, 3)`` and ``reach`` (m), a free frame's target farther than ``reach`` from
-    the pelvis in the plane is drawn in to that distance.
+    the pelvis in the plane is drawn in to that distance. Last, with ``max_step`` (m per
+    frame), where a side's target would move farther than that between two frames (two
+    locks of one foot with no swing frames between them: the stance passed to the other
+    foot for fewer frames than the overlaps take), its offset is interpolated over enough
+    free frames round the jump for the move to take at most ``max_step`` a frame.
     """
     feet = np.asarray(feet, np.float64)
     frames = len(feet)
@@ -213,7 +225,33 @@ def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: n
         far = np.linalg.norm(rel, axis=-1, keepdims=True)
         pull = np.where(fixed[:, None, None, None], 1.0, np.minimum(1.0, reach / np.maximum(far, 1e-12)))
         target[..., :2] -= rel * (1.0 - pull)
+    if max_step is not None:
+        for side in (0, 1):
+            target[:, side] = feet[:, side] + _spread_jumps(target[:, side] - feet[:, side], target[:, side], fixed, max_step)
     return target
+
+
+def _spread_jumps(offset: np.ndarray, target: np.ndarray, fixed: np.ndarray, max_step: float) -> np.ndarray:
+    """``offset (T, 2, 3)`` of one foot's joints, interpolated linearly over a window round
+    each frame where ``target (T, 2, 3)`` moves farther than ``max_step`` (the window grows
+    until the move fits, fixed frames excepted)."""
+    out = offset.copy()
+    frames = len(out)
+    for _ in range(8):
+        pos = target - offset + out
+        step = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max(-1)  # (T-1,)
+        jumps = np.flatnonzero(step > max_step * (1 + 1e-6))
+        if not len(jumps):
+            break
+        for t in jumps:
+            half = int(math.ceil(step[t] / max_step / 2.0))
+            a, b = max(int(t) - half, 0), min(int(t) + 1 + half, frames - 1)
+            if b <= a + 1:
+                continue
+            w = np.linspace(0.0, 1.0, b - a + 1)[:, None, None]
+            inner = ~fixed[a:b + 1]
+            out[a:b + 1][inner] = ((1 - w) * out[a] + w * out[b])[inner]
+    return out
 
 
 @functools.lru_cache(maxsize=8)
@@ -291,7 +329,8 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
             on = np.flatnonzero(free)  # fit the active frames and CROP_MARGIN each side (the rest cannot move)
             a, b = max(int(on[0]) - CROP_MARGIN, 0), min(int(on[-1]) + 1 + CROP_MARGIN, len(p))
             todo.append((i, a, b, free[a:b], foot_targets(feet.numpy(), stance, config.overlap, free, config.max_offset,
-                                                              joints[:, PELVIS].numpy(), config.reach)[a:b]))
+                                                              joints[:, PELVIS].numpy(), config.reach,
+                                                              config.max_foot_speed / FPS)[a:b]))
     if not todo:
         return out
     sizes = [b - a for _, a, b, _, _ in todo]

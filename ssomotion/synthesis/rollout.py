@@ -118,7 +118,10 @@ class RolloutConfig:
             the shipped model: the sofa sit's worst frame under the floor 0.05 m (blend: 0.10,
             at the walk -> sit boundary), the lie's first-frame pelvis speed 2.98 m/s (blend
             3.34); a demo walk's foot contact 0.97 with 3 frames, 0.95 with 10, 0.87 with
-            20 (blend 0.99: the decaying offset slides the stance foot), so 3.
+            20 (blend 0.99: the decaying offset slides the stance foot). 8 since the
+            foot-speed gate: with 3 the legs swung through the offset in 3 frames, a foot
+            crossing the floor at 7.6-9.1 m/s at each round boundary of the flagship walk
+            (the gate allows 7; synthetic walks swing at up to 5.4); with 8, at most 4.2.
         land: a sit / lie round that ends its task's planned duration with the target pose
             given ends exactly in it (*ours*: the offset rises over its last ``land_frames``
             frames, :func:`~ssomotion.synthesis.offsets.land`), and a walk to an approach
@@ -148,7 +151,7 @@ class RolloutConfig:
     refine: bool = True
     interaction_guidance: bool = False
     boundary: str = "inertialise"
-    inertia_frames: int = 3
+    inertia_frames: int = 8
     land: bool = True
     land_frames: int = 20
     turn_frames: int = 20
