@@ -142,7 +142,7 @@ class TargetConfig:
             pelvis went back 0.85 m, then slid them in under the knees: a flat foot glided
             0.41-0.67 m in the flagship sit (seeds 0-4; the gate's ``foot_slide`` allows
             0.15). With the refinement's planted-feet term, flagship seeds 0-9 glide at most
-            0.057 m from 0.35-0.40 m (the feet then travel 0.05-0.30 m, stepping) and at
+            0.060 m from 0.35-0.40 m (final rollout; the feet then travel 0.05-0.30 m) and at
             most 0.145 from 0.40-0.50. An earlier 0.6-0.75 m try, before the refinement and
             the foot lock kept legs out of furniture, put the legs 0.12-0.14 m into the
             demo sofa's front; now the worst flagship furniture depth is 0.061 m.

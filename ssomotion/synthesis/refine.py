@@ -121,7 +121,7 @@ class RefineConfig:
             while both joints are within ``plant_flat`` of a standing body's heights
             (:func:`standing_feet`; the gate reads them from their lowest, which in a
             synthesised sit can be a frame under the floor). 300:
-            flagship seeds 0-9 glide at most 0.057 m (0.41-0.67 before, seeds 0-4, from the
+            flagship seeds 0-9 glide at most 0.060 m (0.41-0.67 before, seeds 0-4, from the
             old 0.8-1.0 m approach); 1000 and 3000 left more on seeds 0 and 9 (0.14-0.21),
             Adam's steps being per number. The mask read once from the synthesised sit
             instead of each iteration missed the feet the floor term brings down (seed 3:
