@@ -118,14 +118,17 @@ class RefineConfig:
             most 18, the furniture depth and the facing as they were.
         w_plant, plant_flat, plant_eps: per m of a flat foot's glide (its ankle and toe-base
             joints, ``sqrt(d^2 + eps^2) - eps`` per frame pair) in sits, a foot being flat
-            while both joints are within ``plant_flat`` of a standing body's heights
-            (:func:`standing_feet`; the gate reads them from their lowest, which in a
-            synthesised sit can be a frame under the floor). 300:
+            while both joints are within ``plant_flat`` of their lowest over the run (the
+            gate's reading) or of a standing body's heights (:func:`standing_feet`; a
+            synthesised sit's feet can dip under the floor, which makes that frame the
+            lowest). 300:
             flagship seeds 0-9 glide at most 0.060 m (0.41-0.67 before, seeds 0-4, from the
             old 0.8-1.0 m approach); 1000 and 3000 left more on seeds 0 and 9 (0.14-0.21),
             Adam's steps being per number. The mask read once from the synthesised sit
             instead of each iteration missed the feet the floor term brings down (seed 3:
-            0.20 m left).
+            0.20 m left), and the standing heights alone missed a foot skimming in with its
+            heel 2.5 cm up (demo-room front sit, seeds 0 / 3 / 5: 0.20 / 0.14 / 0.11 m, with
+            both readings 0.09 / 0.12 / 0.07).
         w_prior, w_residual: per unit^2 of the smooth displacement / the per-frame residual,
             summed over the 69 numbers.
         fps: frames per second of the motion.
@@ -325,7 +328,6 @@ class InteractionRefiner:
             glide = (step.pow(2).sum(-1) + cfg.plant_eps ** 2).sqrt() - cfg.plant_eps  # (N-1, 2, 2)
             out["plant"] = (cfg.w_plant * (glide.sum(-1) * planted).sum(-1), lay.per_pair)
         return out
-
 
     def _planted(self, z: Tensor, lay: "_Layout") -> Tensor:
         """``(N-1, 2)`` 1 where a foot stands flat in both frames of a pair inside a sit's
