@@ -451,7 +451,8 @@ class Navigator:
 
     def can_reach(self, from_xy: Sequence[float], xy: Sequence[float], reach: float = 0.3) -> bool:
         """Whether a body at ``from_xy`` can walk to the spot ``xy`` (world ``(2,)``) and stand
-        there: on some map (loose first), the floor reachable from ``from_xy`` comes within
+        there: on some map (loose first), the floor reachable from ``from_xy`` (its nearest
+        walkable cell, however far: a caller may give only the side it comes from) comes within
         ``reach`` m of ``xy`` and the straight way from there is walkable on the tightest
         map (what :meth:`extend_to` adds to a path). A spot in a gap that furniture closes
         off is not reachable, however narrow an agent would fit in it."""
@@ -459,9 +460,7 @@ class Navigator:
         tight = self.map(list(self.config.radii)[-1])
         for name in self.config.radii:
             walk = self.map(name)
-            start, d = walk.nearest(from_xy)
-            if d > self.config.start_snap:
-                continue
+            start, _ = walk.nearest(from_xy)  # from_xy may be off the floor: a direction the body comes from
             comp = walk.components()
             s_ij = walk.cell_of(start)
             near, gap = walk.nearest(xy, comp == comp[s_ij[0], s_ij[1]])
