@@ -26,6 +26,8 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
 
+    from matplotlib.colors import to_hex
+
     from ssomotion.body.model import default_body_model
     from ssomotion.body.motion_file import read_motion_file
     from ssomotion.evaluation.whole_motion import facing
@@ -33,8 +35,6 @@ def main() -> None:
     from ssomotion.penetration import PenetrationMeasure, vertex_penetration
     from ssomotion.scene.loaders import load_scene
     from ssomotion.scene.rooms import demo_room
-    from matplotlib.colors import to_hex
-
     from ssomotion.render import offscreen
     from ssomotion.semantics.groups import CEILING_CLASSES
 

@@ -227,18 +227,18 @@ def foot_targets(feet: np.ndarray, stance: np.ndarray, overlap: int = 0, free: n
         target[..., :2] -= rel * (1.0 - pull)
     if max_step is not None:
         for side in (0, 1):
-            target[:, side] = feet[:, side] + _spread_jumps(target[:, side] - feet[:, side], target[:, side], fixed, max_step)
+            target[:, side] = feet[:, side] + _spread_jumps(feet[:, side], target[:, side] - feet[:, side], fixed, max_step)
     return target
 
 
-def _spread_jumps(offset: np.ndarray, target: np.ndarray, fixed: np.ndarray, max_step: float) -> np.ndarray:
-    """``offset (T, 2, 3)`` of one foot's joints, interpolated linearly over a window round
-    each frame where ``target (T, 2, 3)`` moves farther than ``max_step`` (the window grows
-    until the move fits, fixed frames excepted)."""
+def _spread_jumps(feet: np.ndarray, offset: np.ndarray, fixed: np.ndarray, max_step: float) -> np.ndarray:
+    """``offset (T, 2, 3)`` of one foot's joints ``feet (T, 2, 3)``, interpolated linearly
+    over a window round each frame where the target ``feet + offset`` moves farther than
+    ``max_step`` (the window grows until the move fits, fixed frames excepted)."""
     out = offset.copy()
     frames = len(out)
     for _ in range(8):
-        pos = target - offset + out
+        pos = feet + out
         step = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max(-1)  # (T-1,)
         jumps = np.flatnonzero(step > max_step * (1 + 1e-6))
         if not len(jumps):

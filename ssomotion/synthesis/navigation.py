@@ -219,6 +219,13 @@ class WalkableMap:
         """``(gx, gy) int32`` 8-connected component id of each walkable cell (0 = none)."""
         return ndimage.label(self.walkable, structure=np.ones((3, 3), bool))[0]
 
+    def region(self, xy: Sequence[float]) -> np.ndarray:
+        """``(gx, gy) bool`` the walkable cells reachable from the walkable point ``xy``
+        (world ``(2,)``, e.g. from :meth:`nearest`): its 8-connected component."""
+        comp = self.components()
+        ij = self.cell_of(xy)
+        return comp == comp[ij[0], ij[1]]
+
     def nearest(self, xy: Sequence[float], mask: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """The cell of ``mask`` (default: walkable) nearest to ``xy`` and its distance, metres.
 
@@ -258,10 +265,8 @@ class WalkableMap:
         if s_d > self.config.start_snap:
             raise SSOMotionError(f"start ({start[0]:.2f}, {start[1]:.2f}) is {s_d:.2f} m from the nearest walkable floor "
                                  f"({self.radius_name} map, agent radius {self.radius:.2f} m)")
-        comp = self.components()
         s_ij = self.cell_of(s_xy)
-        region = comp == comp[s_ij[0], s_ij[1]]
-        g_xy, g_d = self.nearest(goal, region)
+        g_xy, g_d = self.nearest(goal, self.region(s_xy))
         if g_d > self.config.goal_snap:
             raise SSOMotionError(f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is unreachable from ({start[0]:.2f}, {start[1]:.2f}) on the "
                                  f"{self.radius_name} map (agent radius {self.radius:.2f} m): the nearest reachable floor is {g_d:.2f} m away")
@@ -461,9 +466,7 @@ class Navigator:
         for name in self.config.radii:
             walk = self.map(name)
             start, _ = walk.nearest(from_xy)  # from_xy may be off the floor: a direction the body comes from
-            comp = walk.components()
-            s_ij = walk.cell_of(start)
-            near, gap = walk.nearest(xy, comp == comp[s_ij[0], s_ij[1]])
+            near, gap = walk.nearest(xy, walk.region(start))
             if gap <= reach and tight.segment_walkable(near, xy):
                 return True
         return False

@@ -175,9 +175,7 @@ class Planner:
             if d > walk.config.start_snap:
                 error = SSOMotionError(f"start ({origin_xy[0]:.2f}, {origin_xy[1]:.2f}) is {d:.2f} m from walkable floor")
                 continue
-            comp = walk.components()
-            s = walk.cell_of(start)
-            cells = np.argwhere(comp == comp[s[0], s[1]])
+            cells = np.argwhere(walk.region(start))
             xy = walk.center_of(cells)
             bbox = np.asarray(obj.bbox, float)
             gap = np.linalg.norm(np.maximum(0.0, np.maximum(bbox[0, :2] - xy, xy - bbox[1, :2])), axis=1)

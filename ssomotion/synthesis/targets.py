@@ -15,7 +15,8 @@ step (a few Adam steps on translation, yaw and small pose offsets):
 * **approach**: a standing spot ``approach`` (0.35-0.4 m; official 0.8-1.0, see
   :class:`~ssomotion.synthesis.config.TargetConfig`) in front of the seated pelvis on
   walkable floor, farther out up to ``approach_max`` where that does not fit, facing the
-  seat's front (back to the seat); beside the bed for lying. :attr:`TargetPose.leave_xy` is where standing up ends (0.6-0.8 m, official).
+  seat's front (back to the seat); beside the bed for lying. :attr:`TargetPose.leave_xy`
+  is where standing up ends (0.6-0.8 m, official).
 
 Body parameters follow :mod:`ssomotion.body.model`: 69 numbers, SMPL-X parameters directly
 in the Z-up world; the pelvis is ``J0 + transl`` whatever the orientation.
