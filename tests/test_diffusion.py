@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from ssomotion.model.inputs import ModelInput
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.config import PRESETS, DiffusionConfig, ModelConfig, SamplerConfig, replace
 from ssomotion.model.denoiser import SSOMotionModel
@@ -89,7 +90,7 @@ def test_iterator_yields_requested_steps_and_inpaints(diffusion, tiny_model, met
     mask = torch.zeros(2, 30, dtype=torch.bool)
     mask[:, :5] = True  # history
     mask[1, -1] = True  # a target frame
-    cond = tiny_model.encode_conditions(batch)
+    cond = tiny_model.encode_conditions(ModelInput.from_batch(batch))
     seen = list(diffusion.denoise(tiny_model, cond, SamplerConfig(steps=steps, method=method), known=known, known_mask=mask,
                                   generator=torch.Generator().manual_seed(0)))
     assert len(seen) == steps
@@ -110,7 +111,7 @@ def test_iterator_yields_requested_steps_and_inpaints(diffusion, tiny_model, met
 
 
 def test_sampling_is_seeded(diffusion, tiny_model):
-    cond = tiny_model.encode_conditions(random_batch(1))
+    cond = tiny_model.encode_conditions(ModelInput.from_batch(random_batch(1)))
     a = diffusion.sample(tiny_model, cond, SamplerConfig(steps=10), generator=torch.Generator().manual_seed(3))
     b = diffusion.sample(tiny_model, cond, SamplerConfig(steps=10), generator=torch.Generator().manual_seed(3))
     c = diffusion.sample(tiny_model, cond, SamplerConfig(steps=10), generator=torch.Generator().manual_seed(4))
@@ -130,7 +131,7 @@ def test_one_generator_per_row_makes_rows_independent_of_the_batch(diffusion, ti
 
     def run(rows, gen):
         sub = {k: v[rows] for k, v in batch.items()}
-        return diffusion.sample(tiny_model, tiny_model.encode_conditions(sub), sampler, known=known[rows],
+        return diffusion.sample(tiny_model, tiny_model.encode_conditions(ModelInput.from_batch(sub)), sampler, known=known[rows],
                                 known_mask=mask[rows], generator=gen)
 
     together = run([0, 1, 2], [torch.Generator().manual_seed(s) for s in seeds])
@@ -154,7 +155,7 @@ def test_training_losses_terms_and_masks(diffusion, tiny_model):
     body = default_body_model()
     batch = random_batch(3)
     x0 = batch["motion"]
-    cond = tiny_model.encode_conditions(batch)
+    cond = tiny_model.encode_conditions(ModelInput.from_batch(batch))
     t = torch.tensor([5, 500, 990])
     noise = torch.randn_like(x0)
     terms = diffusion.training_losses(tiny_model, x0, cond, t, body.joints, noise=noise)
@@ -188,7 +189,7 @@ def test_foot_contact_loss_counts_only_planted_feet(tiny_model):
     x0 = batch["motion"].clone()
     x0[:] = x0[:, :1]  # both clips stand still in their first pose
     x0[1, :, 66] = torch.arange(30) / 30.0  # the second slides along x at 1 m/s
-    cond = tiny_model.encode_conditions(batch)
+    cond = tiny_model.encode_conditions(ModelInput.from_batch(batch))
     t = torch.tensor([50, 50])
     noise = torch.randn_like(x0)
     terms = diff.training_losses(tiny_model, x0, cond, t, body.joints, noise=noise)

@@ -7,6 +7,7 @@ import pytest
 import torch
 from torch import nn
 
+from ssomotion.model.inputs import ModelInput
 from ssomotion.body.model import default_body_model
 from ssomotion.body.poses import named_pose, place_on_floor
 from ssomotion.model.config import ACTIONS, GuidanceConfig, ModelConfig, SamplerConfig
@@ -156,7 +157,7 @@ def test_guidance_runs_with_both_presets(body, points, box_sdf, preset):
     model = SSOMotionModel(ModelConfig.from_preset(preset, control=True), torch.tensor(np.array(default_table().embeddings))).eval()
     batch = random_batch(1)
     batch["action"] = torch.tensor([SIT])
-    cond = model.encode_conditions(batch)
+    cond = model.encode_conditions(ModelInput.from_batch(batch))
     guidance = SceneGuidance(GuidanceConfig(), points, GuidanceTargets(action=cond.action, sdf=box_sdf, floor_z=torch.zeros(1)))
     diffusion = GaussianDiffusion()
     steps = list(diffusion.denoise(model, cond, SamplerConfig(steps=3), guidance=guidance, generator=torch.Generator().manual_seed(0)))

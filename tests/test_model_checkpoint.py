@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from ssomotion.model.inputs import ModelInput
 from ssomotion.errors import InputFileError, SSOMotionError
 from ssomotion.model.checkpoint import Checkpoint, build_model, check_config, load_model, read_checkpoint, save_checkpoint, table_info
 from ssomotion.model.config import PRESETS, DiffusionConfig, ModelConfig, replace
@@ -52,7 +53,7 @@ def test_round_trip_gives_the_same_outputs(tmp_path):
     x, t = torch.randn(2, 30, 69), torch.tensor([3, 700])
     batch = random_batch(2)
     with torch.no_grad():
-        torch.testing.assert_close(loaded(x, t, loaded.encode_conditions(batch)), model(x, t, model.encode_conditions(batch)), rtol=0, atol=0)
+        torch.testing.assert_close(loaded(x, t, loaded.encode_conditions(ModelInput.from_batch(batch))), model(x, t, model.encode_conditions(ModelInput.from_batch(batch))), rtol=0, atol=0)
     assert not any(k.endswith(".table") for k in ckpt.model_state)  # the table is referenced, not copied
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from ssomotion.model.inputs import ModelInput
 from ssomotion.model.config import PRESETS, ModelConfig, replace
 from ssomotion.model.denoiser import SSOMotionModel, joint_hint_inputs
 from ssomotion.model.scene_encoder import scene_map_keys
@@ -42,7 +43,7 @@ def test_shapes_of_both_presets(table, preset, batch):
     x, t = _inputs(batch)
     data = random_batch(batch)
     with torch.no_grad():
-        cond = model.encode_conditions(data)
+        cond = model.encode_conditions(ModelInput.from_batch(data))
         out = model(x, t, cond)
     assert out.shape == (batch, 30, 69)
     assert cond.correlation.scene.shape == (batch, 8, cfg.denoiser.latent // 8)
@@ -55,7 +56,7 @@ def test_control_branch_is_a_no_op_at_init(table):
     x, t = _inputs(3)
     batch = random_batch(3)
     with torch.no_grad():
-        cond = model.encode_conditions(batch)
+        cond = model.encode_conditions(ModelInput.from_batch(batch))
         with_control = model(x, t, cond)
         without = model(x, t, cond, use_control=False)
         control = model.control(x, t, cond)
@@ -65,7 +66,7 @@ def test_control_branch_is_a_no_op_at_init(table):
     base_only = SSOMotionModel(ModelConfig.from_preset("small")).eval()
     base_only.base.load_state_dict(model.base.state_dict())
     with torch.no_grad():
-        torch.testing.assert_close(base_only(x, t, base_only.encode_conditions(batch)), without, rtol=0, atol=1e-6)
+        torch.testing.assert_close(base_only(x, t, base_only.encode_conditions(ModelInput.from_batch(batch))), without, rtol=0, atol=1e-6)
 
 
 def test_scene_valid_zero_masks_the_scene(table):
@@ -76,9 +77,9 @@ def test_scene_valid_zero_masks_the_scene(table):
     other = random_batch(2, seed=2)
     b = {**a, **{k: other[k] for k in scene_map_keys()}}  # different maps, same everything else
     with torch.no_grad():
-        out_a, out_b = model(x, t, model.encode_conditions(a)), model(x, t, model.encode_conditions(b))
+        out_a, out_b = model(x, t, model.encode_conditions(ModelInput.from_batch(a))), model(x, t, model.encode_conditions(ModelInput.from_batch(b)))
         torch.testing.assert_close(out_a, out_b, rtol=0, atol=0)
-        ca, cb = (model.encode_conditions({**d, "scene_valid": torch.ones(2)}) for d in (a, b))
+        ca, cb = (model.encode_conditions(ModelInput.from_batch({**d, "scene_valid": torch.ones(2)})) for d in (a, b))
         valid_a, valid_b = model(x, t, ca), model(x, t, cb)
     assert (ca.correlation.scene - cb.correlation.scene).abs().max() > 1e-3
     assert (valid_a - valid_b).abs().max() > 0  # with a scene, the maps matter
@@ -91,22 +92,22 @@ def test_partial_scene_batch_matches_per_sample(table):
     batch = random_batch(3, seed=4)
     batch["scene_valid"] = torch.tensor([1.0, 0.0, 1.0])
     with torch.no_grad():
-        joint = model(x, t, model.encode_conditions(batch))
+        joint = model(x, t, model.encode_conditions(ModelInput.from_batch(batch)))
         for i in range(3):
             one = {k: v[i : i + 1] for k, v in batch.items()}
-            torch.testing.assert_close(joint[i : i + 1], model(x[i : i + 1], t[i : i + 1], model.encode_conditions(one)), rtol=1e-4, atol=1e-5)
+            torch.testing.assert_close(joint[i : i + 1], model(x[i : i + 1], t[i : i + 1], model.encode_conditions(ModelInput.from_batch(one))), rtol=1e-4, atol=1e-5)
 
 
 def test_joint_hint_only_on_hinted_frames(table):
     batch = random_batch(2)
-    hint, frames = joint_hint_inputs(batch, 2, 30, "cpu")
+    hint, frames = joint_hint_inputs(ModelInput.from_batch(batch), 2, 30, "cpu")
     assert hint.shape == (2, 30, 66) and frames.shape == (2, 30)
     mask = batch["joint_hint_mask"]
     torch.testing.assert_close(frames, mask.any(-1))
     assert torch.all(hint.reshape(2, 30, 22, 3)[~mask] == 0)
     model = SSOMotionModel(tiny_config()).eval()
     _randomise(model.base.joint_hint)
-    cond = model.encode_conditions(batch)
+    cond = model.encode_conditions(ModelInput.from_batch(batch))
     emb = model.base.joint_hint(cond.joint_hint, cond.joint_frames)
     assert torch.all(emb[~cond.joint_frames] == 0) and torch.count_nonzero(emb[cond.joint_frames]) > 0
 

@@ -30,16 +30,22 @@ def model() -> SSOMotionModel:
     return m
 
 
-def test_from_batch_encodes_as_the_dict(model):
+def test_from_batch_reads_the_dict_and_the_model_takes_only_typed_inputs(model):
+    """A collated batch dict is read once by ``ModelInput.from_batch``; the model takes the
+    typed input (or its encoded conditions) and refuses a dict in one line."""
     batch = random_batch(2, seed=3)
     x, t = torch.randn(2, 30, 69, generator=torch.Generator().manual_seed(0)), torch.tensor([10, 700])
     inputs = ModelInput.from_batch(batch)
     assert inputs.has_scene and inputs.known is None and inputs.batch_size == 2
     with torch.no_grad():
-        assert torch.equal(model(x, t, inputs), model(x, t, batch))
-        no_maps = {k: v for k, v in batch.items() if k != "down_rgb"}  # a missing map: no scene, as before
-        assert ModelInput.from_batch(no_maps).maps is None
-        assert torch.equal(model(x, t, ModelInput.from_batch(no_maps)), model(x, t, no_maps))
+        assert torch.equal(model(x, t, inputs), model(x, t, model.encode_conditions(inputs)))
+        with pytest.raises(ValueRangeError, match=r"must be a ModelInput .*got dict"):
+            model(x, t, batch)
+        no_maps = {k: v for k, v in batch.items() if k != "down_rgb"}  # a missing map: no scene
+        typed = ModelInput.from_batch(no_maps)
+        assert typed.maps is None and not typed.has_scene
+        out = model(x, t, typed)
+        assert out.shape == (2, 30, 69) and torch.isfinite(out).all()
 
 
 def test_round_input_rows_and_known_frames_inpaint(model):

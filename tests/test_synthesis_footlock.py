@@ -155,7 +155,8 @@ def test_rollout_locks_feet_at_the_end_unless_switched_off(tiny_ckpt):
     ctx = synth.prepare(None)
     runs_ = {}
     for lock in (False, True):
-        cfg = RolloutConfig(steps=2, extra_rounds=0, guidance=False, seed=3, foot_lock=lock)
+        # despike off: on the tiny random model it rebuilds whole frames after the lock
+        cfg = RolloutConfig(steps=2, extra_rounds=0, guidance=False, seed=3, foot_lock=lock, despike=False)
         ro, _ = synth.rollout(ctx, "walk to 0.5 0.4", (-0.3, -0.25, 0.0), cfg)
         runs_[lock] = ro.run().params[0]
     off, on = runs_[False], runs_[True]

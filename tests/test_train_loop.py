@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from ssomotion.model.inputs import ModelInput
 from ssomotion.body.model import default_body_model
 from ssomotion.cli import main
 from ssomotion.model.checkpoint import read_checkpoint
@@ -72,7 +73,7 @@ def test_a_few_steps_reduce_the_loss(corpus, body, tmp_path):
     def eval_loss(model: SSOMotionModel) -> float:
         model.eval()
         with torch.no_grad():
-            cond = model.encode_conditions(batch)
+            cond = model.encode_conditions(ModelInput.from_batch(batch))
             return diffusion.training_losses(model, batch["motion"], cond, t, body.joints, noise=noise)["loss"].mean().item()
 
     cfg = TrainConfig(stage="base", steps=40, batch_size=8, lr=2e-3, save_every=40, seed=0)
@@ -153,7 +154,7 @@ def test_a_tiny_model_overfits_a_tiny_batch(corpus, body):
     opt = torch.optim.AdamW(model.parameters(), lr=2e-3)
 
     def loss() -> torch.Tensor:
-        return diffusion.training_losses(model, batch["motion"], batch, t, body.joints, noise=noise)["loss"].mean()
+        return diffusion.training_losses(model, batch["motion"], ModelInput.from_batch(batch), t, body.joints, noise=noise)["loss"].mean()
 
     first = loss().item()
     for _ in range(300):

@@ -61,6 +61,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-smooth", action="store_true",
                    help="keep the pelvis path as rolled out (default: take the acceleration spikes of round starts "
                         "out of it, translation only)")
+    p.add_argument("--no-despike", action="store_true",
+                   help="keep frames where a foot jumps (default: rebuild them from their neighbours)")
     p.add_argument("--no-land", action="store_true",
                    help="do not bend a sit / lie round onto its target pose, nor turn a walk to its approach heading")
     p.add_argument("-o", "--out", type=Path, default=Path("motion.npz"), help="motion .npz (default: motion.npz)")
@@ -166,6 +168,7 @@ def start(args: argparse.Namespace, echo: Callable[[str], None] = print) -> Star
         pose = (x, y, heading if heading is not None else h)
     cfg = RolloutConfig(steps=args.steps, guidance=not args.no_guidance, foot_lock=not args.no_foot_lock,
                         refine=not args.no_refine, land=not args.no_land, smooth_path=not args.no_smooth,
+                        despike=not args.no_despike,
                         num_samples=args.samples, seed=args.seed)
     rollout, plan = synth.rollout(ctx, text, pose, cfg)
     for i, t in enumerate(plan):

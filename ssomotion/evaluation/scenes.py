@@ -18,9 +18,9 @@ from pathlib import Path
 from typing import Any, ClassVar, Iterable, Mapping, Sequence
 
 import numpy as np
-from scipy import ndimage
 
 from ssomotion.errors import ValueRangeError
+from ssomotion.occupancy.analysis import label_components
 from ssomotion.scene.scene import Scene
 from ssomotion.semantics.groups import SEAT_CLASSES
 from ssomotion.semantics.vocab import GLOBAL
@@ -206,9 +206,8 @@ def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEA
             ``floor`` voxels, the same in all 30 gate rooms and lower where a floor is more
             than one voxel thick).
     """
-    lab, _ = occ.dense()
     vs = occ.voxel_size
-    z_top = occ.min_bound[2] + (np.arange(lab.shape[2]) + 1) * vs  # top of each voxel layer
+    z_top = occ.min_bound[2] + (np.arange(int(occ.grid_size[2])) + 1) * vs  # top of each voxel layer
     if floor is None:  # the top of the floor's voxel layer, as the seat tops are voxel tops
         from ssomotion.synthesis.navigation import floor_height
 
@@ -217,9 +216,9 @@ def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEA
     for name in labels:
         if name not in GLOBAL.names:
             continue
-        comp, n = ndimage.label(lab == GLOBAL.id_of(name), structure=np.ones((3, 3, 3), bool))
-        for c in range(1, n + 1):
-            ijk = np.argwhere(comp == c)
+        idx, ids, sizes = label_components(occ, GLOBAL.id_of(name), connectivity=3)
+        for c in range(1, len(sizes)):
+            ijk = idx[ids == c]
             if len(ijk) < min_voxels:
                 continue
             cols, inv = np.unique(ijk[:, :2], axis=0, return_inverse=True)  # (C, 2) columns

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import torch
 from torch import Tensor, nn
@@ -68,19 +67,26 @@ class Conditions:
         return self._memo[key]
 
 
-def joint_hint_inputs(inputs: "ModelInput | Mapping[str, Tensor]", batch_size: int, frames: int, device,
+def model_input(inputs: "ModelInput") -> "ModelInput":
+    """``inputs`` when it is a :class:`~ssomotion.model.inputs.ModelInput`; anything else is
+    a one-line error (a batch dict in the corpus layout is read by
+    :meth:`ModelInput.from_batch`, once, where it is collated)."""
+    if not isinstance(inputs, ModelInput):
+        raise ValueRangeError(f"model inputs must be a ModelInput (ModelInput.from_batch(batch) reads a batch dict), "
+                              f"got {type(inputs).__name__}")
+    return inputs
+
+
+def joint_hint_inputs(inputs: "ModelInput", batch_size: int, frames: int, device,
                       dtype=torch.float32) -> tuple[Tensor, Tensor]:
     """The flat joint hint ``(B, T, 66)`` and its frame mask ``(B, T) bool`` of a
-    :class:`~ssomotion.model.inputs.ModelInput` (or a batch dict, read by
-    :meth:`ModelInput.from_batch`).
+    :class:`~ssomotion.model.inputs.ModelInput`.
 
     Reads ``joint_hint`` ``(B, T, 22, 3)`` (or ``(B, T, 66)``) and ``joint_hint_mask``
     ``(B, T, 22) bool``; without a mask a joint counts as given when its xyz is non-zero
     (the official rule); without a hint, nothing is given.
     """
-    if not isinstance(inputs, ModelInput):
-        inputs = ModelInput.from_batch(inputs)
-    hint = inputs.joint_hint
+    hint = model_input(inputs).joint_hint
     if hint is None:
         return torch.zeros(batch_size, frames, HINT_DIM, device=device, dtype=dtype), torch.zeros(batch_size, frames, dtype=torch.bool, device=device)
     hint = hint.to(device=device, dtype=dtype).reshape(batch_size, frames, NUM_JOINTS, 3)
@@ -204,13 +210,12 @@ class SSOMotionModel(nn.Module):
     def device(self) -> torch.device:
         return self.base.output.weight.device
 
-    def encode_conditions(self, inputs: ModelInput | Mapping[str, Tensor]) -> Conditions:
-        """Conditions from a :class:`~ssomotion.model.inputs.ModelInput` (or a batch dict in
-        the collated corpus layout, read by :meth:`ModelInput.from_batch`): its action, joint
-        hint and, for the control branch, direction hint and scene maps (without maps or
+    def encode_conditions(self, inputs: ModelInput) -> Conditions:
+        """Conditions from a :class:`~ssomotion.model.inputs.ModelInput` (a batch dict in the
+        collated corpus layout is read by :meth:`ModelInput.from_batch` first): its action,
+        joint hint and, for the control branch, direction hint and scene maps (without maps or
         ``scene_valid``: no scene). Its known frames are the diffusion's, not read here."""
-        if not isinstance(inputs, ModelInput):
-            inputs = ModelInput.from_batch(inputs)
+        inputs = model_input(inputs)
         dev = self.device
         action = inputs.action.to(dev).long().reshape(-1)
         b, frames = action.shape[0], self.num_frames
@@ -225,7 +230,7 @@ class SSOMotionModel(nn.Module):
             corr = self.control.correlation.tokens(direction, valid, maps)
         return Conditions(action=action, joint_hint=hint, joint_frames=hint_frames, correlation=corr)
 
-    def forward(self, x_t: Tensor, t: Tensor, cond: Conditions | ModelInput | Mapping[str, Tensor], use_control: bool = True) -> Tensor:
+    def forward(self, x_t: Tensor, t: Tensor, cond: Conditions | ModelInput, use_control: bool = True) -> Tensor:
         if not isinstance(cond, Conditions):
             cond = self.encode_conditions(cond)
         control = self.control(x_t, t, cond) if (use_control and self.control is not None) else None

@@ -93,9 +93,11 @@ class BodyPoints:
 
 
 @functools.lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=16)
 def body_points(body, num_surface: int = 96) -> BodyPoints:
     """A shared :class:`BodyPoints` of ``body`` (farthest-point sampling of the rest mesh
-    and the skinner's set-up cost ~30 ms; rollouts and evaluations reuse it)."""
+    and the skinner's set-up cost 30-40 ms; rollouts and evaluations reuse it: the same
+    object for the same body and count)."""
     return BodyPoints(body, num_surface)
 
 

@@ -3,7 +3,9 @@
 The SSO holds the scene's *surface* voxels. :meth:`SceneSDF.from_occupancy` makes them
 solid, fills the cavities they enclose (closed furniture shells become solid; classes that
 close a room from above, like the ceiling, are left out of the filling so a room's air is
-never filled), and takes two Euclidean distance transforms (scipy):
+never filled), and takes two exact Euclidean distance transforms (the ``edt`` package,
+Felzenszwalb-Huttenlocher in float32, both cores: 0.15 s for the demo room's padded
+172 x 147 x 86 grid against scipy's 0.57 s, the distances equal to 2e-6 voxel):
 
     sdf = +(distance from an empty voxel centre to the nearest solid centre - voxel / 2)
           -(distance from a solid voxel centre to the nearest empty centre - voxel / 2)
@@ -149,6 +151,9 @@ def signed_distance(solid: np.ndarray, voxel_size: float) -> np.ndarray:
     """``(X, Y, Z) float32`` signed distance in metres of a boolean solid grid (see module)."""
     if solid.all() or not solid.any():
         raise ValueRangeError("SDF: the occupancy grid is all solid or all empty")
-    outside = ndimage.distance_transform_edt(~solid)
-    inside = ndimage.distance_transform_edt(solid)
-    return (np.where(solid, 0.5 - inside, outside - 0.5) * voxel_size).astype(np.float32)
+    import edt  # exact, float32; black_border=False: beyond the grid is neither solid nor empty
+
+    threads = max(1, min(2, torch.get_num_threads()))
+    outside = edt.edt(~solid, black_border=False, parallel=threads)
+    inside = edt.edt(solid, black_border=False, parallel=threads)
+    return np.where(solid, np.float32(0.5) - inside, outside - np.float32(0.5)) * np.float32(voxel_size)

@@ -31,8 +31,8 @@ from scipy import ndimage
 
 from ssomotion.body.heading import heading_of
 from ssomotion.errors import SSOMotionError
+from ssomotion.occupancy import analysis
 from ssomotion.occupancy.sso import SceneOccupancy
-from ssomotion.semantics.vocab import GLOBAL
 from ssomotion.synthesis.config import DEFAULT_NAVIGATION, DEFAULT_TIMING, NavigationConfig
 
 _SQRT2 = math.sqrt(2.0)
@@ -40,20 +40,9 @@ _NEIGHBOURS = ((1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0), (1, 1, _SQR
 
 
 def floor_height(occ: SceneOccupancy, config: NavigationConfig = DEFAULT_NAVIGATION) -> float:
-    """World z of the floor, metres: the centre of the most common top layer of the floor
-    voxels' columns, else of the most common lowest occupied layer of all columns."""
-    if len(occ) == 0:
-        raise SSOMotionError(f"occupancy {occ.name!r} is empty; no floor to walk on")
-    ids = [GLOBAL.index[n] for n in config.floor_labels if n in GLOBAL.index]
-    floor = np.isin(occ.label, ids)
-    idx = occ.index[floor] if floor.any() else occ.index
-    gx, gy = int(occ.grid_size[0]), int(occ.grid_size[1])
-    col = idx[:, 0].astype(np.int64) * gy + idx[:, 1]
-    pick = np.full(gx * gy, -1 if floor.any() else np.iinfo(np.int64).max, np.int64)
-    (np.maximum if floor.any() else np.minimum).at(pick, col, idx[:, 2].astype(np.int64))
-    layers = pick[np.unique(col)]
-    k = int(np.bincount(layers).argmax())
-    return float(occ.layer_z(k))
+    """World z of the floor, metres (:func:`ssomotion.occupancy.analysis.floor_height` of
+    ``config.floor_labels``)."""
+    return analysis.floor_height(occ, config.floor_labels)
 
 
 @dataclass(frozen=True, eq=False)

@@ -20,9 +20,9 @@ from types import MappingProxyType
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
-from scipy import ndimage
 
 from ssomotion.errors import SSOMotionError
+from ssomotion.occupancy.analysis import label_components
 from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.scene.scene import Scene, SceneObject
 from ssomotion.semantics.groups import STRUCTURE_CLASSES
@@ -72,25 +72,18 @@ def is_structure(obj: SceneObject) -> bool:
 def objects_from_occupancy(occ: SceneOccupancy, config: ComponentConfig = ComponentConfig()) -> tuple[SceneObject, ...]:
     """One :class:`SceneObject` per connected component of each non-structural label.
 
-    Components are taken on the label's voxels (``scipy.ndimage.label`` on a dense grid
-    cropped to them); instance ids run 1, 2, ... by label id, then by size (largest first).
+    Components are taken on the label's voxels
+    (:func:`~ssomotion.occupancy.analysis.label_components`); instance ids run 1, 2, ... by label id, then by size (largest first).
     ``bbox`` is the ``(2, 3)`` world box of the component's voxels (their outer faces),
     ``yaw`` 0 and no annotated surfaces.
     """
     out: list[SceneObject] = []
-    structure = ndimage.generate_binary_structure(3, config.connectivity)
     for label in np.unique(occ.label):
         name = GLOBAL.names[int(label)]
         if normalise_name(name) in STRUCTURE:
             continue
-        idx = occ.index[occ.label == label].astype(np.int64)
-        lo = idx.min(0)
-        grid = np.zeros(idx.max(0) - lo + 1, bool)
-        grid[tuple((idx - lo).T)] = True
-        comp, n = ndimage.label(grid, structure=structure)
-        ids = comp[tuple((idx - lo).T)]
-        sizes = np.bincount(ids, minlength=n + 1)
-        for c in sorted(range(1, n + 1), key=lambda c: -sizes[c]):
+        idx, ids, sizes = label_components(occ, int(label), config.connectivity)
+        for c in sorted(range(1, len(sizes)), key=lambda c: -sizes[c]):
             if sizes[c] < config.min_voxels:
                 continue
             vox = idx[ids == c]

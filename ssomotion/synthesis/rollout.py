@@ -53,6 +53,7 @@ from ssomotion.occupancy import MODEL_PLANES, BodyFrame, SceneOccupancy, triplan
 from ssomotion.synthesis.events import (
     DenoiseStepEvent, Event, Finished, PathPlanned, RolloutResult, RoundDone, RoundStarted, TaskSwitched,
 )
+from ssomotion.synthesis.despike import DespikeConfig, despike
 from ssomotion.synthesis.footlock import FootLockConfig, lock_feet_all
 from ssomotion.synthesis.offsets import inertialise, land, turn_to
 from ssomotion.synthesis.plan import PlannedTask
@@ -102,6 +103,9 @@ class RolloutConfig:
         foot_lock: plant the stance feet of each finished sample in its walk frames (*ours*,
             :mod:`ssomotion.synthesis.footlock`; leg angles only, the path is unchanged; the
             start pose's ``history`` frames are kept as given).
+        despike: before the other passes and after them, rebuild the frames where a foot
+            jumps faster than :attr:`DespikeConfig.max_foot_speed` from their neighbours
+            (*ours*, :mod:`ssomotion.synthesis.despike`; the start pose's frames kept).
         refine: after the foot lock, refine each finished sample's sit / lie frames as a
             whole through forward kinematics against the furniture, the floor, jumps and the
             target pose (*ours*, :mod:`ssomotion.synthesis.refine`; walk frames unchanged).
@@ -149,6 +153,7 @@ class RolloutConfig:
     smooth_path: bool = True
     foot_lock: bool = True
     refine: bool = True
+    despike: bool = True
     interaction_guidance: bool = False
     boundary: str = "inertialise"
     inertia_frames: int = 8
@@ -207,6 +212,7 @@ class Rollout:
         foot_lock_config: the foot lock's settings (used when ``config.foot_lock``).
         refine_config: the interaction refinement's settings (used when ``config.refine``).
         smooth_config: the pelvis-path smoothing's settings (used when ``config.smooth_path``).
+        despike_config: the foot-spike repair's settings (used when ``config.despike``).
         tracks: per sample its own plan, start and seed (:meth:`of_tracks`); None: every
             sample rolls ``plan`` out from ``start_params``, seeded by ``config.seeds``.
     """
@@ -224,6 +230,7 @@ class Rollout:
     foot_lock_config: FootLockConfig = field(default_factory=FootLockConfig)
     refine_config: RefineConfig = field(default_factory=RefineConfig)
     smooth_config: SmoothConfig = field(default_factory=SmoothConfig)
+    despike_config: DespikeConfig = field(default_factory=DespikeConfig)
     tracks: Sequence[Track] | None = None
 
     def __post_init__(self) -> None:
@@ -309,8 +316,9 @@ class Rollout:
 
     def _post_passes(self, tracks: Sequence["_Track"], cfg: "RolloutConfig") -> None:
         """The whole-motion passes after the last round, in place on each track's motion:
-        the pelvis path smoothed, the walk feet locked, the interactions refined, and the
-        refinement's moves smoothed."""
+        the foot spikes rebuilt, the pelvis path smoothed, the walk feet locked, the
+        interactions refined, the refinement's moves smoothed, and the spikes rebuilt again."""
+        self._despike(tracks, cfg)
         if cfg.smooth_path:
             for tr in tracks:
                 tr.motion = smooth_path(tr.motion, task_ends(tr.tasks), FPS, self.smooth_config)
@@ -332,6 +340,17 @@ class Rollout:
             for tr in tracks:
                 keep = np.flatnonzero(~np.isin(np.asarray(tr.actions), INTERACTIONS))
                 tr.motion = smooth_path(tr.motion, sorted({*task_ends(tr.tasks), *keep.tolist()}), FPS, self.smooth_config)
+        self._despike(tracks, cfg)
+
+    def _despike(self, tracks: Sequence["_Track"], cfg: "RolloutConfig") -> None:
+        """Rebuild the frames where a foot jumps (:func:`~ssomotion.synthesis.despike.despike`),
+        the start pose's ``history`` frames kept as given."""
+        if not cfg.despike:
+            return
+        for tr in tracks:
+            fixed = np.zeros(len(tr.motion), bool)
+            fixed[: cfg.history] = True
+            tr.motion = despike(self.body, tr.motion, self.despike_config, fixed)
 
     def _advance(self, tr: "_Track") -> Iterator[TaskSwitched]:
         """Move sample ``tr`` past its current task when that is over: reached at its last
