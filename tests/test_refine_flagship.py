@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from ssomotion.cli import main
+from ssomotion.data.checks import foot_twist
 from ssomotion.evaluation import whole_motion as wm
 from ssomotion.evaluation.gates import GATES
 from ssomotion.evaluation.scoring import posed
@@ -36,6 +37,7 @@ def figures_of(demo, tmp_path_factory):
     """The gates' sit figures of the flagship through the CLI, per seed (each run once)."""
     synth, measure, seat = demo
     cache: dict[int, dict[str, float]] = {}
+    twist: dict[int, float] = {}
 
     def run(seed: int) -> dict[str, float]:
         if seed not in cache:
@@ -45,10 +47,12 @@ def figures_of(demo, tmp_path_factory):
                 params, actions, timeouts = z["params"], tuple(str(a) for a in z["action"]), z["timeouts"]
             assert timeouts.size == 0
             joints, verts = posed(synth.body, params)
+            arrival = wm.arrival_frame(actions, "sit")
+            twist[seed] = float(foot_twist(joints[arrival]).max())
             surface = wm.Surface(np.asarray(seat["polygon"], float), float(seat["height"]), np.asarray(seat["front"], float))
             cache[seed] = wm.interaction_figures("sit", joints, verts, wm.SampleInfo(False, actions), measure=measure,
                                                  fps=30, surface=surface)
-        return cache[seed]
+        return {**cache[seed], "foot_twist": twist[seed]}
 
     return run
 
@@ -64,3 +68,6 @@ def test_flagship_sit_passes_the_whole_motion_gates(seed, figures_of, capsys):
     assert "timed out" not in capsys.readouterr().err
     assert "foot_slide" in figures
     assert not (failed := _failed(figures)), failed
+    # the walk's end turns the body to sit: its feet step round with it instead of staying
+    # planted while it turns over them (a standing body's feet point 5-15 degrees out)
+    assert figures["foot_twist"] < 35, figures["foot_twist"]

@@ -8,6 +8,7 @@ import torch
 
 from ssomotion.body.model import BodyModel
 from ssomotion.body.poses import named_pose
+from ssomotion.data.checks import foot_twist
 from ssomotion.errors import ValueRangeError
 from ssomotion.evaluation.metrics import contact_score
 from ssomotion.synthesis.api import Synthesizer
@@ -298,3 +299,53 @@ def test_the_lock_straightens_a_trunk_leaning_back(body):
     # switched off, the spine is not fitted
     off = lock_feet(body, leaning, floor, FootLockConfig(lean_weight=0.0))
     np.testing.assert_array_equal(off[:, spine], leaning[:, spine])
+
+
+def _turning_stand(body, degrees: float, frames: int = 30, turn: int = 20) -> tuple[np.ndarray, np.ndarray, float]:
+    """A standing body turning in place by ``degrees`` over its last ``turn`` frames (as a
+    walk's end turns to its approach heading), its joints and its floor height."""
+    from ssomotion.synthesis.offsets import turn_to
+
+    p = np.repeat(np.asarray(named_pose("stand", body), np.float64)[None], frames, 0)
+    p = turn_to(p, degrees, 0.0, turn).astype(np.float32)
+    j = body.joints(torch.as_tensor(p)).numpy().astype(np.float64)
+    return p, j, float(j[:, [10, 11], 2].min()) - 0.026
+
+
+def test_turn_steps_lift_one_foot_at_a_time_and_land_in_the_turned_stance(body):
+    from ssomotion.synthesis.footlock import stance_at, standing_stance, turn_steps
+
+    _, j, floor = _turning_stand(body, 120.0)
+    held = np.repeat(j[:1, list(FOOT_PAIRS)], len(j), 0)  # a lock holding both feet where they stood
+    stance = standing_stance(body)
+    cfg = FootLockConfig()
+    out = turn_steps(held, j, (10, 30, 120.0), stance, floor, cfg)
+    np.testing.assert_array_equal(out[:10], held[:10])  # before the turn: as given
+    lift = out[..., 0, 2] - (floor + stance[0, 0, 2])  # (T, 2) ankle above its standing height
+    cfg1 = FootLockConfig(step_deg=60.0)  # 2 steps per foot (the default 180: 1)
+    out2 = turn_steps(held, j, (10, 30, 120.0), stance, floor, cfg1)
+    for o, n in ((out, 1), (out2, 2)):
+        up = o[..., 0, 2] - (floor + stance[0, 0, 2]) > 0.01  # (T, 2) a foot in the air
+        assert not (up[:, 0] & up[:, 1]).any()  # never both at once
+        for side in (0, 1):  # n steps per foot
+            assert len([s for s, e, v in runs(up[:, side].astype(int)) if v]) == n
+    # turning left (counter-clockwise): the left foot steps first, lifted step_lift mid-swing
+    first = np.flatnonzero(np.abs(np.diff(out[..., 0, 2], axis=0)).max(-1) > 1e-9)[0] + 1
+    assert lift[first, 0] > 0 and lift[first, 1] < 1e-6
+    assert lift.max() == pytest.approx(cfg.step_lift, abs=0.01)
+    np.testing.assert_allclose(out[-1], stance_at(j[-1], stance, floor), atol=1e-9)  # down in the turned stance
+    np.testing.assert_array_equal(turn_steps(held, j, (10, 30, 10.0), stance, floor, cfg), held)  # a small turn: no steps
+    right = turn_steps(held, j, (10, 30, -120.0), stance, floor, cfg)  # clockwise: the right foot first
+    first = np.flatnonzero(np.abs(np.diff(right[..., 0, 2], axis=0)).max(-1) > 1e-9)[0] + 1
+    assert right[first, 1, 0, 2] > right[first, 0, 0, 2]
+
+
+@pytest.mark.slow
+def test_the_lock_steps_through_a_turn_in_place_instead_of_twisting_the_legs(body):
+    p, j, floor = _turning_stand(body, 120.0)
+    held = lock_feet_all(body, [p], floor)[0]  # stance all through: the feet stay put
+    stepped = lock_feet_all(body, [p], floor, turns=[[(10, 30, 120.0)]])[0]
+    jh, js = (body.joints(torch.as_tensor(q)).numpy().astype(np.float64) for q in (held, stepped))
+    assert foot_twist(jh[-1:]).max() > 60  # the body turned over its planted feet
+    assert foot_twist(js[-1:]).max() < 25  # the feet turned with it
+    assert (js[10:, [7, 8], 2] - js[:1, [7, 8], 2]).max() > 0.03  # by stepping: a foot was lifted

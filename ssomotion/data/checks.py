@@ -178,6 +178,25 @@ def flat_feet(joints: np.ndarray, flat: float = 0.02) -> np.ndarray:
     return out
 
 
+def foot_twist(joints: np.ndarray) -> np.ndarray:
+    """``(..., 2)`` degrees between each foot (left, right: its ankle -> toe-base joint, in
+    the plane) and the body's facing (:func:`ssomotion.body.posture.facing`), of joints
+    ``(..., J, 3)``. A standing body's feet point 5-15 degrees out; a body turned over its
+    planted feet has them up to 90 off."""
+    import torch
+
+    from ssomotion.body import posture
+
+    j = np.asarray(joints, np.float64)
+    ahead = posture.facing(torch.as_tensor(j)).numpy()
+    out = []
+    for ankle, toe in FOOT_SIDES:
+        d = j[..., toe, :2] - j[..., ankle, :2]
+        d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+        out.append(np.degrees(np.arccos(np.clip((d * ahead).sum(-1), -1.0, 1.0))))
+    return np.stack(out, -1)
+
+
 def foot_slide(joints: np.ndarray, flat: float = 0.02) -> float:
     """The most either foot slides over the floor while it stands flat, metres: per foot, the
     horizontal path of its toe-base joint (SMPL-X 10 / 11) summed over consecutive frames in

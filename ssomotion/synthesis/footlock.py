@@ -27,6 +27,20 @@ touching the path:
    the floor-plan penetration of the trunk -- stays as synthesised. Frames outside ``active`` (in a
    rollout: those of actions other than ``FootLockConfig.actions``, i.e. not walks) come
    back unchanged.
+4. **Turns in place.** A walk that ends on an approach pose turns the whole body to the
+   approach heading over its last frames (:func:`~ssomotion.synthesis.offsets.turn_to`),
+   feet and all. Locked as stance, the feet stayed where they stood while the body turned
+   over them, up to 90 degrees off the body, and a gate sit then swivelled a foot on its
+   heel as the body sat down, the toe sweeping 0.17 m over the floor. Given the turn's
+   frames (:func:`lock_feet_all`'s ``turns``), the feet step instead (:func:`turn_steps`):
+   one foot at a time, the one on the side the body turns to first, each lifted
+   ``step_lift`` and set down in a standing stance under the turning pelvis (where the
+   model's turned feet were, a foot could be in the seat behind: the leg fit then traded
+   0.27 m of foot for leg depth), one step per foot for every ``step_deg`` of the turn.
+   Those frames are fitted ``step_iterations`` more (a flat foot is slow to rise). On the
+   two gate sits whose feet glided 0.17 and 0.19 m (cluttered_80011 from the front,
+   cluttered_80007 from behind) the feet start the sit 3-4 degrees off the body's facing
+   (86-108 before) and glide 0.02-0.03 m.
 """
 
 from __future__ import annotations
@@ -39,7 +53,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from ssomotion.body.posture import lean_back
+from ssomotion.body.posture import facing, lean_back
 from ssomotion.body.skeleton import PELVIS, joint_index
 from ssomotion.conventions import FPS
 from ssomotion.data.checks import FOOT_SIDES
@@ -105,6 +119,16 @@ class FootLockConfig:
             frames between them (the model's stance passed to the other foot for 4 frames,
             the overlaps took them), the target jumped 0.98 m in one frame, and the flagship
             walk's foot with it (26.6 m/s; the gates allow 7).
+        step_lift, step_deg, min_turn_deg: turns in place (module docstring, item 4): a
+            stepping foot rises this high (m) mid-step; each foot steps once per
+            ``step_deg`` degrees of the turn (rounded up); turns under ``min_turn_deg`` are
+            locked as stance (the feet barely move). With ``step_deg`` 90, the gate rooms'
+            145-degree turns took 4 steps of 5 frames and a foot swung at 6.7 m/s; 180
+            (one step per foot, 10 frames each): at most 4.5.
+        step_iterations: after the fit, the frames of each turn (and ``CROP_MARGIN`` each
+            side) are fitted this many iterations more: a foot standing flat took more
+            than the fit's 80 to rise (a standing body turning 120 degrees: 1.7 cm of the
+            5 cm lift; with 100 more, 6 cm).
     """
 
     height: float = 0.08
@@ -126,6 +150,10 @@ class FootLockConfig:
     max_lean_deg: float = 10.0
     lean_weight: float = 100.0
     max_foot_speed: float = 5.0
+    step_lift: float = 0.05
+    step_iterations: int = 100
+    step_deg: float = 180.0
+    min_turn_deg: float = 15.0
 
     def __post_init__(self) -> None:
         if (self.max_offset is not None and self.max_offset <= 0) or (self.reach is not None and self.reach <= 0):
@@ -255,6 +283,85 @@ def _spread_jumps(feet: np.ndarray, offset: np.ndarray, fixed: np.ndarray, max_s
 
 
 @functools.lru_cache(maxsize=8)
+def _standing_joints(body) -> np.ndarray:
+    """``(22, 3)`` joints of ``body`` standing on the floor z = 0 (the named pose "stand")."""
+    from ssomotion.body.poses import named_pose, place_on_floor
+
+    with torch.no_grad():
+        params = place_on_floor(body, named_pose("stand"))[None]
+        return body.joints(torch.as_tensor(params, dtype=torch.float32))[0].numpy().astype(np.float64)
+
+
+def standing_feet(body) -> np.ndarray:
+    """``(2,)`` heights above the floor of the ankle and toe-base joints of ``body``
+    standing on it (m; the mannequin: 0.085, 0.026)."""
+    return _standing_joints(body)[list(FOOT_SIDES[0]), 2].copy()
+
+
+def standing_stance(body) -> np.ndarray:
+    """``(2, 2, 3)`` the (ankle, toe-base) joints of both feet (left, right) of ``body``
+    standing, in its own floor frame: x ahead, y to its left (from the pelvis), z above
+    the floor; metres."""
+    j = _standing_joints(body)
+    ahead = facing(torch.as_tensor(j)).numpy()
+    left = np.array([-ahead[1], ahead[0]])
+    rel = j[list(FOOT_SIDES)] - j[PELVIS]
+    return np.stack([rel[..., :2] @ ahead, rel[..., :2] @ left, j[list(FOOT_SIDES), 2]], axis=-1)
+
+
+def stance_at(joints: np.ndarray, stance: np.ndarray, floor_z: float) -> np.ndarray:
+    """``(2, 2, 3)`` world positions of the feet of a body standing with the pelvis and
+    facing of ``joints (22, 3)`` in the ``stance`` of :func:`standing_stance`."""
+    ahead = facing(torch.as_tensor(np.asarray(joints, np.float64))).numpy()
+    left = np.array([-ahead[1], ahead[0]])
+    out = np.empty((2, 2, 3))
+    out[..., :2] = joints[PELVIS, :2] + stance[..., :1] * ahead + stance[..., 1:2] * left
+    out[..., 2] = floor_z + stance[..., 2]
+    return out
+
+
+#: ``(start, end, degrees)``: a turn in place over frames ``[start, end)`` of a motion, the
+#: body turning by ``degrees`` (counter-clockwise seen from above: positive).
+Turn = tuple[int, int, float]
+
+
+def turn_steps(target: np.ndarray, joints: np.ndarray, turn: Turn, stance: np.ndarray, floor_z: float,
+               config: FootLockConfig = FootLockConfig()) -> np.ndarray:
+    """``target (T, 2, 2, 3)`` (the (ankle, foot) joint targets of both sides, as from
+    :func:`foot_targets`) with the frames of ``turn`` replaced by steps (module docstring,
+    item 4). ``joints (T, 22, 3)``: the synthesised motion, whose turning pelvis says where
+    each step lands: in the body's ``stance`` (:func:`standing_stance`) under the pelvis
+    and facing of the frame it lands at, on the floor ``floor_z``. The frames are split
+    into ``2 k`` equal swings (``k`` steps per foot, ``ceil(|degrees| / step_deg)``), the two
+    feet alternating, the one on the turn's side first; a foot lands at the end of its
+    pair of swings, the last time on the turn's last frame. A swing goes from where its
+    foot stands (the target at the turn's first frame, then its previous step),
+    horizontally by a smoothstep, lifted ``step_lift * sin(pi s)``. Returns a new array."""
+    start, end, degrees = turn
+    out = np.array(target, np.float64)
+    n = end - start
+    if abs(degrees) < config.min_turn_deg or n < 4 or start < 0 or end > len(out):
+        return out
+    k = max(1, math.ceil(abs(degrees) / config.step_deg))
+    order = (0, 1) if degrees > 0 else (1, 0)  # turning left (counter-clockwise): the left foot opens first
+    edges = np.linspace(start, end, 2 * k + 1).round().astype(int)
+    stand = {side: out[start, side].copy() for side in (0, 1)}
+    for j in range(k):
+        feet = stance_at(joints[edges[2 * j + 2] - 1], stance, floor_z)  # where this pair of steps lands
+        for m, side in enumerate(order):
+            a, b = edges[2 * j + m], edges[2 * j + m + 1]
+            s = (np.arange(a, b) - a + 1) / max(b - a, 1)  # (0, 1]: down on the last frame of the swing
+            w = s * s * (3 - 2 * s)
+            path = (1 - w)[:, None, None] * stand[side] + w[:, None, None] * feet[side]
+            path[..., 2] += config.step_lift * np.sin(np.pi * s)[:, None]
+            out[a:b, side] = path
+            out[a:b, 1 - side] = stand[1 - side]
+            stand[side] = feet[side]
+            out[b:end, side] = feet[side]
+    return out
+
+
+@functools.lru_cache(maxsize=8)
 def leg_point_ids(body, surface: int) -> torch.Tensor:
     """``(K,)`` mesh vertices on the legs among the ``surface`` farthest-point samples of
     the guidance (:func:`~ssomotion.model.guidance.body_points`): those skinned mostly
@@ -298,7 +405,8 @@ CROP_MARGIN = 2
 
 
 def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, config: FootLockConfig = FootLockConfig(),
-                  active: Sequence[np.ndarray | None] | None = None, sdf=None) -> list[np.ndarray]:
+                  active: Sequence[np.ndarray | None] | None = None, sdf=None,
+                  turns: Sequence[Sequence[Turn]] | None = None) -> list[np.ndarray]:
     """:func:`lock_feet` of several motions ``(T_i, 69)`` on one floor (``active[i]`` the
     frames of motion i that may change), fitted in one batch: the motions are stacked along
     the frame axis through one forward-kinematics pass per iteration, and every term is a
@@ -308,8 +416,11 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     longer cost a forward-kinematics pass. ``sdf``: the furniture's signed distance
     (``query(points (..., 3)) -> (...)`` metres, differentiable; e.g.
     :func:`~ssomotion.synthesis.solid.furniture_sdf`) for the leg points' furniture term
-    (None: no such term)."""
+    (None: no such term). ``turns[i]``: motion i's turns in place (:data:`Turn`), whose
+    feet step (:func:`turn_steps`) instead of standing (default: none)."""
     out, todo = [], []
+    crop: dict[int, int] = {}  # motion -> the first frame of its fitted crop
+    stepped_turns: dict[int, list[Turn]] = {}
     pairs = torch.tensor(FOOT_PAIRS)  # (2, 2)
     for i, params in enumerate(motions):
         p = np.asarray(params, np.float32)
@@ -325,20 +436,58 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
             joints = body.joints(torch.as_tensor(p))
         feet = joints[:, pairs]  # (T, 2, 2, 3)
         stance = np.where(free, stance_feet(feet[:, :, 1, 2].numpy(), floor_z, config), -1)
-        if (stance >= 0).any():
+        stepped = [t for t in (turns[i] if turns is not None else ()) if abs(t[2]) >= config.min_turn_deg]
+        for start, end, _ in stepped:
+            stance[start:end] = -1  # its feet step: no stance run's mean takes in the turning frames
+        if (stance >= 0).any() or stepped:
             on = np.flatnonzero(free)  # fit the active frames and CROP_MARGIN each side (the rest cannot move)
             a, b = max(int(on[0]) - CROP_MARGIN, 0), min(int(on[-1]) + 1 + CROP_MARGIN, len(p))
-            todo.append((i, a, b, free[a:b], foot_targets(feet.numpy(), stance, config.overlap, free, config.max_offset,
-                                                              joints[:, PELVIS].numpy(), config.reach,
-                                                              config.max_foot_speed / FPS)[a:b]))
+            target = foot_targets(feet.numpy(), stance, config.overlap, free, config.max_offset,
+                                  joints[:, PELVIS].numpy(), config.reach, config.max_foot_speed / FPS)
+            for turn in stepped:
+                target = turn_steps(target, joints.numpy(), turn, standing_stance(body), floor_z, config)
+            todo.append((i, a, b, free[a:b], target[a:b]))
+            crop[i] = a
+            stepped_turns[i] = stepped
     if not todo:
         return out
-    sizes = [b - a for _, a, b, _, _ in todo]
-    full = np.array([len(out[i]) for i, _, _, _, _ in todo], float)  # the means are over the whole motion's frames
-    x = torch.as_tensor(np.concatenate([out[i][a:b] for i, a, b, _, _ in todo]))
-    target = torch.as_tensor(np.concatenate([t for *_, t in todo]), dtype=x.dtype)
-    gate = torch.as_tensor(np.concatenate([f for _, _, _, f, _ in todo]), dtype=x.dtype)[:, None]  # inactive frames keep their angles
-    motion = np.repeat(np.arange(len(todo)), sizes)
+    fitted = _fit_legs(body, [_Chunk(out[i][a:b], t, f, len(out[i])) for i, a, b, f, t in todo], floor_z, config,
+                       sdf, config.iterations)
+    for (i, a, b, *_), q in zip(todo, fitted):
+        out[i][a:b] = q
+    steps = [(i, max(s - CROP_MARGIN, 0), min(e + CROP_MARGIN, len(out[i])), f, t)
+             for i, a, b, f, t in todo for s, e, _ in stepped_turns[i]]
+    if steps and config.step_iterations > 0:  # the steps' frames fitted further: lifting a flat foot takes longer
+        fitted = _fit_legs(body, [_Chunk(out[i][a:b], t[a - crop[i]:b - crop[i]], f[a - crop[i]:b - crop[i]], len(out[i]))
+                                  for i, a, b, f, t in steps], floor_z, config, sdf, config.step_iterations)
+        for (i, a, b, *_), q in zip(steps, fitted):
+            out[i][a:b] = q
+    return out
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    """Frames of one motion in a leg fit: ``params (N, 69)``, the foot joint ``target (N, 2,
+    2, 3)``, ``free (N,) bool`` (the frames whose angles may change) and ``frames``, the
+    whole motion's length (the fit's terms are means over it)."""
+
+    params: np.ndarray
+    target: np.ndarray
+    free: np.ndarray
+    frames: int
+
+
+def _fit_legs(body, chunks: Sequence[_Chunk], floor_z: float, config: FootLockConfig, sdf, iterations: int
+              ) -> list[np.ndarray]:
+    """The leg (and spine) rotations of the ``chunks`` fitted together by Adam (module
+    docstring, item 3); their ``(N_i, 69)`` params."""
+    pairs = torch.tensor(FOOT_PAIRS)  # (2, 2)
+    sizes = [len(c.params) for c in chunks]
+    full = np.array([c.frames for c in chunks], float)  # the means are over the whole motion's frames
+    x = torch.as_tensor(np.concatenate([c.params for c in chunks]).astype(np.float32))
+    target = torch.as_tensor(np.concatenate([c.target for c in chunks]), dtype=x.dtype)
+    gate = torch.as_tensor(np.concatenate([c.free for c in chunks]), dtype=x.dtype)[:, None]  # inactive frames keep their angles
+    motion = np.repeat(np.arange(len(chunks)), sizes)
     per_frame = torch.tensor(1.0 / full[motion], dtype=x.dtype)
     same = motion[2:] == motion[:-2]  # second differences inside one motion
     per_triple = torch.tensor(np.where(same, 1.0 / (full[motion[:-2]] - 2), 0.0), dtype=x.dtype)
@@ -358,7 +507,7 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     # specks it gets away from the lean hinge (the thighs' skinning, a hinge just at its
     # threshold) from turning it, so a motion comes out the same in a batch as alone
     opt = torch.optim.Adam([{"params": [legs]}, {"params": [spine], "eps": SPINE_ADAM_EPS}], lr=config.lr)
-    for _ in range(config.iterations):
+    for _ in range(iterations):
         with torch.enable_grad():
             delta = torch.cat([legs, spine], dim=1)
             q = x.index_add(1, dims, delta * gate)
@@ -382,6 +531,5 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
         opt.step()
     with torch.no_grad():
         q = x.index_add(1, dims, torch.cat([legs, spine], dim=1) * gate).numpy()
-    for (i, a, b, _, _), lo, hi in zip(todo, np.cumsum(sizes) - sizes, np.cumsum(sizes)):
-        out[i][a:b] = q[lo:hi]
-    return out
+    ends = np.cumsum(sizes)
+    return [q[e - n:e] for n, e in zip(sizes, ends)]

@@ -64,7 +64,7 @@ from ssomotion.conventions import FPS
 from ssomotion.data.checks import FOOT_SIDES
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.sdf import NearSurface
-from ssomotion.synthesis.footlock import runs
+from ssomotion.synthesis.footlock import runs, standing_feet
 
 #: m; the refinement samples the furniture SDF only at points nearer than this to it
 #: (:class:`~ssomotion.model.sdf.NearSurface`: the same depths, a seventh of the samples
@@ -342,17 +342,6 @@ class InteractionRefiner:
         rest = torch.as_tensor(self.rest_feet + self.floor_z, dtype=z.dtype)
         flat = ((z - lowest < cfg.plant_flat) | (z < rest + cfg.plant_flat)).all(-1) & run[:, None]
         return (flat[1:] & flat[:-1]).to(z.dtype)
-
-
-@functools.lru_cache(maxsize=8)
-def standing_feet(body) -> np.ndarray:
-    """``(2,)`` heights above the floor of the ankle and toe-base joints of ``body``
-    standing on it (m; the mannequin: 0.085, 0.026)."""
-    from ssomotion.body.poses import named_pose, place_on_floor
-
-    with torch.no_grad():
-        j = body.joints(torch.as_tensor(place_on_floor(body, named_pose("stand"))[None], dtype=torch.float32))[0].numpy()
-    return j[list(FOOT_SIDES[0]), 2].astype(np.float64)
 
 
 @dataclass(frozen=True)

@@ -131,7 +131,8 @@ class RolloutConfig:
             frames, :func:`~ssomotion.synthesis.offsets.land`), and a walk to an approach
             pose that reaches its spot turns to the approach heading over its last
             ``turn_frames`` frames (:func:`~ssomotion.synthesis.offsets.turn_to`), so the
-            sit starts with its back to the seat.
+            sit starts with its back to the seat; the foot lock makes the feet step through
+            that turn (:func:`~ssomotion.synthesis.footlock.turn_steps`).
     """
 
     round_frames: int = ROUND_FRAMES
@@ -327,7 +328,7 @@ class Rollout:
             for a in active:  # the start pose's frames (the first round's history) stay as given
                 a[: cfg.history] = False
             locked = lock_feet_all(self.body, [tr.motion for tr in tracks], self.floor_z, self.foot_lock_config, active,
-                                   furniture_sdf(self.occ))
+                                   furniture_sdf(self.occ), [tr.turns for tr in tracks])
             for tr, m in zip(tracks, locked):
                 tr.motion = m.astype(np.float64)
         if cfg.refine:
@@ -563,6 +564,9 @@ class Rollout:
             if np.linalg.norm(last[0, :2] - task.goal_xy) <= cfg.walk_tolerance:
                 heading = BodyFrame.from_joints(last).heading_deg
                 new = turn_to(new, task.goal_heading_deg, heading, cfg.turn_frames)
+                end = len(tr.motion) - h + len(joined)  # the motion's length once this round is in
+                frames = max(min(cfg.turn_frames, len(new) - 1), 1)
+                tr.turns.append((end - frames, end, (task.goal_heading_deg - heading + 180.0) % 360.0 - 180.0))
         return np.concatenate([joined[:h], new])
 
     def _blend(self, motion: np.ndarray, new: np.ndarray) -> np.ndarray:
@@ -599,6 +603,8 @@ class _Track:
         gen: its noise generator.
         actions, tasks: action name / task index of each of its frames.
         timeouts: the tasks it timed out on.
+        turns: its turns in place (``(start, end, degrees)`` frames of :attr:`motion`, see
+            :func:`~ssomotion.synthesis.footlock.turn_steps`), where the foot lock steps.
         plan: its planned tasks.
         task: the task it is on (``len(plan)``: finished).
         rounds: rounds it has run on that task.
@@ -611,6 +617,7 @@ class _Track:
     tasks: list[int]
     plan: Sequence[PlannedTask]
     timeouts: list[int] = field(default_factory=list)
+    turns: list[tuple[int, int, float]] = field(default_factory=list)
     task: int = 0
     rounds: int = 0
 
