@@ -187,7 +187,7 @@ class SeatCandidate:
 
 
 def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEAT_LABELS, min_voxels: int = 40,
-               seat_band: tuple[float, float] = (0.25, 0.80), tolerance: float = 0.045,
+               seat_band: tuple[float, float] | None = None, tolerance: float = 0.045,
                min_share: float = 0.2) -> list[SeatCandidate]:
     """Seats and beds in a :class:`~ssomotion.occupancy.sso.SceneOccupancy`.
 
@@ -196,7 +196,10 @@ def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEA
     is the lowest plateau within ``seat_band`` above the floor: the lowest column-top height
     h such that at least ``min_share`` of the in-band columns lie within ``tolerance`` of it
     (arms, backs and pillows are higher, frames and rails narrower). The target is the
-    centre of those columns at their mean top height.
+    centre of those columns at their mean top height. ``seat_band`` (m above the floor)
+    defaults to the planner's (:attr:`~ssomotion.synthesis.config.SurfaceConfig.seat_band`),
+    so an episode's seat is one the planner can sit on (this finder had 0.25-0.80 of its
+    own; the gate rooms' episodes are the same with either).
 
     Args:
         occ: the scene occupancy.
@@ -206,6 +209,10 @@ def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEA
             ``floor`` voxels, the same in all 30 gate rooms and lower where a floor is more
             than one voxel thick).
     """
+    if seat_band is None:
+        from ssomotion.synthesis.config import SurfaceConfig
+
+        seat_band = SurfaceConfig.seat_band
     vs = occ.voxel_size
     z_top = occ.min_bound[2] + (np.arange(int(occ.grid_size[2])) + 1) * vs  # top of each voxel layer
     if floor is None:  # the top of the floor's voxel layer, as the seat tops are voxel tops
