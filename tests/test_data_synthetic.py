@@ -172,7 +172,12 @@ def test_clip_checks_name_what_a_person_would_see():
     jump = j.copy()
     jump[40:41] += [0.0, 0.0, -0.5]  # one frame half a metre down
     faults = checks.clip_faults(jump, v, m.body_pose, m.actions)
-    assert [f.split(" ")[1] for f in faults] == ["speed", "acceleration"] and faults[0].endswith("m/s > 3")
+    assert [f.split(" ")[1] for f in faults] == ["speed", "acceleration", "foot"] and faults[0].endswith("m/s > 3")
+    kick = j.copy()
+    kick[40, 10] += [0.3, 0.0, 0.0]  # one toe 0.3 m out for a frame: the pelvis does not see it
+    (fault,) = checks.clip_faults(kick, v, m.body_pose, m.actions)
+    assert fault.startswith("a foot joint moves") and fault.endswith("m/s > 7")
+    assert float(fault.split()[4]) > 8.0  # 0.3 m in a frame at 30 fps, give or take the toe's own step
     sunk = v.copy()
     sunk[60, :, 2] -= 0.05 + v[60, :, 2].min()  # the lowest vertex of one frame 5 cm under
     assert checks.clip_faults(j, sunk, m.body_pose, m.actions) == ["a vertex 0.050 m under the floor > 0.01"]

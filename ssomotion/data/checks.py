@@ -138,7 +138,7 @@ def lean_back(joints: np.ndarray) -> np.ndarray:
 def clip_faults(joints: np.ndarray, vertices: np.ndarray, body_pose: np.ndarray, actions, fps: float = FPS,
                 floor: float = 0.0) -> list[str]:  # fmt: skip
     """Why a training clip is not training data: the whole-motion checks of the synthesis
-    gates on every frame (pelvis speed and acceleration, trunk leaning back in the frames of
+    gates on every frame (pelvis speed and acceleration, the fastest foot joint, trunk leaning back in the frames of
     :data:`UPRIGHT_ACTIONS`, as the gates check walks and sits), no vertex more than :data:`CLIP_FLOOR` under the floor, every joint within
     :data:`JOINT_LIMITS_DEG`. Empty when it passes.
 
@@ -152,6 +152,8 @@ def clip_faults(joints: np.ndarray, vertices: np.ndarray, body_pose: np.ndarray,
         out.append(f"pelvis speed {v:.2f} m/s > {SPEED_BOUND:g}")
     if len(j) > 2 and (a := float(pelvis_acceleration(pelvis, fps).max())) > ACC_BOUND:
         out.append(f"pelvis acceleration {a:.1f} m/s^2 > {ACC_BOUND:g}")
+    if len(j) > 1 and (f := float(foot_speed(j, fps).max())) > FOOT_SPEED_BOUND:
+        out.append(f"a foot joint moves {f:.2f} m/s > {FOOT_SPEED_BOUND:g}")
     upright = np.array([a in UPRIGHT_ACTIONS for a in actions], dtype=bool)
     if upright.any() and (lean := float(lean_back(j[upright]).max())) > LEAN_BOUND:
         out.append(f"trunk leans back {lean:.1f} deg > {LEAN_BOUND:g}")

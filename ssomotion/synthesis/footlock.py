@@ -125,10 +125,11 @@ class FootLockConfig:
             locked as stance (the feet barely move). With ``step_deg`` 90, the gate rooms'
             145-degree turns took 4 steps of 5 frames and a foot swung at 6.7 m/s; 180
             (one step per foot, 10 frames each): at most 4.5.
-        step_iterations: after the fit, the frames of each turn (and ``CROP_MARGIN`` each
-            side) are fitted this many iterations more: a foot standing flat took more
-            than the fit's 80 to rise (a standing body turning 120 degrees: 1.7 cm of the
-            5 cm lift; with 100 more, 6 cm).
+        step_iterations, step_lr: after the fit, the frames of each turn (and
+            ``CROP_MARGIN`` each side) are fitted this many iterations more at this learning
+            rate: a foot standing flat took more than the fit's 80 to rise (a standing body
+            turning 120 degrees: 1.7 cm of the 5 cm lift; with 100 more at 0.02, 6 cm, at
+            0.4 s of the flagship's 4.6 s rollout; with 40 at 0.05, 5.1 cm).
     """
 
     height: float = 0.08
@@ -151,7 +152,8 @@ class FootLockConfig:
     lean_weight: float = 100.0
     max_foot_speed: float = 5.0
     step_lift: float = 0.05
-    step_iterations: int = 100
+    step_iterations: int = 40
+    step_lr: float = 0.05
     step_deg: float = 180.0
     min_turn_deg: float = 15.0
 
@@ -459,7 +461,7 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
              for i, a, b, f, t in todo for s, e, _ in stepped_turns[i]]
     if steps and config.step_iterations > 0:  # the steps' frames fitted further: lifting a flat foot takes longer
         fitted = _fit_legs(body, [_Chunk(out[i][a:b], t[a - crop[i]:b - crop[i]], f[a - crop[i]:b - crop[i]], len(out[i]))
-                                  for i, a, b, f, t in steps], floor_z, config, sdf, config.step_iterations)
+                                  for i, a, b, f, t in steps], floor_z, config, sdf, config.step_iterations, config.step_lr)
         for (i, a, b, *_), q in zip(steps, fitted):
             out[i][a:b] = q
     return out
@@ -477,8 +479,8 @@ class _Chunk:
     frames: int
 
 
-def _fit_legs(body, chunks: Sequence[_Chunk], floor_z: float, config: FootLockConfig, sdf, iterations: int
-              ) -> list[np.ndarray]:
+def _fit_legs(body, chunks: Sequence[_Chunk], floor_z: float, config: FootLockConfig, sdf, iterations: int,
+              lr: float | None = None) -> list[np.ndarray]:
     """The leg (and spine) rotations of the ``chunks`` fitted together by Adam (module
     docstring, item 3); their ``(N_i, 69)`` params."""
     pairs = torch.tensor(FOOT_PAIRS)  # (2, 2)
@@ -506,7 +508,7 @@ def _fit_legs(body, chunks: Sequence[_Chunk], floor_z: float, config: FootLockCo
     # Adam takes a full step even for a gradient near 0; the spine's large eps keeps the
     # specks it gets away from the lean hinge (the thighs' skinning, a hinge just at its
     # threshold) from turning it, so a motion comes out the same in a batch as alone
-    opt = torch.optim.Adam([{"params": [legs]}, {"params": [spine], "eps": SPINE_ADAM_EPS}], lr=config.lr)
+    opt = torch.optim.Adam([{"params": [legs]}, {"params": [spine], "eps": SPINE_ADAM_EPS}], lr=config.lr if lr is None else lr)
     for _ in range(iterations):
         with torch.enable_grad():
             delta = torch.cat([legs, spine], dim=1)
