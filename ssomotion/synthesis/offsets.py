@@ -90,8 +90,14 @@ def turn_to(motion: np.ndarray, heading_deg: float, current_deg: float, frames: 
     return apply_offset(motion, rot, np.zeros(3), _rise(len(motion), frames))
 
 
+def rise_frames(n: int, frames: int) -> int:
+    """How many of the last frames of an ``n``-frame motion an offset rising over ``frames``
+    frames (:func:`turn_to`, :func:`land`) moves: ``frames``, at least 1 and at most ``n - 1``."""
+    return max(min(frames, n - 1), 1)
+
+
 def _rise(n: int, frames: int) -> np.ndarray:
     """``(n,)`` weights: 0 up to the last ``frames`` frames, then smoothstep up to 1 at the end."""
-    frames = max(min(frames, n - 1), 1)
+    frames = rise_frames(n, frames)
     t = np.arange(n) - (n - 1 - frames)
     return smoothstep(t / frames)

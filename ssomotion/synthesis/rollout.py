@@ -55,7 +55,7 @@ from ssomotion.synthesis.events import (
 )
 from ssomotion.synthesis.despike import DespikeConfig, despike
 from ssomotion.synthesis.footlock import FootLockConfig, lock_feet_all
-from ssomotion.synthesis.offsets import inertialise, land, turn_to
+from ssomotion.synthesis.offsets import inertialise, land, rise_frames, turn_to
 from ssomotion.synthesis.plan import PlannedTask
 from ssomotion.synthesis.refine import RefineConfig, refine_all
 from ssomotion.synthesis.smooth import SmoothConfig, smooth_path, task_ends
@@ -565,7 +565,7 @@ class Rollout:
                 heading = BodyFrame.from_joints(last).heading_deg
                 new = turn_to(new, task.goal_heading_deg, heading, cfg.turn_frames)
                 end = len(tr.motion) - h + len(joined)  # the motion's length once this round is in
-                frames = max(min(cfg.turn_frames, len(new) - 1), 1)
+                frames = rise_frames(len(new), cfg.turn_frames)
                 tr.turns.append((end - frames, end, (task.goal_heading_deg - heading + 180.0) % 360.0 - 180.0))
         return np.concatenate([joined[:h], new])
 
