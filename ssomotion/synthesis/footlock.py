@@ -40,7 +40,7 @@ touching the path:
    Those frames are fitted ``step_iterations`` more (a flat foot is slow to rise). On the
    two gate sits whose feet glided 0.17 and 0.19 m (cluttered_80011 from the front,
    cluttered_80007 from behind) the feet start the sit 3-4 degrees off the body's facing
-   (86-108 before) and glide 0.02-0.03 m.
+   (44-108 before) and glide 0.02-0.03 m.
 """
 
 from __future__ import annotations
