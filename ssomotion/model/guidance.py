@@ -92,7 +92,6 @@ class BodyPoints:
         return joints, pts[:, :k], pts[:, k:]
 
 
-@functools.lru_cache(maxsize=4)
 @functools.lru_cache(maxsize=16)
 def body_points(body, num_surface: int = 96) -> BodyPoints:
     """A shared :class:`BodyPoints` of ``body`` (farthest-point sampling of the rest mesh

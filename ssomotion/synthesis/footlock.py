@@ -420,9 +420,7 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
     :func:`~ssomotion.synthesis.solid.furniture_sdf`) for the leg points' furniture term
     (None: no such term). ``turns[i]``: motion i's turns in place (:data:`Turn`), whose
     feet step (:func:`turn_steps`) instead of standing (default: none)."""
-    out, todo = [], []
-    crop: dict[int, int] = {}  # motion -> the first frame of its fitted crop
-    stepped_turns: dict[int, list[Turn]] = {}
+    out, todo = [], []  # todo: (motion, crop start, crop end, free, targets, turns stepped)
     pairs = torch.tensor(FOOT_PAIRS)  # (2, 2)
     for i, params in enumerate(motions):
         p = np.asarray(params, np.float32)
@@ -448,22 +446,20 @@ def lock_feet_all(body, motions: Sequence[np.ndarray], floor_z: float = 0.0, con
                                   joints[:, PELVIS].numpy(), config.reach, config.max_foot_speed / FPS)
             for turn in stepped:
                 target = turn_steps(target, joints.numpy(), turn, standing_stance(body), floor_z, config)
-            todo.append((i, a, b, free[a:b], target[a:b]))
-            crop[i] = a
-            stepped_turns[i] = stepped
+            todo.append((i, a, b, free[a:b], target[a:b], stepped))
     if not todo:
         return out
-    fitted = _fit_legs(body, [_Chunk(out[i][a:b], t, f, len(out[i])) for i, a, b, f, t in todo], floor_z, config,
+    fitted = _fit_legs(body, [_Chunk(out[i][a:b], t, f, len(out[i])) for i, a, b, f, t, _ in todo], floor_z, config,
                        sdf, config.iterations)
     for (i, a, b, *_), q in zip(todo, fitted):
         out[i][a:b] = q
-    steps = [(i, max(s - CROP_MARGIN, 0), min(e + CROP_MARGIN, len(out[i])), f, t)
-             for i, a, b, f, t in todo for s, e, _ in stepped_turns[i]]
+    steps = [(i, a, max(s - CROP_MARGIN, 0), min(e + CROP_MARGIN, len(out[i])), f, t)
+             for i, a, _, f, t, turns_ in todo for s, e, _ in turns_]  # (motion, crop start, window, free, targets)
     if steps and config.step_iterations > 0:  # the steps' frames fitted further: lifting a flat foot takes longer
-        fitted = _fit_legs(body, [_Chunk(out[i][a:b], t[a - crop[i]:b - crop[i]], f[a - crop[i]:b - crop[i]], len(out[i]))
-                                  for i, a, b, f, t in steps], floor_z, config, sdf, config.step_iterations, config.step_lr)
-        for (i, a, b, *_), q in zip(steps, fitted):
-            out[i][a:b] = q
+        fitted = _fit_legs(body, [_Chunk(out[i][s:e], t[s - a:e - a], f[s - a:e - a], len(out[i]))
+                                  for i, a, s, e, f, t in steps], floor_z, config, sdf, config.step_iterations, config.step_lr)
+        for (i, _, s, e, *_), q in zip(steps, fitted):
+            out[i][s:e] = q
     return out
 
 
