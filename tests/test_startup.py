@@ -78,7 +78,9 @@ def test_bench_startup_prints_both_import_times(capsys):
     assert main(["bench", "startup", "--repeats", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert res["torch_import_s"] > 0 and res["synthesize_imports_s"] > 0
-    assert res["extra_s"] == pytest.approx(res["synthesize_imports_s"] - res["torch_import_s"], abs=2e-3)
+    assert res["difference_of_medians_s"] == pytest.approx(res["synthesize_imports_s"] - res["torch_import_s"], abs=2e-3)
+    assert 0 < res["extra_runs_s"][0] < res["synthesize_runs_s"][0]  # the paired extra: the total less its own torch
+    assert res["met"] == (res["extra_s"] <= res["target_extra_s"])
     assert res["modules"] > 100 and not res["torch_dynamo"] and not res["roma"]
     assert not res["trimesh"]  # the demo room's primitives are built with numpy (scene/primitives.py)
     assert "torch" not in res["heaviest_beyond_torch_s"]

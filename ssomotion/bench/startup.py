@@ -5,7 +5,11 @@
    the modules loaded by then, in the order they were imported.
 2. Fresh interpreters, alternating, time (wall clock, seconds, inside the interpreter so
    its own start-up is left out) ``import torch`` alone and the import of the recorded
-   modules. The medians are compared: the target is ``synthesize - torch <= 0.5 s``.
+   modules. The synthesize interpreter imports torch first and times it apart from the
+   rest, so each of its runs splits into torch's share and the extra (paired, in one
+   process: the machine's noise between interpreters, often 0.5 s on torch alone, is not
+   in it). The target is ``median(extra) <= 0.5 s``; the medians of both interpreters'
+   totals are printed beside it.
 3. One more interpreter imports the recorded modules under ``python -X importtime``; the
    cumulative import times of the top-level packages other than torch show where the
    difference goes.
@@ -45,13 +49,15 @@ _TIMED = """
 import importlib, json, sys, time
 names = json.loads(open(sys.argv[1]).read())
 t0 = time.perf_counter()
+import torch
+t_torch = time.perf_counter() - t0
 failed = 0
 for name in names:
     try:
         importlib.import_module(name)
     except Exception:
         failed += 1
-print(json.dumps({"seconds": time.perf_counter() - t0, "failed": failed}))
+print(json.dumps({"seconds": time.perf_counter() - t0, "torch_seconds": t_torch, "failed": failed}))
 """
 
 
@@ -79,13 +85,18 @@ def modules_before_first_round(instruction: str, workdir: Path) -> list[str]:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def _time_imports(names_file: Path | None) -> float:
-    """Seconds one fresh interpreter spends importing ``names_file``'s modules (None: torch alone)."""
-    if names_file is None:
-        proc = _python(["-c", "import time; t0 = time.perf_counter(); import torch; print(time.perf_counter() - t0)"])
-        return float(proc.stdout.strip().splitlines()[-1])
+def _time_torch() -> float:
+    """Seconds one fresh interpreter spends on ``import torch`` alone."""
+    proc = _python(["-c", "import time; t0 = time.perf_counter(); import torch; print(time.perf_counter() - t0)"])
+    return float(proc.stdout.strip().splitlines()[-1])
+
+
+def _time_imports(names_file: Path) -> tuple[float, float]:
+    """One fresh interpreter importing torch, then ``names_file``'s modules: (total, torch's
+    share) in seconds."""
     proc = _python(["-c", _TIMED, str(names_file)])
-    return float(json.loads(proc.stdout.strip().splitlines()[-1])["seconds"])
+    res = json.loads(proc.stdout.strip().splitlines()[-1])
+    return float(res["seconds"]), float(res["torch_seconds"])
 
 
 def heaviest_packages(names_file: Path, top: int = 8) -> dict[str, float]:
@@ -117,20 +128,24 @@ def run_startup_bench(cfg: StartupBenchConfig = StartupBenchConfig(), progress: 
         names = modules_before_first_round(cfg.instruction, workdir)
         names_file = workdir / "modules.json"
         names_file.write_text(json.dumps(names))
-        torch_s, synth_s = [], []
+        torch_s, synth_s, extra_s = [], [], []
         for i in range(cfg.repeats):
-            torch_s.append(_time_imports(None))
-            synth_s.append(_time_imports(names_file))
+            torch_s.append(_time_torch())
+            total, own_torch = _time_imports(names_file)
+            synth_s.append(total)
+            extra_s.append(total - own_torch)
             if progress:
-                print(f"  run {i + 1}/{cfg.repeats}: torch {torch_s[-1]:.2f} s, synthesize {synth_s[-1]:.2f} s", flush=True)
+                print(f"  run {i + 1}/{cfg.repeats}: torch {torch_s[-1]:.2f} s, synthesize {synth_s[-1]:.2f} s "
+                      f"(of which torch {own_torch:.2f} s, extra {extra_s[-1]:.2f} s)", flush=True)
         heavy = heaviest_packages(names_file)
-    t, s = statistics.median(torch_s), statistics.median(synth_s)
+    t, s, extra = statistics.median(torch_s), statistics.median(synth_s), statistics.median(extra_s)
     roots = sorted({n.split(".")[0] for n in names})
     return {
         "torch_import_s": round(t, 3), "synthesize_imports_s": round(s, 3),
-        "extra_s": round(s - t, 3), "ratio": round(s / t, 3), "target_extra_s": TARGET_EXTRA_S,
-        "met": bool(s - t <= TARGET_EXTRA_S), "repeats": cfg.repeats,
+        "extra_s": round(extra, 3), "difference_of_medians_s": round(s - t, 3), "ratio": round(s / t, 3),
+        "target_extra_s": TARGET_EXTRA_S, "met": bool(extra <= TARGET_EXTRA_S), "repeats": cfg.repeats,
         "torch_runs_s": [round(v, 3) for v in torch_s], "synthesize_runs_s": [round(v, 3) for v in synth_s],
+        "extra_runs_s": [round(v, 3) for v in extra_s],
         "modules": len(names), "packages": len(roots),
         "torch_dynamo": "torch._dynamo" in names, "roma": "roma" in names, "trimesh": "trimesh" in names,
         "heaviest_beyond_torch_s": heavy,

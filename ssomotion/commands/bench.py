@@ -132,7 +132,8 @@ def run_startup(args: argparse.Namespace) -> int:
         print(f"  import torch (bare)            {res['torch_import_s']:6.2f} s  (median of {res['repeats']} fresh interpreters)")
         print(f"  synthesize, to its first round {res['synthesize_imports_s']:6.2f} s  ({res['modules']} modules, "
               f"{res['packages']} packages; torch._dynamo {'loaded' if res['torch_dynamo'] else 'not loaded'})")
-        print(f"  difference {res['extra_s']:+.2f} s, ratio {res['ratio']:.2f} x   target: difference <= "
+        print(f"  difference of the medians {res['difference_of_medians_s']:+.2f} s, ratio {res['ratio']:.2f} x")
+        print(f"  extra beyond torch in the same interpreter {res['extra_s']:+.2f} s (median)   target: <= "
               f"{res['target_extra_s']:g} s -> {'met' if res['met'] else 'NOT met'}")
         print("  heaviest beyond torch (-X importtime, own time of each package's modules): "
               + ", ".join(f"{k} {v:.2f} s" for k, v in res["heaviest_beyond_torch_s"].items()))
