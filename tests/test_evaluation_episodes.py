@@ -26,7 +26,8 @@ from ssomotion.evaluation.episodes import (
     save_benchmark,
     scene_episodes,
 )
-from ssomotion.evaluation.scenes import SceneSpec, build_scenes, find_seats
+from ssomotion.evaluation.scenes import SceneSpec, build_scenes, find_seats, object_anchors
+from ssomotion.synthesis.surfaces import inside_polygon
 from ssomotion.evaluation.walkability import FootprintWalkable, WalkableRaster, polygon_signed_distance
 
 
@@ -161,9 +162,35 @@ def test_user_scene_episodes_from_objects_and_from_its_sso():
     assert sorted(s.label for s in seats) == ["bed"] + ["chair"] * 6 + ["sofa"]
     for s in seats:
         assert 0.4 <= s.target[2] <= 0.6
+        assert np.hypot(*s.facing) == pytest.approx(1.0, abs=1e-5)
+        assert inside_polygon(s.target[:2], np.asarray(s.polygon))
+    # the same surface the planner sits on: each candidate's target is the centroid of
+    # choose_surface on the planner's object of that instance
+    from ssomotion.synthesis.config import TargetConfig
+    from ssomotion.synthesis.navigation import floor_height
+    from ssomotion.synthesis.objects import objects_from_occupancy
+    from ssomotion.synthesis.surfaces import choose_surface, polygon_frame
+
+    objs = {o.instance: o for o in objects_from_occupancy(occ)}
+    cfg = TargetConfig()
+    for s in seats:
+        surf = choose_surface(objs[s.instance], "sit", occ, floor_height(occ), None, cfg.bed_edge_depth, cfg.surfaces)
+        assert polygon_frame(surf)[1] == pytest.approx(s.target[:2], abs=1e-5)
+        assert surf["height"] == pytest.approx(s.target[2], abs=1e-5)
+    # the demo room's sofa faces +y (it stands against the wall behind it, -y) and its chairs
+    # face their tables: the SSO facing agrees with the annotated one within 45 degrees
+    annotated = {a.category: a.facing for a in object_anchors(scene, "seat") if a.category == "sofa"}
+    sofa = next(s for s in seats if s.label == "sofa")
+    assert np.dot(sofa.facing, annotated["sofa"]) > math.cos(math.radians(45))
+    lies = find_seats(occ, "lie")
+    assert sorted(s.label for s in lies) == ["bed", "sofa"]
+    with pytest.raises(ValueRangeError):
+        find_seats(occ, "jump")
     bare = dataclasses.replace(scene, objects=())
     eps = scene_episodes(bare, spec, walk, occupancy=occ, pairs=3)
-    assert len(eps["sit"]) == 8 and len(eps["lie"]) == 2 and eps["sit"].episodes[0].facing is None
+    assert len(eps["sit"]) == 8 and len(eps["lie"]) == 2
+    e = eps["sit"].episodes[0]
+    assert e.facing is not None and e.polygon is not None and inside_polygon(e.target[:2], np.asarray(e.polygon))
 
 
 def test_prediction_episodes(tmp_path):

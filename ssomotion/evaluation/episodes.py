@@ -42,7 +42,7 @@ import numpy as np
 from ssomotion.body.heading import heading_towards, wrap_angle
 from ssomotion.errors import InputFileError, SSOMotionError, ValueRangeError
 from ssomotion.evaluation.metrics import as_walkable
-from ssomotion.evaluation.scenes import LIE_LABELS, Anchor, SceneSpec, _floor_bounds, find_seats, object_anchors
+from ssomotion.evaluation.scenes import Anchor, SceneSpec, _floor_bounds, find_seats, object_anchors
 from ssomotion.evaluation.walkability import FootprintWalkable, WalkableFn, WalkableRaster
 from ssomotion.io import save_json
 from ssomotion.model.config import NUM_FRAMES
@@ -111,11 +111,12 @@ class InteractionEpisode:
         target: ``(x, y, z)``: centre of the seat / lie surface at its height, metres (the
             penetration metric uses the object's own mesh; ``goal_dist`` this point).
         facing: ``(fx, fy)`` unit vector: the way a sitter faces (sit) or toward the head end
-            (lie); ``None`` when unknown (SSO seats).
+            (lie); for a seat found in an SSO, as the planner judges it there; ``None`` when unknown.
         start: ``(x, y)`` start pelvis floor position, metres.
         heading: start heading, radians.
         polygon: ``((x, y), ...)`` the seat / lie surface's outline, metres, when the scene
-            itself does not annotate it (a PROX file written from a procedural room), else None.
+            itself does not annotate it (a PROX file written from a procedural room, a seat found
+            in an SSO), else None.
     """
 
     id: str
@@ -529,8 +530,8 @@ def scene_episodes(scene: Scene, spec: SceneSpec, is_walkable: WalkableFn, occup
         spec: its recipe, recorded in the episodes (``SceneSpec("file", path=...)``).
         is_walkable: its walkable map at the start clearance, ``(N, 2) -> (N,) bool`` (e.g.
             the navigation ``WalkableMap`` with the loose agent radius).
-        occupancy: its SSO; seats are looked for there (:func:`~ssomotion.evaluation.scenes.find_seats`) when the scene
-            has no annotated seat surfaces.
+        occupancy: its SSO; seats are looked for there (:func:`~ssomotion.evaluation.scenes.find_seats`: the planner's
+            objects and surfaces, with their facing and outline) when the scene has no annotated seat surfaces.
         pairs: locomotion episodes to draw.
         seed: seeds every draw.
 
@@ -540,10 +541,11 @@ def scene_episodes(scene: Scene, spec: SceneSpec, is_walkable: WalkableFn, occup
     rng = np.random.default_rng([seed, 7])
     bounds = _floor_bounds(scene)
     seats = {"sit": object_anchors(scene, "seat"), "lie": object_anchors(scene, "lie")}
+    polygons: dict[str, list] = {"sit": [None] * len(seats["sit"]), "lie": [None] * len(seats["lie"])}
     if not seats["sit"] and not seats["lie"] and occupancy is not None:
-        found = find_seats(occupancy)
-        as_anchor = lambda s: Anchor(-1, s.label, s.bbox, s.target)  # noqa: E731
-        seats = {"sit": [as_anchor(s) for s in found], "lie": [as_anchor(s) for s in found if s.label in LIE_LABELS]}
+        found = {action: find_seats(occupancy, action) for action in ("sit", "lie")}
+        seats = {a: [Anchor(-1, s.label, s.bbox, s.target, s.facing) for s in f] for a, f in found.items()}
+        polygons = {a: [s.polygon for s in f] for a, f in found.items()}
     anchors = object_anchors(scene) or seats["sit"]
     out = {"locomotion": EpisodeSet("locomotion", tuple(sample_locomotion_pairs(
         spec, anchors, is_walkable, bounds, rng, pairs, locomotion)), {"generator": "scene_episodes", "seed": seed, **asdict(locomotion)})}
@@ -554,7 +556,7 @@ def scene_episodes(scene: Scene, spec: SceneSpec, is_walkable: WalkableFn, occup
             start = sample_interaction_start(a.target, is_walkable, raster, rng, interaction)
             if start is not None:
                 eps.append(InteractionEpisode(f"{action}/{spec.name}/{k:02d}", spec, action, a.instance, a.category, a.target,
-                                              a.facing, *start))
+                                              a.facing, *start, polygon=polygons[action][k]))
         if eps:
             out[action] = EpisodeSet(action, tuple(eps), {"generator": "scene_episodes", "seed": seed, **asdict(interaction)})
     return out

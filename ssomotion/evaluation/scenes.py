@@ -15,20 +15,18 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, ClassVar, Iterable, Mapping, Sequence
+from typing import Any, ClassVar, Iterable, Mapping
 
 import numpy as np
 
-from ssomotion.errors import ValueRangeError
-from ssomotion.occupancy.analysis import label_components
+from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.scene.scene import Scene
-from ssomotion.semantics.groups import SEAT_CLASSES
-from ssomotion.semantics.vocab import GLOBAL
+from ssomotion.semantics.groups import LIE_CLASSES, SEAT_CLASSES
 
 
 #: Global label names counted as seats / beds when seats are looked for in an SSO.
 SEAT_LABELS: tuple[str, ...] = SEAT_CLASSES
-LIE_LABELS: tuple[str, ...] = ("sofa", "bed")
+LIE_LABELS: tuple[str, ...] = LIE_CLASSES
 
 
 # =========================================================================== scene recipes
@@ -171,83 +169,65 @@ def object_anchors(scene: Scene, kind: str | None = None) -> list[Anchor]:
 
 @dataclass(frozen=True)
 class SeatCandidate:
-    """A seat / bed found in an SSO.
+    """A seat / bed found in an SSO: the planner's object and the surface it uses.
 
     Attributes:
         label: global label name.
-        target: ``(x, y, z)``: centre of the seat-height columns at the seat height, metres.
-        bbox: ``(2, 3)`` bounds of the cluster, metres.
-        num_voxels: cluster size.
+        instance: the planner's instance id of the object (its SSO component).
+        target: ``(x, y, z)``: centroid of the surface at its height, metres.
+        facing: ``(fx, fy)``: the way the planner sits (``front``) or toward the head end
+            of a lying surface (``head``), as it judges them in the SSO.
+        polygon: ``((x, y), ...)`` the surface's outline, metres.
+        bbox: ``(2, 3)`` bounds of the object's voxels, metres.
     """
 
     label: str
+    instance: int
     target: tuple[float, float, float]
+    facing: tuple[float, float]
+    polygon: tuple[tuple[float, float], ...]
     bbox: np.ndarray
-    num_voxels: int
 
 
-def find_seats(occ: Any, floor: float | None = None, labels: Sequence[str] = SEAT_LABELS, min_voxels: int = 40,
-               seat_band: tuple[float, float] | None = None, tolerance: float = 0.045,
-               min_share: float = 0.2) -> list[SeatCandidate]:
-    """Seats and beds in a :class:`~ssomotion.occupancy.sso.SceneOccupancy`.
+def find_seats(occ: Any, action: str = "sit", floor: float | None = None) -> list[SeatCandidate]:
+    """What one can ``action`` (``sit`` / ``lie``) on in a
+    :class:`~ssomotion.occupancy.sso.SceneOccupancy`, found the planner's way: its objects
+    (:func:`~ssomotion.synthesis.objects.objects_from_occupancy`, one per connected component
+    of a label) of the seat classes (:data:`SEAT_LABELS`; :data:`LIE_LABELS` to lie on), each
+    with the surface the planner would use on it
+    (:func:`~ssomotion.synthesis.surfaces.choose_surface`: the flat top in its seat band, a
+    strip along a bed's edge to sit on). Objects the planner finds nothing on are left out.
 
-    Voxels of the ``labels`` classes are grouped into 26-connected clusters of one class
-    (``min_voxels`` or more). Per cluster, the top of each (x, y) column is taken; the seat
-    is the lowest plateau within ``seat_band`` above the floor: the lowest column-top height
-    h such that at least ``min_share`` of the in-band columns lie within ``tolerance`` of it
-    (arms, backs and pillows are higher, frames and rails narrower). The target is the
-    centre of those columns at their mean top height. ``seat_band`` (m above the floor)
-    defaults to the planner's (:attr:`~ssomotion.synthesis.config.SurfaceConfig.seat_band`),
-    so an episode's seat is one the planner can sit on (this finder had 0.25-0.80 of its
-    own; the gate rooms' episodes are the same with either).
+    This was a finder of its own (the lowest plateau of each cluster's column tops), whose
+    seat could differ from the one the planner then sat on; an episode's target is now the
+    planner's surface.
 
     Args:
-        occ: the scene occupancy.
-        floor: floor height (default: the top of the floor layer that
-            :func:`ssomotion.synthesis.navigation.floor_height` finds, the floor the
-            planner and the viewer stand the body on; it was the median top of the
-            ``floor`` voxels, the same in all 30 gate rooms and lower where a floor is more
-            than one voxel thick).
+        floor: floor height, metres (default: the planner's,
+            :func:`ssomotion.synthesis.navigation.floor_height`).
     """
-    if seat_band is None:
-        from ssomotion.synthesis.config import SurfaceConfig
+    from ssomotion.synthesis.config import TargetConfig
+    from ssomotion.synthesis.navigation import floor_height
+    from ssomotion.synthesis.objects import objects_from_occupancy
+    from ssomotion.synthesis.surfaces import choose_surface, polygon_frame
 
-        seat_band = SurfaceConfig.seat_band
-    vs = occ.voxel_size
-    z_top = occ.min_bound[2] + (np.arange(int(occ.grid_size[2])) + 1) * vs  # top of each voxel layer
-    if floor is None:  # the top of the floor's voxel layer, as the seat tops are voxel tops
-        from ssomotion.synthesis.navigation import floor_height
-
-        floor = floor_height(occ) + 0.5 * vs
+    labels = {"sit": SEAT_LABELS, "lie": LIE_LABELS}.get(action)
+    if labels is None:
+        raise ValueRangeError(f"seats are found to sit or lie on, not {action!r}")
+    floor = floor_height(occ) if floor is None else float(floor)
+    config = TargetConfig()
     out = []
-    for name in labels:
-        if name not in GLOBAL.names:
+    for obj in objects_from_occupancy(occ):
+        if obj.category not in labels:
             continue
-        idx, ids, sizes = label_components(occ, GLOBAL.id_of(name), connectivity=3)
-        for c in range(1, len(sizes)):
-            ijk = idx[ids == c]
-            if len(ijk) < min_voxels:
-                continue
-            cols, inv = np.unique(ijk[:, :2], axis=0, return_inverse=True)  # (C, 2) columns
-            k_top = np.full(len(cols), -1)
-            np.maximum.at(k_top, inv.reshape(-1), ijk[:, 2])
-            ij, top = cols, z_top[k_top] - floor
-            band = (top >= seat_band[0]) & (top <= seat_band[1])
-            if not band.any():
-                continue
-            sel = None
-            for h in np.unique(top[band]):  # ascending
-                near = band & (np.abs(top - h) <= tolerance)
-                if near.sum() >= min_share * band.sum():
-                    sel = near
-                    break
-            if sel is None:
-                continue
-            h = float(top[sel].mean())
-            xy = occ.cell_xy(ij[sel])
-            lo = occ.min_bound + ijk.min(0) * vs
-            hi = occ.min_bound + (ijk.max(0) + 1) * vs
-            c_xy = xy.mean(0)
-            out.append(SeatCandidate(name, (round(float(c_xy[0]), 6), round(float(c_xy[1]), 6), round(h + floor, 6)),
-                                     np.stack([lo, hi]), int(len(ijk))))
+        try:
+            surface = choose_surface(obj, action, occ, floor, None, config.bed_edge_depth, config.surfaces)
+        except SSOMotionError:
+            continue
+        poly, centre, _ = polygon_frame(surface)
+        vec = surface["front" if action == "sit" else "head"]
+        out.append(SeatCandidate(obj.category, obj.instance,
+                                 (round(float(centre[0]), 6), round(float(centre[1]), 6), round(float(surface["height"]), 6)),
+                                 (round(float(vec[0]), 6), round(float(vec[1]), 6)),
+                                 tuple((float(x), float(y)) for x, y in poly), np.asarray(obj.bbox, float)))
     return out

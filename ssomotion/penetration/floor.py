@@ -9,8 +9,10 @@
   :data:`MIN_FLOOR_AREA` square metres, within :data:`LOWEST_BAND` of the scene's lowest
   voxel (a mesh of furniture alone has none: its lowest parts are feet and legs). With a
   mesh, the height is refined from the horizontal faces in that layer.
-* **SSO only**: the surface lies somewhere in its voxel; the centre of the floor layer is
-  taken (± half a voxel, 2 cm at 4 cm).
+* **SSO only**: the surface lies somewhere in its voxel; the SSO's floor
+  (:func:`ssomotion.occupancy.analysis.floor_height`, the one the planner and the viewer
+  stand the body on: the centre of the most common top layer of the floor columns, ± half a
+  voxel, 2 cm at 4 cm) is taken. A mesh is the better witness, so with one its faces decide.
 
 :func:`find_floor` returns a :class:`Floor` whose ``height`` is None when none is found,
 with a one-line ``note`` saying so.
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ssomotion.occupancy.analysis import floor_height
 from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.scene.scene import Scene
 from ssomotion.semantics.groups import FLOOR_CLASSES, label_mask
@@ -122,11 +125,9 @@ def find_floor(occ: SceneOccupancy, scene: Scene | None = None) -> Floor:
                 return Floor(h, "floor faces")
     floor_voxels = is_floor[occ.label] if len(occ) else np.zeros(0, bool)
     if scene is None and floor_voxels.any():
-        kz = occ.index[floor_voxels, 2].astype(np.int64)
-        # the dominant floor layer (the top one of a slab), at its centre
-        z = occ.layer_z(kz)
-        h = dominant_level(z, np.ones(len(z)), occ.voxel_size, window=0)
-        return Floor(h, "floor voxels")
+        # the SSO's one floor (the planner stands the body on it): the most common top
+        # layer of the floor columns, at its centre
+        return Floor(floor_height(occ), "floor voxels")
     layer = _walkable_layer(occ)
     if layer is None:
         return Floor(None, "none", NO_FLOOR_NOTE)
