@@ -14,8 +14,9 @@ from ssomotion.semantics.vocab import GLOBAL
 from ssomotion.synthesis.events import (
     DenoiseStepEvent, Finished, PathPlanned, RolloutResult, RoundDone, RoundStarted, TaskSwitched,
 )
-from viewer.body import CapsulePoser, heading_of_orient
-from viewer.geometry import FLOOR_LABELS, display_mesh, heading_toward, sensor_box_corners
+from viewer.body import CapsulePoser
+from ssomotion.body.heading import heading_of_orient
+from viewer.geometry import FLOOR_LABELS, display_mesh, ui_heading_toward, sensor_box_corners
 from viewer.maps import pixel_info, plane_image
 from viewer.motion import load_motion
 from viewer.picking import FLOOR, OBJECT, STRUCTURE, floor_height
@@ -455,9 +456,9 @@ def test_rollout_event_protocol(demo_prepared):
 
 
 def test_heading_helpers():
-    assert heading_toward((0, 0), (0, 1)) == pytest.approx(0.0)
-    assert heading_toward((0, 0), (-1, 0)) == pytest.approx(90.0)
-    assert heading_toward((0, 0), (0.001, 0)) is None
+    assert ui_heading_toward((0, 0), (0, 1)) == pytest.approx(0.0)
+    assert ui_heading_toward((0, 0), (-1, 0)) == pytest.approx(90.0)
+    assert ui_heading_toward((0, 0), (0.001, 0)) is None
     body = CapsulePoser()
     for h in (0.0, 90.0, -135.0):
         p = body.stand_params(0, 0, 0, h)

@@ -14,20 +14,15 @@ import math
 from typing import Protocol
 
 import numpy as np
-from ssomotion.body.heading import heading_of
+from ssomotion.body.heading import heading_of_orient
 from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y
-from ssomotion.data.rotations import from_rotvec, rot_z, to_rotvec
+from ssomotion.conventions import BODY_POSE_DIM, MOTION_DIM, ORIENT, TRANSL
+from ssomotion.data.rotations import rot_z, to_rotvec
 
 log = logging.getLogger(__name__)
 
 #: SMPL-X rest frame (y up, facing +z) -> Z-up world facing +y (the project convention).
 Y_UP_TO_Z_UP = Y_UP_TO_Z_UP_FACING_Y.double().numpy()
-
-
-def heading_of_orient(orient: np.ndarray) -> np.ndarray:
-    """Heading (radians; 0 faces +y, counter-clockwise) of global orients ``(..., 3)``: the
-    yaw of the rest front axis (+z of SMPL-X) after the orient."""
-    return np.asarray(heading_of(from_rotvec(orient)[..., :, 2]))
 
 
 class BodyPoser(Protocol):
@@ -80,14 +75,14 @@ class ModelPoser:
         import torch
 
         with torch.no_grad():
-            out = self.model(torch.as_tensor(np.asarray(params, np.float32).reshape(-1, 69)))
+            out = self.model(torch.as_tensor(np.asarray(params, np.float32).reshape(-1, MOTION_DIM)))
         return out.vertices.cpu().numpy().astype(np.float32), out.joints[:, :22].cpu().numpy().astype(np.float32)
 
     def joints(self, params: np.ndarray) -> np.ndarray:
         import torch
 
         with torch.no_grad():
-            j = self.model.joints(torch.as_tensor(np.asarray(params, np.float32).reshape(-1, 69)))
+            j = self.model.joints(torch.as_tensor(np.asarray(params, np.float32).reshape(-1, MOTION_DIM)))
         return j.cpu().numpy().astype(np.float32)
 
 
@@ -131,12 +126,13 @@ class CapsulePoser:
 
     def stand_params(self, x: float, y: float, floor_z: float, heading_deg: float) -> np.ndarray:
         orient = to_rotvec(rot_z(math.radians(heading_deg)) @ Y_UP_TO_Z_UP)
-        return np.concatenate([orient, np.zeros(63), [x, y, floor_z + self.pelvis_height]]).astype(np.float32)
+        body_pose = np.zeros(BODY_POSE_DIM)  # ignored by this poser
+        return np.concatenate([orient, body_pose, [x, y, floor_z + self.pelvis_height]]).astype(np.float32)
 
     def _rigid(self, params: np.ndarray):
-        p = np.asarray(params, np.float64).reshape(-1, 69)
-        rot = np.stack([rot_z(h) for h in heading_of_orient(p[:, :3])])  # (N, 3, 3)
-        return rot, p[:, 66:]
+        p = np.asarray(params, np.float64).reshape(-1, MOTION_DIM)
+        rot = np.stack([rot_z(h) for h in heading_of_orient(p[:, ORIENT])])  # (N, 3, 3)
+        return rot, p[:, TRANSL]
 
     def pose(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         rot, pelvis = self._rigid(params)

@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 import pyvista as pv
 
-from ssomotion.conventions import FPS
+from ssomotion.conventions import FPS, MOTION_DIM
 from ssomotion.penetration import PenetrationProfile
 from ssomotion.synthesis.events import DenoiseStepEvent, Finished, RoundDone
 from viewer.motion import MotionTrack
@@ -64,7 +64,7 @@ def synthesize_second(session: Session, seed: int, progress: Callable[[float, st
         if isinstance(ev, DenoiseStepEvent):
             progress((ev.step + 1) / max(ev.num_steps, 1), f"seed {seed}: round {ev.round + 1}, step {ev.step + 1}/{ev.num_steps}")
         elif isinstance(ev, RoundDone):
-            so_far = np.asarray(ev.params[0], np.float32).reshape(-1, 69)
+            so_far = np.asarray(ev.params[0], np.float32).reshape(-1, MOTION_DIM)
             rounds = {"round_frames": ev.round_frames, "history": ev.history}
         elif isinstance(ev, Finished):
             final, fps = ev.result.sample(0), float(ev.result.fps)

@@ -3,7 +3,7 @@
 * :class:`DisplayMesh` - the scene mesh as drawn: per-vertex colours and labels, per-face
   labels and instance ids; a decimated preview for big scenes.
 * :func:`sensor_box_edges` - the 12 edges of the body-centred sensor grid box.
-* :func:`heading_toward` - the heading that faces a point.
+* :func:`ui_heading_toward` - the heading that faces a point.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame
 from ssomotion.scene.scene import Scene
 from ssomotion.semantics.groups import STRUCTURE_CLASSES, WALKABLE_CLASSES, WALL_CLASSES, label_mask
-from ssomotion.semantics.vocab import GLOBAL
 
 log = logging.getLogger(__name__)
 
@@ -178,7 +177,7 @@ def sensor_box_edges(frame: BodyFrame, grid: SensorGridConfig = DEFAULT_GRID) ->
 
 
 # --------------------------------------------------------------------------- headings
-def heading_toward(origin, target) -> float | None:
+def ui_heading_toward(origin, target) -> float | None:
     """Heading in degrees (0 faces +y, counter-clockwise) from ``origin`` toward ``target``
     (x, y used), or None when they are closer than 1 cm."""
     if math.hypot(float(target[0]) - float(origin[0]), float(target[1]) - float(origin[1])) < 0.01:

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 import pyvista as pv
 
+from ssomotion.render import offscreen
 from ssomotion.render.cutaway import cut_direction, cut_key, cut_mask  # noqa: F401 (cut_mask: the viewer's layers)
 from ssomotion.occupancy.frame import sensor_points
 from ssomotion.semantics.palette import label_palette
@@ -833,7 +834,7 @@ class SceneView:
 def render_offscreen(session: Session, size: tuple[int, int] = (1400, 900), extra: Sequence[Renderable] = ()) -> np.ndarray:
     """Render the 3D view of ``session`` without a window: ``(H, W, 3) uint8``; ``extra``
     renderables (e.g. :class:`viewer.compare.GhostBody`) are drawn after the body."""
-    plotter = pv.Plotter(off_screen=True, window_size=list(size))
+    plotter = offscreen.plotter(size)
     try:
         view = SceneView(plotter, session)
         at = view.renderables.index(view.body) + 1

@@ -15,7 +15,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from ssomotion.conventions import FPS
+from ssomotion.conventions import FPS, MOTION_DIM
 from ssomotion.errors import SSOMotionError
 from ssomotion.occupancy.triplane import TriPlaneMaps
 from ssomotion.synthesis.events import DenoiseStepEvent, Finished, PathPlanned, RoundDone, RoundStarted, TaskSwitched
@@ -70,7 +70,7 @@ class RolloutState:
         ev = self.preview
         if ev is None or 0 not in ev.samples:
             return None
-        return np.asarray(ev.x0[ev.samples.index(0)], np.float32).reshape(-1, 69)
+        return np.asarray(ev.x0[ev.samples.index(0)], np.float32).reshape(-1, MOTION_DIM)
 
 
 class RolloutDriver:
@@ -161,7 +161,7 @@ class RolloutDriver:
             r.step, r.num_steps, r.preview = ev.step, ev.num_steps, ev
             s.info(f"round {ev.round}: denoising step {ev.step + 1}/{ev.num_steps}")
         elif isinstance(ev, RoundDone):
-            so_far = np.asarray(ev.params[0], np.float32).reshape(-1, 69)  # sample 0's motion so far
+            so_far = np.asarray(ev.params[0], np.float32).reshape(-1, MOTION_DIM)  # sample 0's motion so far
             params, r.frames = so_far[r.frames:], len(so_far)
             joints = np.asarray(s.body.joints(params), np.float32)
             if s.motion is None:

@@ -52,6 +52,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ssomotion.conventions import ORIENT
 from ssomotion.errors import SSOMotionError, ValueRangeError
 from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame
@@ -64,7 +65,7 @@ from viewer.analysis import PenetrationAnalysis
 from viewer.body import BodyPoser, load_body_poser
 from viewer.changes import Cancelled, Change, Observer, Status
 from viewer.clicks import TASK_ACTIONS, Click, ClickResult, ClickTracker, TaskOption
-from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, heading_toward, playback_preview, wrap_degrees
+from viewer.geometry import PLAYBACK_FACES, DisplayMesh, display_mesh, ui_heading_toward, playback_preview, wrap_degrees
 from viewer.layers import LAYER_DEFAULTS, SCENE_COLORS, DisplayOptions
 from viewer.motion import MotionTrack, load_motion
 from viewer.penetration import BodyDepths, build_measure, standing_floor
@@ -440,7 +441,7 @@ class Session:
 
     def aim_start(self, point) -> bool:
         """Turn the start to face ``point`` (x, y); no change when it is on the start."""
-        h = heading_toward((self.start.x, self.start.y), point)
+        h = ui_heading_toward((self.start.x, self.start.y), point)
         return self.set_start(heading_deg=h) if h is not None else False
 
     def set_goal(self, point) -> bool:
@@ -698,6 +699,6 @@ def _frame_of(joints: np.ndarray, params: np.ndarray) -> BodyFrame:
     try:
         return BodyFrame.from_joints(joints)
     except ValueRangeError:
-        from viewer.body import heading_of_orient
+        from ssomotion.body.heading import heading_of_orient
 
-        return BodyFrame(np.asarray(joints[0], np.float64), float(heading_of_orient(params[:3])))
+        return BodyFrame(np.asarray(joints[0], np.float64), float(heading_of_orient(params[ORIENT])))

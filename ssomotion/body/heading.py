@@ -29,6 +29,18 @@ def direction_of(heading: float) -> np.ndarray:
     return np.array([-math.sin(heading), math.cos(heading)])
 
 
+def heading_of_orient(orient: np.ndarray | Sequence[float], axis: int = 2) -> np.ndarray | float:
+    """Heading (rad) of the SMPL-X rest-frame axis ``axis`` after global orients ``orient
+    (..., 3)`` (axis-angle, Z-up world): 2 (+z) is the body's front, 1 (+y) its up, toward the
+    head (the way a lying body points). A float for one orient."""
+    import torch
+
+    from ssomotion.body.rotations import axis_angle_to_matrix
+
+    r = axis_angle_to_matrix(torch.as_tensor(np.asarray(orient, np.float64))).numpy()
+    return heading_of(r[..., :, axis])
+
+
 def heading_towards(src: Sequence[float], dst: Sequence[float]) -> float:
     """Heading (rad) of the floor direction ``src -> dst`` (x, y used; 0 for one point)."""
     return heading_of(np.asarray(dst, np.float64)[:2] - np.asarray(src, np.float64)[:2])

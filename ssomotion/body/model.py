@@ -43,7 +43,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from ssomotion.conventions import MOTION_DIM
+from ssomotion.conventions import BODY_POSE, BODY_POSE_DIM, MOTION_DIM, ORIENT, POSE_DIM, TRANSL
 from ssomotion.body import skeleton as sk
 from ssomotion.body.rotations import axis_angle_to_matrix
 from ssomotion.errors import InputFileError, ValueRangeError
@@ -85,7 +85,7 @@ def split_params(params: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     """(..., 69) -> global_orient (..., 3), body_pose (..., 63), transl (..., 3)."""
     if params.shape[-1] != MOTION_DIM:
         raise ValueRangeError(f"body parameters must have {MOTION_DIM} numbers per frame, got shape {tuple(params.shape)}")
-    return params[..., :3], params[..., 3:66], params[..., 66:]
+    return params[..., ORIENT], params[..., BODY_POSE], params[..., TRANSL]
 
 
 def join_params(global_orient: Tensor, body_pose: Tensor, transl: Tensor) -> Tensor:
@@ -233,11 +233,11 @@ class BodyModel(nn.Module):
         file_parents = m.parents.cpu().numpy()
         if not np.array_equal(file_parents, self.parents):
             raise InputFileError(self.path, "kintree_table is not the SMPL-X joint tree")
-        if torch.any(m.pose_mean[:66] != 0):
+        if torch.any(m.pose_mean[:POSE_DIM] != 0):
             raise InputFileError(self.path, "unexpected non-zero body mean pose")
         self.register_buffer("joint_template", m.J_regressor @ m.v_template, persistent=False)
         self.register_buffer("joint_shapedirs", torch.einsum("jv,vkb->jkb", m.J_regressor, m.shapedirs), persistent=False)
-        tail = m.pose_mean[66:].reshape(-1, 3)
+        tail = m.pose_mean[POSE_DIM:].reshape(-1, 3)
         self.register_buffer("tail_rotmats", axis_angle_to_matrix(tail), persistent=False)
         self.has_posedirs = bool(torch.any(m.posedirs != 0))
         extra_idx = m.vertex_joint_selector.extra_joints_idxs
@@ -309,9 +309,9 @@ class BodyModel(nn.Module):
         else:
             go, bp, tr = split_params(self._as_tensor(params))
         lead = tuple(go.shape[:-1])
-        if bp.shape[-1] != 63 or tuple(bp.shape[:-1]) != lead or tuple(tr.shape[:-1]) != lead:
+        if bp.shape[-1] != BODY_POSE_DIM or tuple(bp.shape[:-1]) != lead or tuple(tr.shape[:-1]) != lead:
             raise ValueRangeError(f"body_pose must be (..., 63) and transl (..., 3) with the orient's leading shape {lead}")
-        go, bp, tr = go.reshape(-1, 3), bp.reshape(-1, 63), tr.reshape(-1, 3)
+        go, bp, tr = go.reshape(-1, 3), bp.reshape(-1, BODY_POSE_DIM), tr.reshape(-1, 3)
         n = go.shape[0]
         return go, bp, tr, (None if betas is None else self._betas(betas, n)), lead
 
@@ -440,7 +440,8 @@ class PointSkinner:
         self.body = body
         self.ids = torch.as_tensor(ids, dtype=torch.int64, device=body.device)
         zeros = torch.zeros(1, 3, dtype=body.dtype, device=body.device)
-        rot0, pos0 = forward_kinematics(body._rotmats(zeros, zeros.new_zeros(1, 63)), body.joint_template[None], body.parents, body._levels)
+        rot0, pos0 = forward_kinematics(body._rotmats(zeros, zeros.new_zeros(1, BODY_POSE_DIM)), body.joint_template[None],
+                                        body.parents, body._levels)
         a0 = torch.zeros(len(body.parents), 4, 4, dtype=body.dtype, device=body.device)
         a0[:, :3, :3] = rot0[0]
         a0[:, :3, 3] = pos0[0] - (rot0[0] @ body.joint_template[..., None])[..., 0]

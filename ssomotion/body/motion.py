@@ -32,7 +32,7 @@ from ssomotion.body.rotations import (
     sixd_to_axis_angle,
     slerp_axis_angle,
 )
-from ssomotion.conventions import FPS
+from ssomotion.conventions import BODY_POSE, FPS, MOTION_DIM, ORIENT, POSE_DIM, TRANSL
 from ssomotion.errors import ValueRangeError
 
 #: World reflection used by :meth:`Motion.mirror`: across the plane x = 0.
@@ -66,7 +66,7 @@ class Motion:
 
     def __post_init__(self) -> None:
         params = np.asarray(self.params, dtype=np.float32)
-        if params.ndim != 2 or params.shape[1] != 69:
+        if params.ndim != 2 or params.shape[1] != MOTION_DIM:
             raise ValueRangeError(f"motion params must be (T, 69), got {params.shape}")
         if not np.all(np.isfinite(params)):
             raise ValueRangeError("motion params contain NaN or infinity")
@@ -100,15 +100,15 @@ class Motion:
 
     @property
     def global_orient(self) -> np.ndarray:
-        return self.params[:, :3]
+        return self.params[:, ORIENT]
 
     @property
     def body_pose(self) -> np.ndarray:
-        return self.params[:, 3:66]
+        return self.params[:, BODY_POSE]
 
     @property
     def transl(self) -> np.ndarray:
-        return self.params[:, 66:]
+        return self.params[:, TRANSL]
 
     def replace(self, **changes) -> "Motion":
         """A copy with some fields changed."""
@@ -120,7 +120,7 @@ class Motion:
 
     def axis_angles(self) -> np.ndarray:
         """(T, 22, 3) orient then the 21 body joints."""
-        return self.params[:, :66].reshape(-1, sk.NUM_BODY_JOINTS, 3)
+        return self.params[:, :POSE_DIM].reshape(-1, sk.NUM_BODY_JOINTS, 3)
 
     def rotation_matrices(self) -> np.ndarray:
         """(T, 22, 3, 3)."""
@@ -253,14 +253,14 @@ class Motion:
         i1 = np.minimum(i0 + 1, n_old - 1)
         w = src - i0
         p = torch.tensor(self.params, dtype=torch.float64)
-        aa = p[:, :66].reshape(n_old, sk.NUM_BODY_JOINTS, 3)
+        aa = p[:, :POSE_DIM].reshape(n_old, sk.NUM_BODY_JOINTS, 3)
         wt = torch.as_tensor(w)
         rot = slerp_axis_angle(aa[i0], aa[i1], wt[:, None].expand(-1, sk.NUM_BODY_JOINTS))
-        transl = p[i0, 66:] * (1 - wt[:, None]) + p[i1, 66:] * wt[:, None]
+        transl = p[i0, TRANSL] * (1 - wt[:, None]) + p[i1, TRANSL] * wt[:, None]
         # endpoints exactly as given (slerp may return another axis-angle of the same rotation)
-        rot[0], transl[0] = aa[0], p[0, 66:]
+        rot[0], transl[0] = aa[0], p[0, TRANSL]
         if n_new > 1:
-            rot[-1], transl[-1] = aa[-1], p[-1, 66:]
+            rot[-1], transl[-1] = aa[-1], p[-1, TRANSL]
         actions = tuple(self.actions[int(round(s))] for s in src)
         return self.replace(params=torch.cat([rot.reshape(n_new, -1), transl], dim=1).numpy(), fps=fps, actions=actions)
 

@@ -14,6 +14,7 @@ import torch
 
 from ssomotion.body import skeleton as sk
 from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y, axis_angle_to_matrix, matrix_to_axis_angle, rotation_about_z
+from ssomotion.conventions import TRANSL
 from ssomotion.errors import ValueRangeError
 
 POSE_NAMES = ("rest", "stand", "sit", "walk", "lie")
@@ -91,5 +92,5 @@ def place_on_floor(body_model, params: np.ndarray) -> np.ndarray:
         out = body_model(torch.as_tensor(params)[None])
     pelvis = out.joints[0, 0].numpy()
     low = out.vertices[0, :, 2].min().item()
-    params[66:] -= np.array([pelvis[0], pelvis[1], low], dtype=np.float32)
+    params[TRANSL] -= np.array([pelvis[0], pelvis[1], low], dtype=np.float32)
     return params

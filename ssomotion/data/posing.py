@@ -18,7 +18,7 @@ import torch
 from ssomotion.body import skeleton as sk
 from ssomotion.body.motion import Motion
 from ssomotion.body.poses import named_pose
-from ssomotion.conventions import FPS
+from ssomotion.conventions import FPS, MOTION_DIM
 from ssomotion.data import rotations as rot
 from ssomotion.data.kinematics import local_rotations
 from ssomotion.data.retarget import W
@@ -78,7 +78,7 @@ class BodyGeometry:
     @classmethod
     def of(cls, body_model) -> "BodyGeometry":
         with torch.no_grad():
-            rest = body_model(torch.zeros(1, 69, dtype=body_model.dtype), extra_joints=True)
+            rest = body_model(torch.zeros(1, MOTION_DIM, dtype=body_model.dtype), extra_joints=True)
         v = rest.vertices[0].double().cpu().numpy()
         j = rest.joints[0].double().cpu().numpy()
         extra = rest.extra_joints[0].double().cpu().numpy()

@@ -50,7 +50,7 @@ from ssomotion.data.posing import (
     upright,
 )
 
-from ssomotion.conventions import FPS  # noqa: E402
+from ssomotion.conventions import FPS, NUM_BODY_JOINTS, POSE_DIM, TRANSL  # noqa: E402
 
 SOURCE = "synthetic"
 DEG = np.pi / 180.0
@@ -663,9 +663,9 @@ def lie_down(rng: np.random.Generator, geom: BodyGeometry, surface_height: float
     u = t / duration
     # the last sitting pose
     last = sit_m.params[-1].astype(np.float64)
-    aa = last[:66].reshape(22, 3)
+    aa = last[:POSE_DIM].reshape(NUM_BODY_JOINTS, 3)
     local0 = rot.from_rotvec(aa)
-    start_pelvis = last[66:] + geom.joints[0]
+    start_pelvis = last[TRANSL] + geom.joints[0]
     target = np.array([-head * _u(rng, 0.0, 0.12), -depth, surface_height + geom.lie_offset])
     keys_u = [0.0, 0.3, 0.7, 1.0]
     # backward lean of the trunk, turn, hip and knee flexion at the key times: the thighs rise

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from ssomotion.body.motion import Motion
-from ssomotion.conventions import ROUND_FRAMES
+from ssomotion.conventions import MOTION_DIM, ORIENT, ROUND_FRAMES, TRANSL
 from ssomotion.data import rotations as rot
 from ssomotion.data.labels import ACTION_ID
 from ssomotion.occupancy.frame import BodyFrame
@@ -77,9 +77,9 @@ def move_params(params: np.ndarray, r: np.ndarray, t: np.ndarray, j0: np.ndarray
     - J0`` (as :meth:`Motion.transformed`)."""
     params = np.asarray(params, dtype=np.float64)
     out = params.copy()
-    orient = rot.from_rotvec(params[..., :3])
-    out[..., :3] = rot.to_rotvec(r[..., None, :, :] @ orient)
-    out[..., 66:] = np.einsum("...ij,...tj->...ti", r, j0 + params[..., 66:]) + t[..., None, :] - j0
+    orient = rot.from_rotvec(params[..., ORIENT])
+    out[..., ORIENT] = rot.to_rotvec(r[..., None, :, :] @ orient)
+    out[..., TRANSL] = np.einsum("...ij,...tj->...ti", r, j0 + params[..., TRANSL]) + t[..., None, :] - j0
     return out
 
 
@@ -130,7 +130,7 @@ def cut_windows(motion: Motion, body_model, stride: int = BASE_STRIDE, joints: n
     starts = window_starts(len(motion), length, stride)
     joints = motion.joints(body_model).astype(np.float64) if joints is None else np.asarray(joints, dtype=np.float64)
     if len(starts) == 0:
-        empty = np.zeros((0, length, 69), np.float32)
+        empty = np.zeros((0, length, MOTION_DIM), np.float32)
         return Windows(empty, np.zeros((0, length, 22, 3), np.float32), np.zeros(0, np.int8), starts, np.zeros((0, 3)), np.zeros(0))
     idx = starts[:, None] + np.arange(length)[None]
     pelvis, heading = anchor_frames(joints, starts)

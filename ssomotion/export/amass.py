@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ssomotion.conventions import POSE_DIM, TRANSL
 from ssomotion.data.readers.amass import SMPLX_POSE_DIM
 from ssomotion.io import save_npz
 
@@ -35,13 +36,13 @@ def amass_arrays(motion, body_model) -> dict[str, np.ndarray]:
     ``body_model`` (gender, number of betas)."""
     params = motion.params.astype(np.float64)
     poses = np.zeros((len(params), SMPLX_POSE_DIM))
-    poses[:, :66] = params[:, :66]
+    poses[:, :POSE_DIM] = params[:, :POSE_DIM]
     betas = np.zeros(body_model.num_betas)
     if motion.betas is not None:
         betas = np.asarray(motion.betas, dtype=np.float64)
     return {
         "poses": poses,
-        "trans": params[:, 66:].copy(),
+        "trans": params[:, TRANSL].copy(),
         "betas": betas,
         "gender": np.array(body_model.gender),
         "mocap_frame_rate": np.array(float(motion.fps)),

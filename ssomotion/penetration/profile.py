@@ -14,6 +14,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from ssomotion.conventions import MOTION_DIM
 from ssomotion.penetration.measure import PenetrationMeasure
 
 #: The channels of a profile, in read-out order.
@@ -158,7 +159,7 @@ def motion_penetration(params: np.ndarray, poser: Poser, measure: PenetrationMea
                        cancelled: Callable[[], bool] | None = None) -> PenetrationProfile | None:
     """Pose ``params (T, 69)`` in batches of ``batch`` frames and measure every vertex;
     None when ``cancelled()`` says so between batches."""
-    params = np.asarray(params, np.float32).reshape(-1, 69)
+    params = np.asarray(params, np.float32).reshape(-1, MOTION_DIM)
     parts = []
     for a in range(0, len(params), batch):
         if cancelled is not None and cancelled():

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from ssomotion.body.rotations import axis_angle_to_matrix, matrix_to_axis_angle
+from ssomotion.conventions import NUM_BODY_JOINTS, POSE_DIM, TRANSL
 
 
 def smoothstep(u: np.ndarray) -> np.ndarray:
@@ -38,7 +39,7 @@ def smoothstep(u: np.ndarray) -> np.ndarray:
 
 def _rotations(params: np.ndarray) -> torch.Tensor:
     """``(N, 22, 3, 3) float64`` joint rotations of ``params (N, 69)``."""
-    return axis_angle_to_matrix(torch.as_tensor(np.asarray(params, np.float64)[:, :66].reshape(-1, 22, 3)))
+    return axis_angle_to_matrix(torch.as_tensor(np.asarray(params, np.float64)[:, :POSE_DIM].reshape(-1, NUM_BODY_JOINTS, 3)))
 
 
 def pose_offset(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -46,7 +47,7 @@ def pose_offset(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarra
     ``R_dst R_src^T`` per joint and ``(3,)`` translation ``dst - src``."""
     r = _rotations(np.stack([src, dst]))
     off = r[1] @ r[0].transpose(-1, -2)
-    return matrix_to_axis_angle(off).numpy(), np.asarray(dst, np.float64)[66:] - np.asarray(src, np.float64)[66:]
+    return matrix_to_axis_angle(off).numpy(), np.asarray(dst, np.float64)[TRANSL] - np.asarray(src, np.float64)[TRANSL]
 
 
 def apply_offset(params: np.ndarray, rot: np.ndarray, trans: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -57,8 +58,8 @@ def apply_offset(params: np.ndarray, rot: np.ndarray, trans: np.ndarray, weights
     scaled = axis_angle_to_matrix(torch.as_tensor(w[:, None, None] * np.asarray(rot, np.float64)[None]))  # (N, 22, 3, 3)
     r = scaled @ _rotations(p)
     out = p.copy()
-    out[:, :66] = matrix_to_axis_angle(r).numpy().reshape(-1, 66)
-    out[:, 66:] = p[:, 66:] + w[:, None] * np.asarray(trans, np.float64)[None]
+    out[:, :POSE_DIM] = matrix_to_axis_angle(r).numpy().reshape(-1, POSE_DIM)
+    out[:, TRANSL] = p[:, TRANSL] + w[:, None] * np.asarray(trans, np.float64)[None]
     keep = w == 0  # untouched frames keep their exact numbers (and axis-angle branch)
     out[keep] = p[keep]
     return out
@@ -85,7 +86,7 @@ def turn_to(motion: np.ndarray, heading_deg: float, current_deg: float, frames: 
     """``(N, 69)`` ``motion`` turned about +z over its last ``frames`` frames from the
     heading ``current_deg`` of its last frame to ``heading_deg`` (the shorter way)."""
     d = (heading_deg - current_deg + 180.0) % 360.0 - 180.0
-    rot = np.zeros((22, 3))
+    rot = np.zeros((NUM_BODY_JOINTS, 3))
     rot[0, 2] = math.radians(d)
     return apply_offset(motion, rot, np.zeros(3), _rise(len(motion), frames))
 

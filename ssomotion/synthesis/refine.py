@@ -60,7 +60,7 @@ import torch
 from torch import Tensor
 
 from ssomotion.body.posture import facing, lean_back
-from ssomotion.conventions import FPS
+from ssomotion.conventions import FPS, MOTION_DIM
 from ssomotion.data.checks import FOOT_SIDES
 from ssomotion.errors import ValueRangeError
 from ssomotion.model.sdf import NearSurface
@@ -234,7 +234,7 @@ class InteractionRefiner:
         out = []
         for p in motions:
             p = np.asarray(p, np.float32).copy()
-            if p.ndim != 2 or p.shape[1] != 69:
+            if p.ndim != 2 or p.shape[1] != MOTION_DIM:
                 raise ValueRangeError(f"refinement needs a (T, 69) motion, got {p.shape}")
             out.append(p)
         if self.config.iterations == 0:
@@ -258,8 +258,8 @@ class InteractionRefiner:
         basis = torch.block_diag(*[temporal_basis(len(w.params), w.lo, cfg.knot_frames,
                                                   free_to=w.hi if w.hi < len(w.params) else None) for w in windows])
         gate = lay.free.to(x.dtype)[:, None]
-        coef = torch.zeros(basis.shape[1], 69, requires_grad=True)
-        resid = torch.zeros(len(x), 69, requires_grad=True)
+        coef = torch.zeros(basis.shape[1], MOTION_DIM, requires_grad=True)
+        resid = torch.zeros(len(x), MOTION_DIM, requires_grad=True)
         opt = torch.optim.Adam([coef, resid], lr=cfg.lr)
         near = None if self.sdf is None else NearSurface(self.sdf, cfg.penetration_tol, SDF_MARGIN)
         with torch.no_grad():

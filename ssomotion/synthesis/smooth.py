@@ -33,6 +33,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ssomotion.conventions import MOTION_DIM, TRANSL
 from ssomotion.errors import ValueRangeError
 
 
@@ -101,12 +102,12 @@ def smooth_path(params: np.ndarray, pinned: Sequence[int], fps: float, config: S
     """``(T, 69)`` ``params`` with their translation (``[66:69]``) smoothed (module
     docstring); the frames ``pinned`` keep theirs."""
     p = np.asarray(params, np.float64)
-    if p.ndim != 2 or p.shape[1] != 69:
+    if p.ndim != 2 or p.shape[1] != MOTION_DIM:
         raise ValueRangeError(f"smooth_path expects (T, 69) parameters, got {p.shape}")
     n = len(p)
     if n < 3:
         return p.copy()
-    x = p[:, 66:69]
+    x = p[:, TRANSL]
     w = np.ones(n)
     w[np.asarray(list(pinned), int)] = config.pin_weight
     lam = np.full(n - 2, config.base)
@@ -121,7 +122,7 @@ def smooth_path(params: np.ndarray, pinned: Sequence[int], fps: float, config: S
         lam[grow] = np.minimum(lam[grow] * config.grow, 1e-2 * config.pin_weight)  # the pins stay stronger
         y = whittaker(x, w, lam)
     out = p.copy()
-    out[:, 66:69] = y
+    out[:, TRANSL] = y
     return out
 
 

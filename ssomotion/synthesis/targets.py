@@ -36,12 +36,13 @@ from torch import Tensor
 from ssomotion.body import skeleton as sk
 from ssomotion.body.poses import body_pose
 from ssomotion.body.rotations import Y_UP_TO_Z_UP_FACING_Y, axis_angle_to_matrix, matrix_to_axis_angle, rotation_about_z
+from ssomotion.conventions import BODY_POSE, BODY_POSE_DIM, ORIENT, TRANSL
 from ssomotion.errors import SSOMotionError
 from ssomotion.occupancy.sso import SceneOccupancy
 from ssomotion.scene.scene import Scene, SceneObject
 from ssomotion.synthesis.config import DEFAULT_TARGET, Range, TargetConfig, pick
 from ssomotion.synthesis.instructions import ObjectRef
-from ssomotion.body.heading import direction_of, heading_of
+from ssomotion.body.heading import direction_of, heading_of, heading_of_orient
 from ssomotion.synthesis.navigation import Navigator
 from ssomotion.synthesis.objects import ObjectCatalog
 from ssomotion.synthesis.surfaces import Surface, choose_surface, polygon_frame
@@ -205,7 +206,7 @@ def refine(body_model, params: np.ndarray, kind: str, sdf: SDFQuery, surface_z: 
     """
     dtype = body_model.dtype
     p0 = torch.as_tensor(np.asarray(params, np.float32), dtype=dtype)
-    r0 = axis_angle_to_matrix(p0[:3])
+    r0 = axis_angle_to_matrix(p0[ORIENT])
     with torch.no_grad():
         out0 = body_model(p0[None])
     v0, j0 = out0.vertices[0], out0.joints[0]
@@ -216,7 +217,7 @@ def refine(body_model, params: np.ndarray, kind: str, sdf: SDFQuery, surface_z: 
 
     shift = torch.zeros(3, dtype=dtype, requires_grad=True)
     yaw = torch.zeros((), dtype=dtype, requires_grad=True)
-    dpose = torch.zeros(63, dtype=dtype, requires_grad=True)
+    dpose = torch.zeros(BODY_POSE_DIM, dtype=dtype, requires_grad=True)
     stride = max(1, len(v0) // config.rigid_vertices)
     sub = torch.unique(torch.cat([torch.arange(0, len(v0), stride), contact_ids, foot_ids]))
     sub_contact = torch.searchsorted(sub, contact_ids)
@@ -224,7 +225,7 @@ def refine(body_model, params: np.ndarray, kind: str, sdf: SDFQuery, surface_z: 
 
     def params_now() -> Tensor:
         orient = matrix_to_axis_angle(rotation_about_z(yaw, dtype=dtype) @ r0)
-        return torch.cat([orient, p0[3:66] + dpose, p0[66:] + shift])
+        return torch.cat([orient, p0[BODY_POSE] + dpose, p0[TRANSL] + shift])
 
     def rigid_vertices() -> Tensor:
         return rel[sub] @ rotation_about_z(yaw, dtype=dtype).T + pelvis0 + shift
@@ -416,7 +417,5 @@ def target_pose(scene: Scene | None, occ: SceneOccupancy, obj: SceneObject | Obj
 
 
 def _body_heading(params: np.ndarray, kind: str) -> float:
-    """Heading of a posed body: its facing (sit) or head direction (lie), from the orient."""
-    r = axis_angle_to_matrix(torch.as_tensor(np.asarray(params[:3], np.float64))).numpy()
-    axis = r[:, 2] if kind == "sit" else r[:, 1]  # SMPL-X front (+z) / up (+y) in the world
-    return math.degrees(heading_of(axis[:2]))
+    """Heading (degrees) of a posed body: its facing (sit) or head direction (lie), from the orient."""
+    return math.degrees(heading_of_orient(params[ORIENT], 2 if kind == "sit" else 1))

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ssomotion.conventions import BODY_POSE, MOTION_DIM, ORIENT, TRANSL
 from ssomotion.model.config import FPS, NUM_FRAMES
 from ssomotion.occupancy.config import DEFAULT_GRID
 from ssomotion.occupancy.triplane import MODEL_PLANES
@@ -46,20 +47,23 @@ class SyntheticCorpus(torch.utils.data.Dataset):
         self.actions = np.arange(n) % 4
         self.motion = np.stack([self._clip(int(a), rng) for a in self.actions]).astype(np.float32)
         with torch.no_grad():
-            joints = self.body.joints(torch.as_tensor(self.motion).reshape(-1, 69)).reshape(n, NUM_FRAMES, 22, 3)
-            self.motion[:, :, 66:] -= joints[:, :1, :1, :].numpy().reshape(n, 1, 3)  # pelvis of frame 0 at the origin
-            self.joints = self.body.joints(torch.as_tensor(self.motion).reshape(-1, 69)).reshape(n, NUM_FRAMES, 22, 3).numpy()
+            joints = self.body.joints(torch.as_tensor(self.motion).reshape(-1, MOTION_DIM)).reshape(n, NUM_FRAMES, 22, 3)
+            self.motion[:, :, TRANSL] -= joints[:, :1, :1, :].numpy().reshape(n, 1, 3)  # pelvis of frame 0 at the origin
+            joints = self.body.joints(torch.as_tensor(self.motion).reshape(-1, MOTION_DIM))
+            self.joints = joints.reshape(n, NUM_FRAMES, 22, 3).numpy()
 
     def _clip(self, action: int, rng: np.random.Generator) -> np.ndarray:
         from ssomotion.body.poses import named_pose
 
         s = np.linspace(0, 1, NUM_FRAMES)[:, None]
-        noise = rng.normal(0, 0.03, 69) * np.r_[np.zeros(3), np.ones(63), np.zeros(3)]
+        body_only = np.zeros(MOTION_DIM)
+        body_only[BODY_POSE] = 1.0
+        noise = rng.normal(0, 0.03, MOTION_DIM) * body_only
         if action == 0:  # walk: blend the walk pose with its leg-swapped twin, move forward
             walk, stand = named_pose("walk"), named_pose("stand")
             phase = np.sin(2 * np.pi * rng.uniform(0.8, 1.2) * s + rng.uniform(0, 2 * np.pi))
             params = stand + (walk - stand) * phase
-            params[:, :3] = walk[:3]
+            params[:, ORIENT] = walk[ORIENT]
             params[:, 67] += rng.uniform(0.7, 1.1) * s[:, 0] * (NUM_FRAMES - 1) / FPS
         elif action in (1, 2):  # sit down / stand up
             a, b = (named_pose("stand"), named_pose("sit")) if action == 1 else (named_pose("sit"), named_pose("stand"))
@@ -118,7 +122,7 @@ def random_batch(batch_size: int, seed: int = 0, scene_valid: float = 1.0, num_c
     g = torch.Generator().manual_seed(seed)
     b = batch_size
     out: dict[str, torch.Tensor] = {
-        "motion": 0.3 * torch.randn(b, NUM_FRAMES, 69, generator=g),
+        "motion": 0.3 * torch.randn(b, NUM_FRAMES, MOTION_DIM, generator=g),
         "joints": torch.randn(b, NUM_FRAMES, 22, 3, generator=g),
         "action": torch.randint(0, 4, (b,), generator=g),
         "scene_valid": torch.full((b,), float(scene_valid)),

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from ssomotion.body.motion import Motion
+from ssomotion.conventions import POSE_DIM, TRANSL
 from ssomotion.data.clips import check_finite
 from ssomotion.data.retarget import TARGET_FPS, floor_offset, shift_up
 from ssomotion.errors import InputFileError
@@ -83,7 +84,7 @@ def keep_mean_shape(params: np.ndarray, betas: np.ndarray | None, body_model) ->
     with torch.no_grad():
         delta = (body_model.rest_pelvis(b)[0] - body_model.rest_pelvis()).double().cpu().numpy()
     out = params.copy()
-    out[:, 66:] += delta
+    out[:, TRANSL] += delta
     return out
 
 
@@ -93,7 +94,7 @@ def read_amass(path: str | Path, body_model, fps: float = TARGET_FPS) -> Motion:
     rejected (:class:`InputFileError` naming the clip)."""
     path = Path(path)
     a = load_amass_arrays(path)
-    params = np.concatenate([a["poses"][:, :66], a["trans"]], axis=1)
+    params = np.concatenate([a["poses"][:, :POSE_DIM], a["trans"]], axis=1)
     check_finite(params, path, f"amass/{amass_key(path)}")
     m = Motion(keep_mean_shape(params, a["betas"], body_model), fps=a["fps"], source=f"amass:{path.name}")
     if m.fps != fps:
