@@ -174,6 +174,28 @@ def test_the_default_start_is_free():
     assert not near.any()
 
 
+@pytest.mark.slow
+def test_the_viewer_starts_where_synthesize_does_in_scene_files(tmp_path):
+    """One default start: for the demo room written as a PROX file and a cluttered room in
+    ssomotion's own format, the viewer's start is `ssomotion synthesize`'s
+    (`api.default_start`). (The viewer had its own rule, by the scene's generator tag, which a
+    PROX file does not keep: the demo room from its PROX file started at the free spot nearest
+    the centre in the viewer, at the stand pose in synthesize.)"""
+    from ssomotion.body.model import default_body_model
+    from ssomotion.scene.loaders import save_prox, save_scene
+    from ssomotion.scene.rooms import demo_room
+    from ssomotion.synthesis import api
+    from viewer.session import prepare_scene
+
+    body = default_body_model()
+    files = (save_prox(demo_room(), tmp_path / "prox", "demo_room"), save_scene(cluttered_room(3), tmp_path / "room_3.ply"))
+    for path in files:
+        start = prepare_scene(path).start
+        want = api.default_start(api.prepare_scene(path, "auto", body))
+        assert (start.x, start.y, start.heading_deg) == pytest.approx(want, abs=1e-9), path.name
+    assert want != pytest.approx(DEMO_STAND_POSE)  # the cluttered room's is its own
+
+
 # --------------------------------------------------------------------------- motion playback
 def test_motion_seek_play_loop(tmp_path, session):
     xs = write_walk(tmp_path / "walk.npz", session.body, n=40)

@@ -198,20 +198,16 @@ def start_floor(picker: Picker, occ: SceneOccupancy, measure: PenetrationMeasure
 
 def suggested_start(scene: Scene | None, occ: SceneOccupancy, picker: Picker,
                     measure: PenetrationMeasure | None = None) -> StartPose:
-    """The demo room's standing spot, else the library's default start
-    (:func:`~ssomotion.synthesis.navigation.standing_spot`, as ``ssomotion synthesize``
-    picks it), else the centre; standing on the measure's floor (:func:`start_floor`)."""
-    if scene is not None and scene.meta.get("generator") == "demo_room":
-        from ssomotion.scene.rooms import DEMO_STAND_POSE
+    """The library's default start (:func:`~ssomotion.synthesis.navigation.default_start`:
+    the demo room's stand pose, else the free floor nearest the centre; where ``ssomotion
+    synthesize`` starts), else the centre; standing on the measure's floor (:func:`start_floor`)."""
+    from ssomotion.synthesis.navigation import default_start
 
-        x, y, h = DEMO_STAND_POSE
-    else:
-        from ssomotion.synthesis.navigation import standing_spot
-
-        spot = standing_spot(occ)  # the CLI's default start
+    start = default_start(occ, scene.name if scene is not None else occ.name)
+    if start is None:
         centre = (occ.min_bound + occ.max_bound) / 2
-        x, y = spot if spot is not None else (float(centre[0]), float(centre[1]))
-        h = 0.0
+        start = (float(centre[0]), float(centre[1]), 0.0)
+    x, y, h = start
     return StartPose(float(x), float(y), float(h), start_floor(picker, occ, measure, x, y))
 
 

@@ -196,16 +196,14 @@ def free_start(ctx: SceneContext, x: float, y: float) -> tuple[float, float]:
 
 
 def default_start(ctx: SceneContext) -> tuple[float, float, float]:
-    """The demo room's stand pose, else :func:`~ssomotion.synthesis.navigation.standing_spot`."""
-    from ssomotion.scene.rooms import DEMO_STAND_POSE
-    from ssomotion.synthesis.navigation import standing_spot
+    """``(x, y, heading degrees)``: :func:`ssomotion.synthesis.navigation.default_start` of the
+    scene; raises :class:`SSOMotionError` when it has no walkable floor."""
+    from ssomotion.synthesis.navigation import default_start as scene_default_start
 
-    if ctx.name == "demo_room":
-        return DEMO_STAND_POSE
-    xy = standing_spot(ctx.occ, ctx.planner.navigator)
-    if xy is None:
+    start = scene_default_start(ctx.occ, ctx.name, ctx.planner.navigator)
+    if start is None:
         raise SSOMotionError(f"scene {ctx.name!r} has no walkable floor to start on")
-    return xy[0], xy[1], 0.0
+    return start
 
 
 def run_rollout(rollout: Rollout, *, progress: bool = True) -> RolloutResult:

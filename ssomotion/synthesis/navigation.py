@@ -479,6 +479,20 @@ class Navigator:
 START_CLEARANCE = 0.3
 
 
+def default_start(occ: SceneOccupancy, name: str, navigator: "Navigator | None" = None) -> tuple[float, float, float] | None:
+    """Where a body starts in a scene when nobody says, ``(x, y, heading degrees)``: the demo
+    room's stand pose (:data:`~ssomotion.scene.rooms.DEMO_STAND_POSE`) in the scene named
+    ``demo_room``, else :func:`standing_spot` facing heading 0; None when the scene has no
+    walkable floor. The one default start of ``ssomotion synthesize``, the viewer and the
+    demo."""
+    if name == "demo_room":
+        from ssomotion.scene.rooms import DEMO_STAND_POSE
+
+        return tuple(float(v) for v in DEMO_STAND_POSE)
+    xy = standing_spot(occ, navigator)
+    return None if xy is None else (xy[0], xy[1], 0.0)
+
+
 def standing_spot(occ: SceneOccupancy, navigator: "Navigator | None" = None,
                   clearance: float = START_CLEARANCE) -> tuple[float, float] | None:
     """Where a body starts when nobody says: the floor cell nearest the scene's centre with
