@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+from ssomotion.conventions import FPS
 from viewer.changes import Change
 
 
@@ -20,7 +21,7 @@ class Playback:
         self.frame_index = 0
         self.showing = "start"  # "start" or "motion"
         self.playing = False
-        self.playback_fps = 30.0
+        self.playback_fps = float(FPS)
         self.loop = True
         self._clock = 0.0
 

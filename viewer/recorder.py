@@ -5,8 +5,9 @@ VTK renders on the GUI thread, so :class:`VideoRecorder` is not a worker: it ren
 frame per event-loop turn (``QTimer.singleShot(0)``), which keeps the window responsive
 and lets Cancel stop it between frames. The file is written atomically
 (:func:`ssomotion.io.atomic_path`): a cancelled or failed recording leaves nothing behind.
-The mp4 is written by :func:`mp4_writer`, the settings of
-:func:`ssomotion.synthesis.video.render_motion_video` (imageio's ffmpeg, H.264).
+The mp4 is written by :func:`ssomotion.render.offscreen.mp4_writer`, as
+:func:`ssomotion.synthesis.video.render_motion_video` writes its videos (imageio's ffmpeg,
+H.264).
 """
 
 from __future__ import annotations
@@ -19,17 +20,7 @@ import numpy as np
 from PySide6.QtCore import QObject, QTimer, Signal
 
 from ssomotion.io import atomic_path
-
-#: Frame sizes are cut down to a multiple of this (H.264 macro blocks: no rescaling).
-MACRO_BLOCK = 8
-
-
-def mp4_writer(path: str | Path, fps: float):
-    """An imageio writer of an H.264 mp4 at ``fps``, as the synthesis video writes them
-    (``codec="libx264", quality=7, macro_block_size=8``); ``append_data((H, W, 3) uint8)``."""
-    import imageio.v2 as imageio
-
-    return imageio.get_writer(str(path), fps=fps, codec="libx264", quality=7, macro_block_size=MACRO_BLOCK)
+from ssomotion.render.offscreen import MACRO_BLOCK, mp4_writer
 
 
 def crop_to_blocks(img: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ssomotion.conventions import FPS
 from ssomotion.errors import ValueRangeError
 from ssomotion.evaluation.episodes import BENCHMARK_VERSION, TASKS, EpisodeSet, LocomotionEpisode
 from ssomotion.evaluation.metrics import AGGREGATIONS
@@ -182,7 +183,7 @@ def results_markdown(results: Mapping[str, Any]) -> str:
         "",
         f"Our rows: ssomotion's procedural benchmark `{bench.get('version', '?')}`"
         + (" (episode digests: " + ", ".join(f"{t} `{d}`" for t, d in bench.get("digests", {}).items()) + ")" if bench.get("digests") else "")
-        + ", at 30 fps.",
+        + f", at {FPS} fps.",
         "",
         f"Rows whose source says **paper** are {PAPER_NOTE} "
         "(" + "; ".join(f"{t}: {b}" for t, b in PAPER_BENCHMARKS.items()) + "). "

@@ -1,6 +1,6 @@
 """The off-screen pyvista pieces every headless picture uses: one body colour, meshes from
 triangle arrays, a scene split into the faces shown and the wall faces a cut-away may hide,
-and screenshots written atomically.
+screenshots written atomically, and the mp4 writer.
 
 The pose gallery (:mod:`ssomotion.body.render`), the data strips
 (:mod:`ssomotion.data.preview`), the motion videos (:mod:`ssomotion.synthesis.video`) and
@@ -59,6 +59,19 @@ def scene_mesh(scene, faces: np.ndarray):
     return mesh(scene.vertices, faces, scene.colors)
 
 
+#: Frame sizes of the mp4s are multiples of this (H.264 macro blocks: no rescaling).
+MACRO_BLOCK = 8
+
+
+def mp4_writer(path: str | Path, fps: float):
+    """An imageio writer of an H.264 mp4 at ``fps`` (imageio's ffmpeg, ``libx264``, quality 7,
+    macro blocks of :data:`MACRO_BLOCK`); ``append_data((H, W, 3) uint8)``, then ``close()``.
+    The one video setting of ``synthesize --video`` and the viewer's ``Record video…``."""
+    import imageio.v2 as imageio
+
+    return imageio.get_writer(str(path), fps=fps, codec="libx264", quality=7, macro_block_size=MACRO_BLOCK)
+
+
 def save_png(pl, path: str | Path) -> Path:
     """Write the plotter's picture to the PNG ``path`` atomically and close the plotter."""
     path = Path(path)
@@ -70,4 +83,4 @@ def save_png(pl, path: str | Path) -> Path:
     return path
 
 
-__all__ = ["SKIN", "PROP", "FLOOR", "plotter", "mesh", "scene_faces", "scene_mesh", "save_png"]
+__all__ = ["SKIN", "PROP", "FLOOR", "MACRO_BLOCK", "plotter", "mesh", "scene_faces", "scene_mesh", "mp4_writer", "save_png"]

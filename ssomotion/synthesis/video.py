@@ -117,7 +117,6 @@ class MotionView:
 def render_motion_video(ctx, params: np.ndarray, body, path: str | Path, fps: int = FPS,
                         size: tuple[int, int] = (640, 480), stride: int = 1, walls: str = "cutaway") -> Path:
     """Render ``params (T, 69)`` in ``ctx``'s scene to ``path`` (mp4, atomic)."""
-    import imageio.v2 as imageio
     import torch
 
     with torch.no_grad():
@@ -127,7 +126,7 @@ def render_motion_video(ctx, params: np.ndarray, body, path: str | Path, fps: in
     path = Path(path)
     try:
         with atomic_path(path, suffix=".mp4") as tmp:
-            writer = imageio.get_writer(str(tmp), fps=max(1, fps // stride), codec="libx264", quality=7, macro_block_size=8)
+            writer = offscreen.mp4_writer(tmp, max(1, fps // stride))
             try:
                 for t in range(0, len(view.verts), stride):
                     writer.append_data(view.frame(t))
