@@ -6,11 +6,18 @@ XVFB   := scripts/with-display.sh
 
 .PHONY: setup demo test check bench clean
 
-setup: $(STAMP)
+KERNELS := ssomotion/occupancy/_kernels_aot.digest
+
+setup: $(STAMP) $(KERNELS)
 
 $(STAMP): pyproject.toml scripts/setup.sh
 	bash scripts/setup.sh
 	@touch $(STAMP)
+
+# the tri-plane kernels compiled ahead of time (numba.pycc): no JIT compiler loads at start-up;
+# when the build fails the library compiles them just in time instead
+$(KERNELS): $(STAMP) ssomotion/occupancy/kernels.py ssomotion/occupancy/build_kernels.py
+	$(PY) -m ssomotion.occupancy.build_kernels || true
 
 demo: setup
 	$(PY) -m ssomotion demo --out out/demo

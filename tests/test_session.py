@@ -196,6 +196,24 @@ def test_the_viewer_starts_where_synthesize_does_in_scene_files(tmp_path):
     assert want != pytest.approx(DEMO_STAND_POSE)  # the cluttered room's is its own
 
 
+def test_vertex_normals_point_out_of_a_sphere_and_fill_in_place():
+    """The body's per-frame normals (area-weighted): on an icosphere they are the radial
+    directions; with ``out`` the given array is filled."""
+    import trimesh
+
+    from viewer.renderables import vertex_normals
+
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.7)
+    v = np.asarray(sphere.vertices, np.float32) + np.float32([1.0, -2.0, 0.5])
+    n = vertex_normals(v, sphere.faces)
+    radial = np.asarray(sphere.vertices) / np.linalg.norm(sphere.vertices, axis=1, keepdims=True)
+    assert n.dtype == np.float32 and n.shape == v.shape
+    assert np.linalg.norm(n, axis=1) == pytest.approx(1.0, abs=1e-6)
+    assert (n * radial).sum(1).min() > 0.995
+    out = np.zeros_like(n)
+    assert vertex_normals(v, sphere.faces, out=out) is out and np.array_equal(out, n)
+
+
 # --------------------------------------------------------------------------- motion playback
 def test_motion_seek_play_loop(tmp_path, session):
     xs = write_walk(tmp_path / "walk.npz", session.body, n=40)

@@ -63,7 +63,7 @@ def test_synthesize_input_errors_come_before_torch(argv, message, tmp_path):
 @pytest.mark.slow
 def test_synthesis_stack_does_not_import_roma_or_dynamo(tmp_path):
     code = ("import sys, ssomotion.synthesis.api, ssomotion.synthesis.rollout, ssomotion.body.motion; "
-            "print(sorted(m for m in ('roma', 'torch._dynamo') if m in sys.modules))")
+            "print(sorted(m for m in ('roma', 'torch._dynamo', 'numba') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
@@ -82,5 +82,6 @@ def test_bench_startup_prints_both_import_times(capsys):
     assert 0 < res["extra_runs_s"][0] < res["synthesize_runs_s"][0]  # the paired extra: the total less its own torch
     assert res["met"] == (res["extra_s"] <= res["target_extra_s"])
     assert res["modules"] > 100 and not res["torch_dynamo"] and not res["roma"]
+    assert not res["numba"]  # the tri-planes are numpy: no JIT compiler loads (it cost 0.6-0.8 s a process)
     assert not res["trimesh"]  # the demo room's primitives are built with numpy (scene/primitives.py)
     assert "torch" not in res["heaviest_beyond_torch_s"]

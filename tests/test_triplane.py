@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -138,3 +140,51 @@ def test_up_map_is_the_ceiling_view():
     assert np.allclose(maps["up"].depth[centre], 20 * 0.04)
     assert (maps["up"].label[centre] == GLOBAL.id_of("ceiling")).all()
     assert (maps["down"].depth == np.float32(2.04)).all()  # the down map starts below the ceiling
+
+
+# --------------------------------------------------------------------------- the compiled kernels
+def _fast_with(monkeypatch, kernels_of, occ, frame):
+    from ssomotion.occupancy import kernels
+
+    monkeypatch.setattr(kernels, "compiled", lambda how=None: kernels_of)
+    return triplane_fast(occ, frame)
+
+
+def test_ahead_of_time_and_jit_kernels_agree(monkeypatch):
+    """`make setup` builds the kernels ahead of time; the JIT build of the same source gives
+    the same maps (and both the dense reference's), at poses in and outside the scene and at
+    another voxel size (a voxel layer with two sensor layers)."""
+    from ssomotion.occupancy import build_kernels, kernels
+
+    if not build_kernels.built():
+        if os.environ.get("CI"):
+            pytest.fail("the ahead-of-time tri-plane kernels are not built (make setup builds them)")
+        pytest.skip("the ahead-of-time tri-plane kernels are not built (make setup builds them)")
+    aot, jit = kernels.compiled("aot"), kernels.compiled("jit")
+    assert aot[0] is not jit[0] and type(aot[0]).__module__ != type(jit[0]).__module__
+    rng = np.random.default_rng(3)
+    for voxel in (0.04, 0.03):
+        occ = random_occupancy(rng, n=8000, voxel=voxel)
+        for p, h in (([1.0, 1.2, 0.9], 30.0), ([-3.0, 0.5, 0.5], -100.0), ([0.04, 0.08, 0.12], 90.0)):
+            f = BodyFrame.from_heading_deg(p, h)
+            a, j = _fast_with(monkeypatch, aot, occ, f), _fast_with(monkeypatch, jit, occ, f)
+            assert a.equals(j) and a.equals(triplane_dense(occ, f))
+
+
+def test_kernels_of_another_source_are_not_used(tmp_path, monkeypatch):
+    """An ahead-of-time build whose digest is not the current kernels.py's is refused (the JIT
+    kernels are used), and SSOMOTION_JIT_KERNELS=1 asks for the JIT ones."""
+    from ssomotion.occupancy import kernels
+
+    digest = tmp_path / "_kernels_aot.digest"
+    digest.write_text("0123456789abcdef\n")
+    monkeypatch.setattr(kernels, "aot_paths", lambda: (tmp_path, digest))
+    monkeypatch.setattr(kernels, "_loaded", {})
+    assert kernels._ahead_of_time() is None
+    with pytest.raises(ImportError, match="not built for this kernels.py"):
+        kernels.compiled("aot")
+    monkeypatch.setenv(kernels.ENV_JIT, "1")
+    march, _ = kernels.compiled()
+    assert march is kernels.compiled("jit")[0]
+    with pytest.raises(ValueError):
+        kernels.compiled("gpu")

@@ -46,6 +46,8 @@ def installed(tmp_path_factory) -> Path:
         names = set(z.namelist())
     missing = [a for a in ASSETS if f"ssomotion/assets/{a}" not in names]
     assert not missing, f"the wheel lacks {missing}"
+    # pure Python: no machine code of this machine (the tri-plane kernels compile just in time there)
+    assert not [n for n in names if "_kernels_aot" in n or n.endswith(".so")], sorted(names)
     target = root / "site"
     target.mkdir()
     subprocess.run([*pip, "install", "--no-deps", "--target", str(target), str(wheel)], check=True, timeout=600)

@@ -14,7 +14,6 @@ import math
 import warnings
 from typing import Iterable, Sequence
 
-import numba
 import numpy as np
 import pyvista as pv
 
@@ -78,32 +77,23 @@ def cutaway_view(plotter: pv.Plotter, mode: str) -> tuple[tuple, np.ndarray | No
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """``(V, 3) float32`` area-weighted unit vertex normals of a triangle mesh (into ``out``
-    when given: the body's normals array, updated in place every frame)."""
-    v = np.ascontiguousarray(vertices, np.float32)
-    f = np.ascontiguousarray(faces, np.int64)
-    if out is None or out.shape != v.shape or out.dtype != np.float32:
-        out = np.empty(v.shape, np.float32)
-    _vertex_normals_kernel(v, f, out)
+    when given: the body's normals array, updated in place every frame). Each face's
+    cross product (twice its area along its normal) is summed onto its three corners
+    (coordinates as separate contiguous arrays: about 1 ms for the 21k-face mannequin)."""
+    f = np.asarray(faces, np.int64)
+    x, y, z = np.ascontiguousarray(np.asarray(vertices, np.float32).T)
+    f0, f1, f2 = f[:, 0], f[:, 1], f[:, 2]
+    ax, ay, az = x[f0], y[f0], z[f0]
+    ux, uy, uz = x[f1] - ax, y[f1] - ay, z[f1] - az
+    wx, wy, wz = x[f2] - ax, y[f2] - ay, z[f2] - az
+    corners = np.concatenate([f0, f1, f2])
+    acc = np.stack([np.bincount(corners, np.tile(c, 3), minlength=len(x))
+                    for c in (uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx)], axis=1)
+    acc /= np.maximum(np.sqrt((acc * acc).sum(axis=1, keepdims=True)), 1e-12)
+    if out is None or out.shape != acc.shape or out.dtype != np.float32:
+        return acc.astype(np.float32)
+    out[:] = acc
     return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _vertex_normals_kernel(v, f, out):  # pragma: no cover - compiled
-    out[:] = 0.0
-    for i in range(f.shape[0]):
-        a, b, c = f[i, 0], f[i, 1], f[i, 2]
-        e1x, e1y, e1z = v[b, 0] - v[a, 0], v[b, 1] - v[a, 1], v[b, 2] - v[a, 2]
-        e2x, e2y, e2z = v[c, 0] - v[a, 0], v[c, 1] - v[a, 1], v[c, 2] - v[a, 2]
-        nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-        for k in (a, b, c):
-            out[k, 0] += nx
-            out[k, 1] += ny
-            out[k, 2] += nz
-    for k in range(out.shape[0]):
-        n = max(math.sqrt(out[k, 0] ** 2 + out[k, 1] ** 2 + out[k, 2] ** 2), 1e-12)
-        out[k, 0] /= n
-        out[k, 1] /= n
-        out[k, 2] /= n
 
 
 def _write_points(pd: pv.PolyData, points: np.ndarray) -> None:

@@ -33,9 +33,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
+from ssomotion.occupancy import kernels
 from ssomotion.occupancy.config import DEFAULT_GRID, SensorGridConfig
 from ssomotion.occupancy.frame import BodyFrame, sensor_points, sensor_world_xy, sensor_world_z
 from ssomotion.occupancy.sso import SceneOccupancy
@@ -162,9 +162,9 @@ def triplane_fast(occ: SceneOccupancy, frame: BodyFrame, grid: SensorGridConfig 
     """Fast path: visit only the occupied voxels of the voxel columns the sensor columns
     fall in (via the occupancy's column table), keeping per pixel the nearest one.
 
-    One compiled pass in sensor-column order never touches empty sensors; each candidate
-    is a packed ``distance << 40 | label << 24 | rgb`` integer, so "nearer wins" is a
-    single integer ``min``.
+    One compiled pass in sensor-column order (:mod:`ssomotion.occupancy.kernels`) never
+    touches empty sensors; each candidate is a packed ``distance << 40 | label << 24 | rgb``
+    integer, so "nearer wins" is a single integer ``min``.
     """
     vx, vy, vz = _voxel_columns(occ, frame, grid)
     kfirst, kcount = _layers_of_voxel_z(vz)
@@ -175,16 +175,17 @@ def triplane_fast(occ: SceneOccupancy, frame: BodyFrame, grid: SensorGridConfig 
     side_y = np.full((2, nx, nz), empty, np.int64)  # neg_y, pos_y indexed [i, k]
     vert = np.full((2, nx, ny), empty, np.int64)  # down, up indexed [i, j]
     cx, cy, cz = grid.center
-    _march_sparse(vx, vy, int(vz[0]), kfirst, kcount, starts, ends, _column_z(occ), _payload(occ),
-                  int(occ.grid_size[0]), int(occ.grid_size[1]), cx, cy, cz, grid.down_start, side_x, side_y, vert)
+    march, unpack = kernels.compiled()
+    march(vx, vy, int(vz[0]), kfirst, kcount, starts, ends, _column_z(occ), _payload(occ),
+          int(occ.grid_size[0]), int(occ.grid_size[1]), cx, cy, cz, grid.down_start, side_x, side_y, vert)
     # image layout: side planes (rows = z reversed, cols = y or x), top/bottom (rows = y reversed, cols = x)
     d_x, d_y, d_v = (np.empty((2, a.shape[2], a.shape[1]), np.float32) for a in (side_x, side_y, vert))
     l_x, l_y, l_v = (np.empty((2, a.shape[2], a.shape[1]), np.int32) for a in (side_x, side_y, vert))
     c_x, c_y, c_v = (np.empty((2, a.shape[2], a.shape[1], 3), np.uint8) for a in (side_x, side_y, vert))
     spacing = float(grid.spacing)
-    _unpack_images(side_x, spacing, d_x, l_x, c_x)
-    _unpack_images(side_y, spacing, d_y, l_y, c_y)
-    _unpack_images(vert, spacing, d_v, l_v, c_v)
+    unpack(side_x, spacing, d_x, l_x, c_x)
+    unpack(side_y, spacing, d_y, l_y, c_y)
+    unpack(vert, spacing, d_v, l_v, c_v)
     planes = {
         "neg_x": PlaneMap(d_x[0], c_x[0], l_x[0]), "pos_x": PlaneMap(d_x[1], c_x[1], l_x[1]),
         "neg_y": PlaneMap(d_y[0], c_y[0], l_y[0]), "pos_y": PlaneMap(d_y[1], c_y[1], l_y[1]),
@@ -213,56 +214,6 @@ def _layers_of_voxel_z(vz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     first = np.searchsorted(vz, span, "left")
     count = np.searchsorted(vz, span, "right") - first
     return first.astype(np.int32), count.astype(np.int32)
-
-
-@numba.njit(cache=True, nogil=True)
-def _march_sparse(vx, vy, vz0, kfirst, kcount, starts, ends, occ_z, payload, gx, gy,
-                  cx, cy, cz, down_start, side_x, side_y, vert):  # pragma: no cover - compiled
-    """Fill the packed planes: side_x[0/1, j, k] (-x/+x), side_y[0/1, i, k], vert[0/1, i, j]."""
-    nx, ny = vx.shape
-    span = kfirst.shape[0]
-    shift = 40
-    for i in range(nx):
-        for j in range(ny):
-            ix, iy = vx[i, j], vy[i, j]
-            if ix < 0 or ix >= gx or iy < 0 or iy >= gy:
-                continue
-            col = ix * gy + iy
-            for r in range(starts[col], ends[col]):
-                s = occ_z[r] - vz0
-                if s < 0 or s >= span:
-                    continue
-                p = payload[r]
-                for k in range(kfirst[s], kfirst[s] + kcount[s]):
-                    if i <= cx:
-                        side_x[0, j, k] = min(side_x[0, j, k], ((cx - i) << shift) | p)
-                    if i >= cx:
-                        side_x[1, j, k] = min(side_x[1, j, k], ((i - cx) << shift) | p)
-                    if j <= cy:
-                        side_y[0, i, k] = min(side_y[0, i, k], ((cy - j) << shift) | p)
-                    if j >= cy:
-                        side_y[1, i, k] = min(side_y[1, i, k], ((j - cy) << shift) | p)
-                    if k <= down_start:
-                        vert[0, i, j] = min(vert[0, i, j], ((down_start - k) << shift) | p)
-                    if k >= cz:
-                        vert[1, i, j] = min(vert[1, i, j], ((k - cz) << shift) | p)
-
-
-@numba.njit(cache=True, nogil=True)
-def _unpack_images(packed, spacing, depth, label, rgb):  # pragma: no cover - compiled
-    """Packed ``(2, U, V)`` -> two images ``(2, V, U)`` (rows = v reversed, cols = u); empty
-    rays hold only a distance, so their label and colour unpack to 0."""
-    n, nu, nv = packed.shape
-    for p in range(n):
-        for u in range(nu):
-            for v in range(nv):
-                x = packed[p, u, v]
-                row = nv - 1 - v
-                depth[p, row, u] = np.float32((x >> 40) * spacing)
-                label[p, row, u] = (x >> 24) & 0xFFFF
-                rgb[p, row, u, 0] = (x >> 16) & 0xFF
-                rgb[p, row, u, 1] = (x >> 8) & 0xFF
-                rgb[p, row, u, 2] = x & 0xFF
 
 
 def _column_z(occ: SceneOccupancy) -> np.ndarray:
