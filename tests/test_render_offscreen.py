@@ -75,3 +75,30 @@ def test_the_contact_sheet_script_draws_a_motion(tmp_path):
     for view in ("side", "behind"):
         img = imageio.imread(tmp_path / f"sheet_{view}.png")
         assert img.shape[0] == 420 and _skin(img).mean() > 0.01, view
+
+
+def test_the_cutaway_mesh_hides_the_walls_on_the_camera_side():
+    """The one cut-away scene drawing (the viewer's scene layer and the videos): seen from +x
+    the +x wall's faces are hidden and the -x wall's kept; `hidden` hides every wall face,
+    `solid` none; the same view again changes nothing; off, no actor shows."""
+    from ssomotion.render.scene_mesh import CutawayMesh
+
+    scene = demo_room()
+    walls = label_mask(WALL_CLASSES)[scene.face_label_array()]
+    pl = offscreen.plotter((160, 120))
+    try:
+        m = CutawayMesh(pl, scene.vertices, scene.faces, scene.colors, walls)
+        assert set(m.actors) == {"room", "walls"} and m.walls.n_cells == walls.sum()
+        lo, hi = np.asarray(scene.vertices).min(0), np.asarray(scene.vertices).max(0)
+        centre = (lo + hi) / 2
+        camera, focal = centre + [8.0, 0.0, 3.0], centre
+        assert m.cut_for_view(camera, focal, "cutaway") and not m.cut_for_view(camera, focal, "cutaway")
+        x = m.wall_centers[:, 0]
+        assert m.hidden[x > hi[0] - 0.2].all() and not m.hidden[x < lo[0] + 0.2].any()
+        assert m.walls.n_cells == (~m.hidden).sum()
+        assert m.cut_for_view(camera, focal, "hidden") and m.hidden.all() and m.walls.n_cells == 0
+        assert m.cut_for_view(camera, focal, "solid") and not m.hidden.any()
+        m.show(False)
+        assert not any(a.GetVisibility() for a in m.actors.values())
+    finally:
+        pl.close()

@@ -651,3 +651,48 @@ def test_synthesize_steps_rounds_and_denoising_in_the_window(qapp, tiny_ckpt):
     finally:
         win.close()
         qapp.processEvents()
+
+
+@pytest.mark.slow
+def test_the_viewer_and_the_video_cut_the_same_walls(qapp):
+    """One cut-away drawing: for the same camera the viewer's scene layer and the motion
+    video's view hide the same wall faces of the demo room (both draw through
+    ssomotion.render.scene_mesh.CutawayMesh)."""
+    import pyvista as pv
+
+    import viewer.session as vs
+    from ssomotion.render.camera import apply_camera
+    from ssomotion.render.scene_mesh import CutawayMesh
+    from ssomotion.synthesis.video import MotionView
+    from viewer.renderables import SceneView
+
+    prepared = vs.prepare_scene(None)
+    s = vs.Session(body=CapsulePoser("tests"), checkpoint=MISSING_CHECKPOINT)
+    s.apply_scene(prepared)
+    lo, hi = prepared.scene.bounds
+    centre = (np.asarray(lo) + np.asarray(hi)) / 2
+    position, focal = centre + [6.0, -4.0, 3.0], centre
+    plotter = pv.Plotter(off_screen=True, window_size=[320, 240])
+    try:
+        view = SceneView(plotter, s)
+        view.sync()  # the first sync places the viewer's own camera
+        apply_camera(plotter, position, focal)
+        view.sync()
+        part = view.scene_mesh._parts["full"]
+        assert part.center == pytest.approx(centre, abs=1e-6)
+        assert isinstance(part, CutawayMesh) and part.hidden.any() and not part.hidden.all()
+        viewer_cut = {tuple(np.round(c, 4)) for c in part.wall_centers[part.hidden]}
+    finally:
+        plotter.close()
+
+    class Ctx:
+        scene, occ = prepared.scene, prepared.occupancy
+
+    verts = np.zeros((1, 3, 3), np.float32) + np.float32(centre)
+    video = MotionView(Ctx, verts, np.array([[0, 1, 2]]), size=(160, 120))
+    try:
+        assert video.scene_mesh.cut_for_view(position, focal, "cutaway")
+        m = video.scene_mesh
+        assert {tuple(np.round(c, 4)) for c in m.wall_centers[m.hidden]} == viewer_cut
+    finally:
+        video.close()

@@ -19,6 +19,7 @@ import pyvista as pv
 
 from ssomotion.render import offscreen
 from ssomotion.render.cutaway import cut_direction, cut_key, cut_mask  # noqa: F401 (cut_mask: the viewer's layers)
+from ssomotion.render.scene_mesh import CutawayMesh
 from ssomotion.occupancy.frame import sensor_points
 from ssomotion.semantics.palette import label_palette
 from ssomotion.semantics.vocab import GLOBAL
@@ -198,39 +199,6 @@ class CutawayLayer(Renderable):
         raise NotImplementedError
 
 
-class _MeshPart:
-    """One display mesh drawn as two actors, ``room`` and ``walls`` (whose faces the cut
-    replaces)."""
-
-    def __init__(self, plotter, mesh, colors: np.ndarray, prefix: str) -> None:
-        walls = mesh.wall_faces
-        self.wall_ids = np.flatnonzero(walls)
-        self.wall_centers = mesh.face_centers()[walls]
-        self.wall_faces = mesh.faces[walls]
-        self.walls: pv.PolyData | None = None
-        self.actors: dict[str, object] = {}
-        style = dict(scalars="colors", rgb=True, show_scalar_bar=False, ambient=0.25, diffuse=0.8, specular=0.05,
-                     reset_camera=False, render=False, pickable=False)
-        for name, sel in (("room", np.flatnonzero(~walls)), ("walls", self.wall_ids)):
-            if len(sel) == 0:
-                continue
-            pd = pv.PolyData(mesh.vertices, _faces_cells(mesh.faces[sel]))
-            pd.point_data["colors"] = colors
-            self.actors[name] = plotter.add_mesh(pd, name=f"{prefix}_{name}", **style)
-            if name == "walls":
-                self.walls = pd
-
-    def cut(self, hide: np.ndarray) -> None:
-        if self.walls is None:
-            return
-        keep = self.wall_faces[~hide]
-        self.walls.faces = _faces_cells(keep) if len(keep) else np.zeros(0, np.int64)
-
-    def show(self, on: bool) -> None:
-        for name, a in self.actors.items():
-            a.SetVisibility(bool(on) and (name != "walls" or self.walls.n_cells > 0))
-
-
 class SceneMesh(CutawayLayer):
     """The scene mesh (vertex colours or semantic colours), walls as a separate actor so
     they can be cut away on the camera side or hidden. While a motion plays, a big scene is
@@ -241,7 +209,7 @@ class SceneMesh(CutawayLayer):
 
     def __init__(self) -> None:
         super().__init__()
-        self._parts: dict[str, _MeshPart] = {}
+        self._parts: dict[str, CutawayMesh] = {}
         self._center = np.zeros(3)
         self._playing = False
         self.hidden_faces: np.ndarray | None = None  # (F,) bool, for picking
@@ -270,13 +238,14 @@ class SceneMesh(CutawayLayer):
             meshes["playback"] = session.prepared.playback_mesh
         for part, m in meshes.items():
             colors = m.colors if session.scene_colors == "rgb" else label_palette()[m.vertex_labels]
-            self._parts[part] = _MeshPart(plotter, m, colors, "scene" if part == "full" else f"scene_{part}")
+            self._parts[part] = CutawayMesh(plotter, m.vertices, m.faces, colors, m.wall_faces,
+                                            "scene" if part == "full" else f"scene_{part}", center=self._center)
             for name, actor in self._parts[part].actors.items():
                 self.actors[name if part == "full" else f"{part}_{name}"] = actor
 
     def _cut(self, plotter, session, horiz) -> None:
         for name, part in self._parts.items():
-            hide = cut_mask(part.wall_centers, self._center, horiz, session.walls)
+            hide = cut_mask(part.wall_centers, part.center, horiz, session.walls)
             part.cut(hide)
             if name == "full":
                 self.hidden_faces[:] = False

@@ -4,7 +4,7 @@ The camera is the viewer's follow camera (:class:`~ssomotion.render.camera.Follo
 it keeps the body's bounding box in view and is never placed inside a wall or behind
 furniture (the ray from the body to it is marched through the scene's SSO voxels). The
 wall faces (:data:`~ssomotion.semantics.groups.WALL_CLASSES`) on the camera's side of the
-room are cut away as in the viewer (:mod:`ssomotion.render.cutaway`). One
+room are cut away as in the viewer (the same :class:`~ssomotion.render.scene_mesh.CutawayMesh`). One
 :class:`MotionView` draws the frames; :func:`render_motion_video` writes them to an mp4.
 """
 
@@ -40,11 +40,8 @@ class MotionView:
         self.ctx, self.verts, self.walls = ctx, np.asarray(verts, np.float32), walls
         self.plotter = pl = offscreen.plotter(size)
         self.camera = FollowCamera()
-        self._wall_actor = None
-        self._cut = None
-        self.wall_faces: np.ndarray | None = None
+        self.scene_mesh = None
         occ = ctx.occ
-        self.centre = (np.asarray(occ.min_bound) + np.asarray(occ.max_bound)) / 2.0
         if ctx.scene is not None:
             self._add_scene(ctx.scene)
         else:
@@ -57,31 +54,13 @@ class MotionView:
             pl.add_text(label, font_size=8, position="lower_left")
 
     def _add_scene(self, sc) -> None:
-        """The scene mesh as two actors: everything but the walls, and the walls (re-cut per
-        view in :meth:`_update_walls`)."""
-        from ssomotion.semantics.groups import WALL_CLASSES
+        """The scene mesh with its walls (:data:`~ssomotion.semantics.groups.WALL_CLASSES`)
+        cut away per view, as the viewer draws it (:class:`~ssomotion.render.scene_mesh.CutawayMesh`)."""
+        from ssomotion.render.scene_mesh import CutawayMesh
+        from ssomotion.semantics.groups import WALL_CLASSES, label_mask
 
-        shown, self.wall_faces = offscreen.scene_faces(sc, WALL_CLASSES)
-        if len(shown):
-            self.plotter.add_mesh(offscreen.scene_mesh(sc, shown), scalars="rgb", rgb=True)
-        self.wall_centres = np.asarray(sc.vertices)[self.wall_faces].mean(axis=1)
-
-    def _update_walls(self, position, focal) -> None:
-        """Show the wall faces the cut-away keeps for this camera (re-cut on a turn only)."""
-        from ssomotion.render.cutaway import cut_direction, cut_key, cut_mask
-
-        if self.wall_faces is None or not len(self.wall_faces):
-            return
-        key = cut_key(position, focal, self.walls)
-        if key == self._cut:
-            return
-        self._cut = key
-        keep = ~cut_mask(self.wall_centres, self.centre, cut_direction(position, focal, self.walls), self.walls)
-        if self._wall_actor is not None:
-            self.plotter.remove_actor(self._wall_actor)
-            self._wall_actor = None
-        if keep.any():
-            self._wall_actor = self.plotter.add_mesh(offscreen.scene_mesh(self.ctx.scene, self.wall_faces[keep]), scalars="rgb", rgb=True)
+        walls = label_mask(WALL_CLASSES)[sc.face_label_array()]
+        self.scene_mesh = CutawayMesh(self.plotter, sc.vertices, sc.faces, sc.colors, walls)
 
     def frame(self, t: int) -> np.ndarray:
         """``(H, W, 3) uint8`` image of frame ``t``."""
@@ -92,7 +71,8 @@ class MotionView:
         cam = self.plotter.camera
         w, h = self.plotter.window_size
         position, focal = self.camera.place(self.ctx.occ, v.min(axis=0), v.max(axis=0), cam.view_angle, w / h)
-        self._update_walls(position, focal)
+        if self.scene_mesh is not None:
+            self.scene_mesh.cut_for_view(position, focal, self.walls)
         apply_camera(self.plotter, position, focal)
         self.plotter.render()
         return self.plotter.screenshot(return_img=True)
