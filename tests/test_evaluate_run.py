@@ -262,7 +262,8 @@ def test_bad_input_is_one_line_exit_2_and_no_output(case, checkpoint, tmp_path, 
 def test_evaluate_on_a_scene_file_with_and_without_instances(checkpoint, tmp_path, capsys):
     """`evaluate all --scene FILE`: walks on the scene's walkable map and sits / lie-downs on
     its seats, from a scene file; with its object annotations stripped, the seats come from
-    its SSO and are still planned and scored (an SSO object and the labelled faces in its box)."""
+    its SSO (the planner's objects and surfaces, with their outline) and are still planned and
+    scored (an SSO object and the labelled faces in its box)."""
     import dataclasses
 
     from ssomotion.scene.loaders import save_scene
@@ -280,8 +281,9 @@ def test_evaluate_on_a_scene_file_with_and_without_instances(checkpoint, tmp_pat
         for task in ("locomotion", "sit", "lie"):
             assert res["samples"][task] == {"episodes": 1, "samples": 2}, (kind, task)  # none skipped
         assert np.isfinite(res["sit"]["pene_mean"]) and res["sit"]["pene_mean"] >= 0
-        # the seat polygon exists only where the scene annotates its seats
-        assert ("surface_dist" in res["sit"]) == (kind == "annotated")
+        # the seat polygon is the annotated one, or the planner's surface found in the SSO
+        # (evaluation.scenes.find_seats): surface_dist is scored either way
+        assert np.isfinite(res["sit"]["surface_dist"]) and res["sit"]["surface_dist"] >= 0, kind
         assert 0 <= res["locomotion"]["pene"] <= 1
     # a scene with nothing to sit on is one clear error for the interaction benchmark
     empty = save_scene(dataclasses.replace(scene, objects=(), labels=np.where(np.isin(scene.vertex_labels(), [
