@@ -5,7 +5,8 @@ cd "$(dirname "$0")/.."
 
 DEBS=(libusb-1.0-0 libgl1 libegl1 libglu1-mesa xvfb xauth libxcb-icccm4 libxcb-keysyms1 libxcb-xinerama0 \
       libxkbcommon-x11-0 libxcb-image0 libxcb-render-util0 libxcb-randr0 libxcb-shape0 libxcb-xfixes0 \
-      libxcb-cursor0 libxcb-xkb1 libxrender1 libxi6 libxkbcommon0 libdbus-1-3 libfontconfig1 libglib2.0-0)
+      libxcb-cursor0 libxcb-xkb1 libxrender1 libxi6 libxkbcommon0 libdbus-1-3 libfontconfig1 libglib2.0-0 \
+      gcc)  # gcc: the tri-plane kernels are compiled ahead of time (ssomotion.occupancy.build_kernels)
 missing=()
 for p in "${DEBS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
