@@ -22,7 +22,8 @@ from ssomotion.conventions import FPS, MOTION_DIM
 from ssomotion.penetration import PenetrationProfile
 from ssomotion.synthesis.events import DenoiseStepEvent, Finished, RoundDone
 from viewer.motion import MotionTrack
-from viewer.renderables import Renderable, _faces_cells, _write_points, vertex_normals
+from ssomotion.render.scene_mesh import faces_cells
+from viewer.renderables import Renderable, _write_points, vertex_normals
 from viewer.session import Cancelled, Change, Session, prepare_motion
 
 #: The ghost body's colour (RGB 0..255) and opacity.
@@ -165,7 +166,7 @@ class GhostBody(Renderable):
                 faces = session.body.faces
                 if self._mesh is None or self._mesh.n_points != len(verts):
                     self._remove(plotter)
-                    self._mesh = pv.PolyData(verts.copy(), _faces_cells(faces))
+                    self._mesh = pv.PolyData(verts.copy(), faces_cells(faces))
                     self._mesh.point_data["Normals"] = vertex_normals(verts, faces)
                     self._mesh.point_data.active_normals_name = "Normals"
                     self.actors["ghost"] = plotter.add_mesh(self._mesh, color=GHOST_RGB, opacity=GHOST_OPACITY,

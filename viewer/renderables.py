@@ -19,7 +19,7 @@ import pyvista as pv
 
 from ssomotion.render import offscreen
 from ssomotion.render.cutaway import cut_direction, cut_key, cut_mask  # noqa: F401 (cut_mask: the viewer's layers)
-from ssomotion.render.scene_mesh import CutawayMesh
+from ssomotion.render.scene_mesh import CutawayMesh, faces_cells
 from ssomotion.occupancy.frame import sensor_points
 from ssomotion.semantics.palette import label_palette
 from ssomotion.semantics.vocab import GLOBAL
@@ -62,10 +62,6 @@ def _segments(pairs: np.ndarray) -> pv.PolyData:
     n = len(pts) // 2
     lines = np.column_stack([np.full(n, 2), np.arange(0, 2 * n, 2), np.arange(1, 2 * n, 2)]).ravel()
     return pv.PolyData(pts, lines=lines)
-
-
-def _faces_cells(faces: np.ndarray) -> np.ndarray:
-    return np.column_stack([np.full(len(faces), 3, np.int64), faces]).ravel()
 
 
 def cutaway_view(plotter: pv.Plotter, mode: str) -> tuple[tuple, np.ndarray | None]:
@@ -415,7 +411,7 @@ class Body(Renderable):
             if "mesh" not in self.actors or self._n_verts != len(st.vertices):
                 self._remove(plotter)
                 self._n_verts = len(st.vertices)
-                self._mesh = pv.PolyData(np.array(st.vertices, np.float32), _faces_cells(st.faces))
+                self._mesh = pv.PolyData(np.array(st.vertices, np.float32), faces_cells(st.faces))
                 self._mesh.point_data["colors"] = colors
                 self._mesh.point_data["Normals"] = vertex_normals(st.vertices, st.faces)
                 self._normals = np.empty((len(st.vertices), 3), np.float32)

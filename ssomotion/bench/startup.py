@@ -147,6 +147,7 @@ def run_startup_bench(cfg: StartupBenchConfig = StartupBenchConfig(), progress: 
         "torch_runs_s": [round(v, 3) for v in torch_s], "synthesize_runs_s": [round(v, 3) for v in synth_s],
         "extra_runs_s": [round(v, 3) for v in extra_s],
         "modules": len(names), "packages": len(roots),
-        "torch_dynamo": "torch._dynamo" in names, "roma": "roma" in names, "trimesh": "trimesh" in names, "numba": "numba" in names,
+        "torch_dynamo": "torch._dynamo" in names, "roma": "roma" in names, "trimesh": "trimesh" in names,
+        "numba": "numba" in names,
         "heaviest_beyond_torch_s": heavy,
     }

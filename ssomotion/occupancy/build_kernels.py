@@ -2,9 +2,9 @@
 
 ``make setup`` runs it. It compiles :mod:`ssomotion.occupancy.kernels`' two functions with
 ``numba.pycc`` (numba's ahead-of-time compiler, pending deprecation in numba but working)
-into the C extension ``ssomotion/occupancy/_kernels_aot.*.so`` and writes the source's
-digest beside it (compiled for this machine's CPU, as the JIT would), so that a later edit of ``kernels.py`` is noticed and the JIT kernels
-are used until the next build. Both files are written atomically; a failed build leaves
+into the C extension ``ssomotion/occupancy/_kernels_aot.*.so`` (for this machine's CPU, as
+the JIT would) and writes the source's digest beside it, so that a later edit of
+``kernels.py`` is noticed and the JIT kernels are used until the next build. Both files are written atomically; a failed build leaves
 the previous ones (or none) and says why, and the library then compiles just in time.
 Nothing is rebuilt when the digest already matches (``--force`` rebuilds).
 """
@@ -29,18 +29,23 @@ def host_cpu() -> str:
     return llvm.get_host_cpu_name()
 
 
+def extension() -> Path | None:
+    """The built extension module in the package folder, or None."""
+    folder, _ = kernels.aot_paths()
+    return next((p for s in importlib.machinery.EXTENSION_SUFFIXES for p in folder.glob(f"{kernels.AOT_MODULE}*{s}")), None)
+
+
 def built() -> bool:
     """Whether an extension built from the current ``kernels.py`` is in place."""
-    folder, digest = kernels.aot_paths()
-    has_module = any(folder.glob(f"{kernels.AOT_MODULE}*{s}") for s in importlib.machinery.EXTENSION_SUFFIXES)
-    return has_module and digest.is_file() and digest.read_text().strip() == kernels.source_digest()
+    _, digest = kernels.aot_paths()
+    return extension() is not None and digest.is_file() and digest.read_text().strip() == kernels.source_digest()
 
 
 def build(force: bool = False) -> Path:
     """Compile the kernels into the package folder; returns the extension's path."""
     folder, digest_file = kernels.aot_paths()
     if built() and not force:
-        return next(p for s in importlib.machinery.EXTENSION_SUFFIXES for p in folder.glob(f"{kernels.AOT_MODULE}*{s}"))
+        return extension()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # numba.pycc's pending-deprecation notice
         from numba.pycc import CC

@@ -18,7 +18,8 @@ from ssomotion.render.cutaway import cut_direction, cut_key, cut_mask
 SCENE_STYLE = dict(ambient=0.25, diffuse=0.8, specular=0.05)
 
 
-def _cells(faces: np.ndarray) -> np.ndarray:
+def faces_cells(faces: np.ndarray) -> np.ndarray:
+    """``(F, 3)`` triangles -> VTK's flat cell array ``[3, a, b, c, 3, ...]`` (int64)."""
     return np.column_stack([np.full(len(faces), 3, np.int64), faces]).ravel()
 
 
@@ -48,7 +49,7 @@ class CutawayMesh:
         for part, sel in (("room", np.flatnonzero(~walls)), ("walls", self.wall_ids)):
             if len(sel) == 0:
                 continue
-            pd = pv.PolyData(vertices, _cells(faces[sel]))
+            pd = pv.PolyData(vertices, faces_cells(faces[sel]))
             pd.point_data["colors"] = np.asarray(colors)
             self.actors[part] = plotter.add_mesh(pd, name=f"{name}_{part}", **style)
             if part == "walls":
@@ -60,7 +61,7 @@ class CutawayMesh:
         if self.walls is None:
             return
         keep = self.wall_faces[~self.hidden]
-        self.walls.faces = _cells(keep) if len(keep) else np.zeros(0, np.int64)
+        self.walls.faces = faces_cells(keep) if len(keep) else np.zeros(0, np.int64)
 
     def cut_for_view(self, position, focal, mode: str) -> bool:
         """Cut the walls for a camera at ``position`` looking at ``focal`` in wall ``mode``
@@ -79,4 +80,4 @@ class CutawayMesh:
             actor.SetVisibility(bool(on) and (part != "walls" or self.walls.n_cells > 0))
 
 
-__all__ = ["CutawayMesh", "SCENE_STYLE"]
+__all__ = ["CutawayMesh", "SCENE_STYLE", "faces_cells"]
